@@ -1,0 +1,44 @@
+# solar_panel preset of Johnston & Thornton (Table 1); every name is documented in README.md
+plant:
+  ros__parameters:
+    hub:
+      I_hub: 1250.0
+      R_sc: 1.0
+    appendage:
+      L: 7.5
+      rhoA: 1.77
+      EI: 817.0
+      m_tip: 0.0
+      zeta: 0.001
+      N_modes: 5
+    thermal:
+      model: honeycomb_panel
+      tau_model: eq2
+      S0: 1367.0
+      alpha_cte: 2.3e-05
+      absorptivity: 0.79
+      emissivity: 0.81
+      emissivity_lower: 0.86
+      rho: 36.8
+      k: 1.5
+      c: 921.0
+      R_tube: 0.00953
+      h_wall: 0.000203
+      t_core: 0.009525
+      t_face: 0.000254
+      L_char: 0.01
+      dT_ss: 10.0
+      M_Tss: 1.0
+    sun:
+      mode: sunrise
+      sunrise_time: 0.0
+      events:
+      - 0.0
+      ramp: 0.0
+      altitude: 500000.0
+      beta_deg: 0.0
+      start_phase_deg: 180.0
+      shadow: conical
+    sim:
+      dt: 0.01
+      duration: 600.0

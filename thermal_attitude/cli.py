@@ -1,0 +1,47 @@
+"""``thermal-attitude``: the command-line front end.
+
+Each subcommand lives in its own module, which provides ``register(sub)``
+(adds its parser, sets ``func``).  Errors a user can fix (bad config, bad
+file) are printed as one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS = {
+    "simulate": "thermal_attitude.cli_simulate",
+    "paper": "thermal_attitude.paper",
+    "info": "thermal_attitude.mcap_info",
+    "view": "thermal_attitude.rerun_view",
+    "sweep": "thermal_attitude.sweep",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every available subcommand."""
+    parser = argparse.ArgumentParser(prog="thermal-attitude", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in SUBCOMMANDS.values():
+        try:
+            importlib.import_module(module).register(sub)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, OSError) as exc:
+        print(f"thermal-attitude {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,53 @@
+"""``thermal-attitude simulate``: headless batch run from a parameter YAML."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import params as P
+from .model.simulate import simulate
+
+
+def register(sub) -> None:
+    """Add the ``simulate`` subcommand."""
+    ap = sub.add_parser("simulate", help="batch simulation to CSV or Parquet")
+    ap.add_argument("config", help="parameter YAML (node_name: ros__parameters: layout)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+    ap.add_argument("--duration", type=float, help="seconds of sim time (default: sim.duration)")
+    ap.add_argument("--dt", type=float, help="physics and output step, s (default: sim.dt)")
+    ap.add_argument("--method", choices=("exact", "central_difference"), default="exact")
+    ap.add_argument("--out", required=True, help="output .csv or .parquet")
+    ap.set_defaults(func=run)
+
+
+def load_config(path: str, overrides: list[str]) -> dict:
+    """YAML parameters with ``key=value`` overrides applied, validated."""
+    _, values = P.load_yaml(path)
+    return P.validate(dict(P.parse_override(o) for o in overrides), base=values)
+
+
+def write_table(columns: dict[str, np.ndarray], out: str) -> None:
+    """Write equal-length columns as CSV or Parquet (by suffix)."""
+    path = Path(out)
+    if path.suffix == ".parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
+    elif path.suffix == ".csv":
+        names = list(columns)
+        data = np.column_stack([columns[k] for k in names])
+        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    else:
+        raise ValueError(f"--out must end in .csv or .parquet, got {out!r}")
+
+
+def run(args) -> int:
+    """Run the simulation and write the table."""
+    p = load_config(args.config, args.set)
+    out = simulate(p, duration=args.duration, dt=args.dt, method=args.method)
+    write_table(out, args.out)
+    print(f"wrote {len(out['t'])} rows x {len(out)} columns to {args.out}")
+    return 0

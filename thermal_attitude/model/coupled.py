@@ -1,0 +1,243 @@
+"""Coupled hub + appendage equations (Eq 8–20) reduced by v = v_qs + Σ q_n φ_n.
+
+Generalised coordinates X = (θ, q_1 … q_N).  Substituting Eq 17 into Eq 8 and
+Eq 11 gives Eq 18–20, M Ẍ + C Ẋ + K X = F(t), with
+
+    M = [[I_sc, bᵀ], [b, M_qq]]         b_n  = ρA∫(R+x)φ_n + m_tip(R+L)φ_n(L)
+                                          M_qq = ρA∫φ_nφ_m + m_tip φ_n(L)φ_m(L)
+    K = diag(0, EI∫φ_n''φ_m'')          C = diag(0, c_n∫φ_n²), c_n = 2ζω_nρA
+    F = G M̈_T + D Ṁ_T + e_0 u
+
+where G = (g, p_1 … p_N), g = [ρA(R L³/3 + L⁴/4) + m_tip(R L² + L³)]/(2EI)
+(the bracket of Eq 16), p_n = [ρA∫x²φ_n + m_tip L²φ_n(L)]/(2EI),
+D = (0, c_n∫x²φ_n/(2EI)), and u is an external (control) torque on the hub.
+
+Damping reading: Eq 7 gives c_damp = 2ζω_nρA; Eq 19 multiplies it by
+∫φ_nφ_m.  The paper states C is diagonal, so C keeps the diagonal terms,
+each with its own ω_n; the same c_n multiplies v̇_qs in the forcing of mode n.
+
+State-space form.  Ṁ_T jumps when the flux steps, so M̈_T carries an impulse.
+It is removed exactly by the momentum-like variable P = M Ẋ − G Ṁ_T, which
+is continuous.  Its first component is the total angular momentum
+
+    H = I_sc θ̇ + ∫ρA(R+x) v̇ dx + m_tip(R+L) v̇(L)      (Eq 5, ∂T/∂θ̇)
+
+so dH/dt = u.  The state is z = (X, P, ΔT) and the held inputs are
+w = (ΔT_target, u), where ΔT_target = ΔT_ss(S) of the current flux.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .beam import CantileverModes
+
+
+@dataclass(frozen=True)
+class Hub:
+    """Rigid hub: mass moment of inertia I_hub (kg m²) and radius R_sc (m)."""
+
+    I_hub: float
+    R_sc: float
+
+
+@dataclass(frozen=True)
+class Appendage:
+    """Cantilevered appendage: L (m), ρA (kg/m), EI (N m²), m_tip (kg), ζ, N modes."""
+
+    L: float
+    rhoA: float
+    EI: float
+    m_tip: float
+    zeta: float
+    N: int
+
+
+def composite_inertia(hub: Hub, app: Appendage) -> float:
+    """I_sc of Eq 9, kg m²."""
+    R, L = hub.R_sc, app.L
+    return hub.I_hub + app.rhoA * ((R + L) ** 3 - R**3) / 3.0 + app.m_tip * (R + L) ** 2
+
+
+def appendage_inertia(hub: Hub, app: Appendage) -> tuple[float, float]:
+    """(I_boom, I_tip) about the hub centre, kg m² (the inertia ratio of Fig 6)."""
+    R, L = hub.R_sc, app.L
+    return app.rhoA * ((R + L) ** 3 - R**3) / 3.0, app.m_tip * (R + L) ** 2
+
+
+def qs_coefficient(hub: Hub, app: Appendage) -> float:
+    """g of θ_qs = g M_T / I_sc (Eq 15–16): the bracket of Eq 16 over 2EI, s² (kg m²/(N m))."""
+    R, L = hub.R_sc, app.L
+    bracket = app.rhoA * (R * L**3 / 3.0 + L**4 / 4.0) + app.m_tip * (R * L**2 + L**3)
+    return bracket / (2.0 * app.EI)
+
+
+def boley_parameter(tau: float, f_fixed_base: float) -> float:
+    """B = √(t_T/t_s) with t_s = 1/f the fundamental period (Eq 21)."""
+    return math.sqrt(tau * f_fixed_base)
+
+
+def dynamic_amplification(B: float) -> float:
+    """v_dynamic/v_static = 1 + 1/√(1+B²) (Eq 22)."""
+    return 1.0 + 1.0 / math.sqrt(1.0 + B * B)
+
+
+@dataclass(frozen=True)
+class CoupledModel:
+    """The N+1 matrices of Eq 20 and the reconstruction of physical outputs.
+
+    Build with :meth:`build`.  ``c_M`` (N m/K) and ``tau`` (s) come from the
+    thermal model; they set M_T = c_M ΔT and τ dΔT/dt = ΔT_target − ΔT.
+    """
+
+    hub: Hub
+    app: Appendage
+    modes: CantileverModes
+    tau: float
+    c_M: float
+    I_sc: float
+    g: float
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    G: np.ndarray
+    D: np.ndarray
+
+    @classmethod
+    def build(cls, hub: Hub, app: Appendage, tau: float, c_M: float) -> "CoupledModel":
+        """Assemble Eq 18–20 for the given hub, appendage and thermal constants."""
+        modes = CantileverModes.solve(app.L, app.rhoA, app.EI, app.m_tip, app.N)
+        R, L, x = hub.R_sc, app.L, modes.x
+        tip = modes.phi_tip
+        I_sc = composite_inertia(hub, app)
+        g = qs_coefficient(hub, app)
+        b = app.rhoA * modes.integral(R + x) + app.m_tip * (R + L) * tip
+        M_qq = app.rhoA * modes.gram() + app.m_tip * np.outer(tip, tip)
+        K_qq = app.EI * modes.gram(derivative=2)
+        c_n = 2.0 * app.zeta * modes.omega * app.rhoA
+        x2phi = modes.integral(x**2)
+        p = (app.rhoA * x2phi + app.m_tip * L**2 * tip) / (2.0 * app.EI)
+        n = app.N + 1
+        M = np.empty((n, n))
+        M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = I_sc, b, b, M_qq
+        C = np.zeros((n, n))
+        C[1:, 1:] = np.diag(c_n * np.diag(modes.gram()))
+        K = np.zeros((n, n))
+        K[1:, 1:] = K_qq
+        G = np.concatenate(([g], p))
+        D = np.concatenate(([0.0], c_n * x2phi / (2.0 * app.EI)))
+        return cls(hub, app, modes, tau, c_M, I_sc, g, M, C, K, G, D)
+
+    @property
+    def n_dof(self) -> int:
+        """N + 1."""
+        return self.app.N + 1
+
+    @property
+    def n_state(self) -> int:
+        """Length of z = (X, P, ΔT)."""
+        return 2 * self.n_dof + 1
+
+    def theta_ss(self, M_Tss: float) -> float:
+        """Steady quasistatic attitude angle, Eq 16, rad."""
+        return self.g * M_Tss / self.I_sc
+
+    def tip_qs(self, M_T: float) -> float:
+        """Quasistatic tip displacement v_qs(L) = −M_T L²/(2EI), Eq 14, m."""
+        return -M_T * self.app.L**2 / (2.0 * self.app.EI)
+
+    @property
+    def f_fixed_base(self) -> float:
+        """Fixed-base fundamental frequency, Hz."""
+        return self.modes.omega[0] / (2.0 * math.pi)
+
+    @property
+    def system_frequencies(self) -> np.ndarray:
+        """Unconstrained hub + appendage frequencies (flexible modes of M, K), Hz."""
+        lam = np.linalg.eigvals(np.linalg.solve(self.M, self.K)).real
+        lam = np.sort(lam)[1:]  # drop the rigid-body zero
+        return np.sqrt(lam) / (2.0 * math.pi)
+
+    @property
+    def f_system(self) -> float:
+        """Fundamental unconstrained frequency, Hz."""
+        return float(self.system_frequencies[0])
+
+    @property
+    def boley(self) -> float:
+        """Boley parameter with the fixed-base period (Eq 21)."""
+        return boley_parameter(self.tau, self.f_fixed_base)
+
+    # --- state-space -------------------------------------------------------
+
+    def state_space(self) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous (A, Bw) with ż = A z + Bw w, z = (X, P, ΔT), w = (ΔT_target, u)."""
+        n = self.n_dof
+        Minv = np.linalg.inv(self.M)
+        # Ṁ_T = (c_M/τ)(ΔT_target − ΔT)
+        kappa = self.c_M / self.tau
+        A = np.zeros((2 * n + 1, 2 * n + 1))
+        Bw = np.zeros((2 * n + 1, 2))
+        MG = Minv @ self.G
+        # Ẋ = M⁻¹P + M⁻¹G Ṁ_T
+        A[:n, n : 2 * n] = Minv
+        A[:n, 2 * n] = -kappa * MG
+        Bw[:n, 0] = kappa * MG
+        # Ṗ = −C Ẋ − K X + D Ṁ_T + e0 u
+        A[n : 2 * n, :n] = -self.K
+        A[n : 2 * n, n : 2 * n] = -self.C @ Minv
+        A[n : 2 * n, 2 * n] = kappa * (self.C @ MG - self.D)
+        Bw[n : 2 * n, 0] = -kappa * (self.C @ MG - self.D)
+        Bw[n, 1] = 1.0
+        # τ ΔṪ = ΔT_target − ΔT
+        A[2 * n, 2 * n] = -1.0 / self.tau
+        Bw[2 * n, 0] = 1.0 / self.tau
+        return A, Bw
+
+    def velocity_jump(self, d_dT_target: float) -> np.ndarray:
+        """ΔẊ from a jump of the held ΔT_target: M ΔẊ = G ΔṀ_T (the impulse of M̈_T)."""
+        return np.linalg.solve(self.M, self.G) * (self.c_M / self.tau) * d_dT_target
+
+    def outputs(self, z: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Physical outputs for states z (..., n_state) and held inputs w (..., 2).
+
+        Returns θ, θ̇ (rad, rad/s), θ_qs (rad), T_TID (N m, Eq 10, the finite
+        part between flux jumps), tip (m, v(L)), ΔT (K), M_T (N m), H (N m s),
+        and q, q_dot.
+        """
+        z = np.asarray(z, dtype=float)
+        w = np.asarray(w, dtype=float)
+        n = self.n_dof
+        X, P, dT = z[..., :n], z[..., n : 2 * n], z[..., 2 * n]
+        dT_target, u = w[..., 0], w[..., 1]
+        M_T = self.c_M * dT
+        M_T_dot = self.c_M * (dT_target - dT) / self.tau
+        M_T_ddot = -M_T_dot / self.tau
+        Minv = np.linalg.inv(self.M)
+        Xd = (P + np.multiply.outer(M_T_dot, self.G)) @ Minv.T
+        F = np.multiply.outer(M_T_ddot, self.G) + np.multiply.outer(M_T_dot, self.D)
+        F[..., 0] += u
+        Xdd = (F - Xd @ self.C.T - X @ self.K.T) @ Minv.T
+        tip = self.tip_qs(M_T) + X[..., 1:] @ self.modes.phi_tip
+        H = self.I_sc * Xd[..., 0] + Xd[..., 1:] @ self.M[0, 1:] - self.g * M_T_dot
+        return {
+            "theta": X[..., 0],
+            "theta_dot": Xd[..., 0],
+            "theta_qs": self.g * M_T / self.I_sc,
+            "T_TID": self.I_sc * Xdd[..., 0] - u,
+            "tip": tip,
+            "dT": dT,
+            "M_T": M_T,
+            "H": H,
+            "q": X[..., 1:],
+            "q_dot": Xd[..., 1:],
+        }
+
+    def shape(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Deflected shape v(x) = v_qs(x) + Σ q_n φ_n(x) (Eq 17) for one state, m."""
+        n = self.n_dof
+        M_T = self.c_M * z[2 * n]
+        return -M_T * np.asarray(x) ** 2 / (2.0 * self.app.EI) + z[1:n] @ self.modes.phi(x)

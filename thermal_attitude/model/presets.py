@@ -1,0 +1,108 @@
+"""The paper's appendages (Table 1 and the Applications section) and builders.
+
+``BOOM`` and ``SOLAR_PANEL`` are parameter sets in the names of
+:mod:`thermal_attitude.params`; ``config/boom.yaml`` and
+``config/solar_panel.yaml`` hold the same values.  Both use the paper's hub,
+I_hub = 1250 kg m² and R_sc = 1.0 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .coupled import Appendage, CoupledModel, Hub
+from .flux import FluxSchedule, OrbitSun
+from .thermal import BoomTubeThermal, GenericThermal, HoneycombPanelThermal
+
+BOOM = {
+    "hub.I_hub": 1250.0,
+    "hub.R_sc": 1.0,
+    "appendage.L": 7.5,
+    "appendage.rhoA": 0.087,
+    "appendage.EI": 84.0,
+    "appendage.m_tip": 1.5,
+    "appendage.zeta": 0.001,
+    "appendage.N_modes": 5,
+    "thermal.model": "boom_tube",
+    "thermal.tau_model": "eq2",
+    "thermal.alpha_cte": 1.69e-5,
+    "thermal.absorptivity": 0.30,
+    "thermal.emissivity": 0.13,
+    "thermal.rho": 8026.0,
+    "thermal.k": 16.6,
+    "thermal.c": 502.0,
+    "thermal.R_tube": 9.53e-3,
+    "thermal.h_wall": 2.03e-4,
+}
+"""Stainless-steel Bi-STEM boom, 7.5 m, R = 9.53 mm, h = 0.203 mm, 1.5 kg tip mass."""
+
+SOLAR_PANEL = {
+    "hub.I_hub": 1250.0,
+    "hub.R_sc": 1.0,
+    "appendage.L": 7.5,
+    "appendage.rhoA": 1.77,
+    "appendage.EI": 817.0,
+    "appendage.m_tip": 0.0,
+    "appendage.zeta": 0.001,
+    "appendage.N_modes": 5,
+    "thermal.model": "honeycomb_panel",
+    "thermal.alpha_cte": 2.3e-5,
+    "thermal.absorptivity": 0.79,
+    "thermal.emissivity": 0.81,
+    "thermal.emissivity_lower": 0.86,
+    "thermal.rho": 36.8,
+    "thermal.k": 1.5,
+    "thermal.c": 921.0,
+    "thermal.t_core": 9.525e-3,
+    "thermal.t_face": 2.54e-4,
+}
+"""Aluminium honeycomb panel, 7.5 m × 1.0 m, 9.525 mm core, 0.254 mm facesheets."""
+
+PRESETS = {"boom": BOOM, "solar_panel": SOLAR_PANEL}
+
+
+def thermal_model(p: dict):
+    """The thermal model selected by ``thermal.model``."""
+    kind = p["thermal.model"]
+    common = dict(rho=p["thermal.rho"], k=p["thermal.k"], c=p["thermal.c"], S0=p["thermal.S0"])
+    if kind == "boom_tube":
+        return BoomTubeThermal(
+            R_tube=p["thermal.R_tube"], h_wall=p["thermal.h_wall"], absorptivity=p["thermal.absorptivity"],
+            emissivity=p["thermal.emissivity"], alpha_cte=p["thermal.alpha_cte"], EI=p["appendage.EI"],
+            tau_model=p["thermal.tau_model"], **common,
+        )
+    if kind == "honeycomb_panel":
+        return HoneycombPanelThermal(
+            t_core=p["thermal.t_core"], t_face=p["thermal.t_face"], absorptivity=p["thermal.absorptivity"],
+            emissivity=p["thermal.emissivity"], emissivity_lower=p["thermal.emissivity_lower"],
+            alpha_cte=p["thermal.alpha_cte"], EI=p["appendage.EI"], **common,
+        )
+    return GenericThermal(dT_ss=p["thermal.dT_ss"], M_Tss=p["thermal.M_Tss"], L_char=p["thermal.L_char"], **common)
+
+
+def coupled_model(p: dict, thermal=None) -> CoupledModel:
+    """Assemble the coupled model (Eq 18–20) for a validated parameter set."""
+    thermal = thermal_model(p) if thermal is None else thermal
+    hub = Hub(I_hub=p["hub.I_hub"], R_sc=p["hub.R_sc"])
+    app = Appendage(
+        L=p["appendage.L"], rhoA=p["appendage.rhoA"], EI=p["appendage.EI"], m_tip=p["appendage.m_tip"],
+        zeta=p["appendage.zeta"], N=p["appendage.N_modes"],
+    )
+    return CoupledModel.build(hub, app, thermal.tau, thermal.c_M)
+
+
+def flux_history(p: dict):
+    """The batch sun-flux history S(t) selected by ``sun.mode`` (a callable of t)."""
+    S0, mode = p["thermal.S0"], p["sun.mode"]
+    if mode == "sunrise":
+        return FluxSchedule.sunrise(S0, p["sun.sunrise_time"])
+    if mode == "eclipses":
+        return FluxSchedule.eclipses(S0, p["sun.events"], p["sun.ramp"])
+    if mode == "dark":
+        return FluxSchedule.constant(0.0)
+    orbit = OrbitSun(p["sun.altitude"], p["sun.beta_deg"], S0, p["sun.start_phase_deg"], p["sun.shadow"])
+    return lambda t: _vectorise(orbit.flux, t)
+
+
+def _vectorise(f, t):
+    return np.vectorize(f, otypes=[float])(np.asarray(t, dtype=float))

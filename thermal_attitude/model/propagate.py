@@ -1,0 +1,141 @@
+"""Time stepping of the coupled model.
+
+:class:`ExactPropagator` discretises ż = A z + Bw w exactly for inputs w held
+over each step (zero-order hold): z_{k+1} = Φ z_k + Γ w_k with
+[Φ Γ; 0 I] = expm([A Bw; 0 0] dt).  Φ and Γ are computed once per model and
+step size, so every step size is stable and a flux step that lands on the
+grid is integrated without error.  :meth:`ExactPropagator.run` propagates
+whole input histories; runs of constant input are evaluated as blocks of
+precomputed matrix powers, which is what makes the batch path fast.
+
+:class:`CentralDifference` is the paper's reference integrator (Applications
+section) applied to Eq 20, with the M̈_T impulse at flux jumps applied as a
+velocity jump.  It is conditionally stable (dt < 2/ω_max).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+from .coupled import CoupledModel
+
+BLOCK = 128
+"""Steps per block of precomputed powers in :meth:`ExactPropagator.run`."""
+
+
+class ExactPropagator:
+    """Zero-order-hold exact discretisation of a :class:`CoupledModel`."""
+
+    def __init__(self, model: CoupledModel, dt: float):
+        if not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
+        self.model = model
+        self.dt = float(dt)
+        A, Bw = model.state_space()
+        n, m = A.shape[0], Bw.shape[1]
+        aug = np.zeros((n + m, n + m))
+        aug[:n, :n], aug[:n, n:] = A, Bw
+        self.Psi = expm(aug * self.dt)
+        self.Psi[n:, :n] = 0.0
+        self.Psi[n:, n:] = np.eye(m)
+        self.Phi, self.Gamma = self.Psi[:n, :n], self.Psi[:n, n:]
+        self._powers: np.ndarray | None = None
+
+    @property
+    def n_state(self) -> int:
+        """Length of the state z."""
+        return self.Phi.shape[0]
+
+    def initial_state(self) -> np.ndarray:
+        """The state at rest with ΔT = 0 (before sunrise)."""
+        return np.zeros(self.n_state)
+
+    def step(self, z: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """One step with inputs w = (ΔT_target, u) held over it."""
+        return self.Phi @ z + self.Gamma @ w
+
+    def _block_powers(self) -> np.ndarray:
+        """Ψ^j for j = 1 … BLOCK, stacked (BLOCK, n+2, n+2)."""
+        if self._powers is None:
+            P = np.empty((BLOCK,) + self.Psi.shape)
+            P[0] = self.Psi
+            for j in range(1, BLOCK):
+                P[j] = self.Psi @ P[j - 1]
+            self._powers = P
+        return self._powers
+
+    def run(self, z0: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """States z_0 … z_K for held inputs W (K, 2); returns (K+1, n_state)."""
+        W = np.asarray(W, dtype=float)
+        K, n = W.shape[0], self.n_state
+        Z = np.empty((K + 1, n))
+        Z[0] = z0
+        changes = np.flatnonzero(np.any(W[1:] != W[:-1], axis=1)) + 1
+        bounds = np.concatenate(([0], changes, [K]))
+        for k0, k1 in zip(bounds[:-1], bounds[1:]):
+            self._run_constant(Z, k0, k1, W[k0])
+        return Z
+
+    def _run_constant(self, Z: np.ndarray, k0: int, k1: int, w: np.ndarray) -> None:
+        """Fill Z[k0+1 … k1] from Z[k0] with input w held (block powers)."""
+        n = self.n_state
+        powers = self._block_powers()
+        zhat = np.concatenate((Z[k0], w))
+        k = k0
+        while k < k1:
+            m = min(BLOCK, k1 - k)
+            block = powers[:m] @ zhat
+            Z[k + 1 : k + 1 + m] = block[:, :n]
+            zhat = block[-1]
+            k += m
+
+
+class CentralDifference:
+    """The paper's central difference method on M Ẍ + C Ẋ + K X = F (Eq 20)."""
+
+    def __init__(self, model: CoupledModel, dt: float):
+        omega_max = float(np.sqrt(np.max(np.linalg.eigvals(np.linalg.solve(model.M, model.K)).real)))
+        if not dt < 2.0 / omega_max:
+            raise ValueError(f"central difference needs dt < 2/omega_max = {2.0 / omega_max:.3g} s, got {dt}")
+        self.model = model
+        self.dt = float(dt)
+
+    def run(self, W: np.ndarray) -> np.ndarray:
+        """States z_0 … z_K (same layout as the exact propagator) for held inputs W (K, 2).
+
+        ΔT is advanced exactly; X by central differences; Ẋ (and so P) by the
+        central difference of X, so z is comparable with the exact states.
+        """
+        mdl, dt = self.model, self.dt
+        W = np.asarray(W, dtype=float)
+        K, n = W.shape[0], mdl.n_dof
+        decay = np.exp(-dt / mdl.tau)
+        kappa = mdl.c_M / mdl.tau
+        lhs = mdl.M / dt**2 + mdl.C / (2.0 * dt)
+        X = np.zeros((K + 2, n))
+        X_back = np.zeros((K + 1, n))  # X_{k-1} as used at step k (after any velocity jump)
+        dT = np.zeros(K + 1)
+        X_prev = np.zeros(n)
+        target_prev = 0.0
+        for k in range(K + 1):
+            target, u = W[min(k, K - 1)]
+            if target != target_prev:  # impulse of M̈_T: velocity jump at t_k
+                X_prev = X_prev - dt * mdl.velocity_jump(target - target_prev)
+                target_prev = target
+            M_T_dot = kappa * (target - dT[k])
+            F = mdl.G * (-M_T_dot / mdl.tau) + mdl.D * M_T_dot
+            F[0] += u
+            rhs = F - (mdl.K - 2.0 * mdl.M / dt**2) @ X[k] - (mdl.M / dt**2 - mdl.C / (2.0 * dt)) @ X_prev
+            X_back[k] = X_prev
+            X_prev = X[k]
+            X[k + 1] = np.linalg.solve(lhs, rhs)
+            if k < K:
+                dT[k + 1] = target + (dT[k] - target) * decay
+        Xd = (X[1:] - X_back) / (2.0 * dt)
+        Z = np.empty((K + 1, 2 * n + 1))
+        Z[:, :n] = X[: K + 1]
+        M_T_dot = kappa * (np.concatenate((W[:, 0], W[-1:, 0])) - dT)
+        Z[:, n : 2 * n] = Xd @ mdl.M.T - np.multiply.outer(M_T_dot, mdl.G)
+        Z[:, 2 * n] = dT
+        return Z

@@ -1,0 +1,192 @@
+"""The parameter schema: one place for names, units, ranges and defaults.
+
+The node declares its ROS parameters from :data:`SCHEMA` (descriptions and
+ranges become ParameterDescriptors); the CLI reads the same YAML files.  Names
+are dotted (``appendage.EI``); YAML files nest them under
+``<node_name>: ros__parameters:`` as ROS 2 expects.  No ROS import here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: default, unit, description and allowed values.
+
+    ``lo``/``hi`` bound numbers (``lo_open`` excludes lo); ``choices`` lists
+    allowed strings.  The type is the default's type (float, int, str, list).
+    """
+
+    default: object
+    unit: str
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    choices: tuple[str, ...] | None = None
+
+    @property
+    def kind(self) -> type:
+        """Python type of the value."""
+        return type(self.default)
+
+    def allowed(self) -> str:
+        """Human-readable allowed range."""
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is list:
+            return "a list of finite numbers"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.lo_open else '['}{lo}, {hi}]"
+
+    def check(self, name: str, value):
+        """Return the value coerced to the parameter's type, or raise ValueError naming it."""
+        kind = self.kind
+        bad = ValueError(f"parameter {name!r}: got {value!r}; allowed: {self.allowed()} {self.unit}".rstrip())
+        if kind is str:
+            if not isinstance(value, str) or (self.choices and value not in self.choices):
+                raise bad
+            return value
+        if kind is list:
+            if not isinstance(value, (list, tuple)):
+                raise bad
+            vals = [_number(v, bad) for v in value]
+            return vals
+        if kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                if not (isinstance(value, float) and value.is_integer()):
+                    raise bad
+            value = int(value)
+        else:
+            value = _number(value, bad)
+        too_low = self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo)
+        too_high = self.hi is not None and value > self.hi
+        if too_low or too_high:
+            raise bad
+        return value
+
+
+def _number(value, bad: ValueError) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise bad
+    value = float(value)
+    if not math.isfinite(value):
+        raise bad
+    return value
+
+
+def _p(default, unit, description, lo=None, hi=None, lo_open=False, choices=None) -> Param:
+    return Param(default, unit, description, lo, hi, lo_open, choices)
+
+
+SCHEMA: dict[str, Param] = {
+    # hub
+    "hub.I_hub": _p(1250.0, "kg m^2", "rigid-hub moment of inertia about B3", 0.0, 1e9, True),
+    "hub.R_sc": _p(1.0, "m", "hub radius (appendage root offset)", 0.0, 1e3),
+    # appendage structure
+    "appendage.L": _p(7.5, "m", "appendage length", 0.0, 1e3, True),
+    "appendage.rhoA": _p(0.087, "kg/m", "mass per unit length rho*A", 0.0, 1e5, True),
+    "appendage.EI": _p(84.0, "N m^2", "bending stiffness", 0.0, 1e12, True),
+    "appendage.m_tip": _p(1.5, "kg", "tip mass (no rotatory inertia)", 0.0, 1e6),
+    "appendage.zeta": _p(0.001, "", "modal damping ratio (c_damp = 2 zeta omega_n rhoA)", 0.0, 1.0),
+    "appendage.N_modes": _p(5, "", "number of fixed-base modes N", 1, 100),
+    # thermal
+    "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic")),
+    "thermal.tau_model": _p("eq2", "", "boom time constant: Eq 2 or Eq 24", choices=("eq2", "tube")),
+    "thermal.S0": _p(1367.0, "W/m^2", "solar flux at full sun", 0.0, 1e5, True),
+    "thermal.alpha_cte": _p(1.69e-5, "1/K", "coefficient of thermal expansion", 0.0, 1e-2, True),
+    "thermal.absorptivity": _p(0.30, "", "solar absorptivity (upper face)", 0.0, 1.0, True),
+    "thermal.emissivity": _p(0.13, "", "emissivity (tube, or upper face)", 0.0, 1.0, True),
+    "thermal.emissivity_lower": _p(0.86, "", "emissivity of the lower face (panel)", 0.0, 1.0, True),
+    "thermal.rho": _p(8026.0, "kg/m^3", "density of the conducting material", 0.0, 1e5, True),
+    "thermal.k": _p(16.6, "W/(m K)", "thermal conductivity", 0.0, 1e4, True),
+    "thermal.c": _p(502.0, "J/(kg K)", "specific heat", 0.0, 1e5, True),
+    "thermal.R_tube": _p(9.53e-3, "m", "boom tube radius", 0.0, 10.0, True),
+    "thermal.h_wall": _p(2.03e-4, "m", "boom wall thickness", 0.0, 1.0, True),
+    "thermal.t_core": _p(9.525e-3, "m", "panel honeycomb core thickness", 0.0, 1.0, True),
+    "thermal.t_face": _p(2.54e-4, "m", "panel facesheet thickness", 0.0, 1.0),
+    "thermal.L_char": _p(0.01, "m", "generic model: characteristic length of Eq 2", 0.0, 10.0, True),
+    "thermal.dT_ss": _p(10.0, "K", "generic model: steady dT at S0", 0.0, 1e4, True),
+    "thermal.M_Tss": _p(1.0, "N m", "generic model: steady M_T at S0", 0.0, 1e7, True),
+    # sun-flux history (batch runs; the node takes flux from its topics)
+    "sun.mode": _p("sunrise", "", "flux history", choices=("sunrise", "eclipses", "orbit", "dark")),
+    "sun.sunrise_time": _p(0.0, "s", "sunrise mode: time of the step 0 -> S0", -1e9, 1e9),
+    "sun.events": _p([0.0], "s", "eclipses mode: alternating sunrise/sunset ramp start times", None, None),
+    "sun.ramp": _p(0.0, "s", "eclipses mode: penumbra ramp duration", 0.0, 1e5),
+    "sun.altitude": _p(500e3, "m", "orbit mode: circular-orbit altitude", 0.0, 1e9, True),
+    "sun.beta_deg": _p(0.0, "deg", "orbit mode: beta angle", -90.0, 90.0),
+    "sun.start_phase_deg": _p(180.0, "deg", "orbit mode: orbit angle from orbit noon at t = 0", -360.0, 360.0),
+    "sun.shadow": _p("conical", "", "orbit mode: shadow model", choices=("cylindrical", "conical")),
+    # integration
+    "sim.dt": _p(0.01, "s", "physics step (exact propagator: any size is stable)", 0.0, 100.0, True),
+    "sim.duration": _p(600.0, "s", "batch run duration", 0.0, 1e9, True),
+}
+
+
+def validate(values: dict, base: dict | None = None) -> dict:
+    """Complete and check a parameter set.
+
+    Unknown names are rejected (typos must not be silently ignored).  Missing
+    names take their value from ``base`` or the schema default.  Raises
+    ValueError naming the parameter and its allowed range.
+    """
+    unknown = sorted(set(values) - set(SCHEMA))
+    if unknown:
+        raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+    out = {k: p.default for k, p in SCHEMA.items()} if base is None else dict(base)
+    for name, value in values.items():
+        out[name] = SCHEMA[name].check(name, value)
+    return out
+
+
+def flatten(tree: dict, prefix: str = "") -> dict:
+    """Nested mapping → dotted names."""
+    flat = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_yaml(path: str | Path) -> tuple[str, dict]:
+    """Read a ``node_name: ros__parameters:`` file → (node_name, validated parameters).
+
+    Every failure (missing file, broken YAML, wrong layout, bad value) is a
+    ValueError with one clear line.
+    """
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read parameter file ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ValueError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(doc, dict) or len(doc) != 1:
+        raise ValueError(f"{path}: expected one top-level key '<node_name>: ros__parameters:'")
+    (node_name, body), = doc.items()
+    if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(body["ros__parameters"], dict):
+        raise ValueError(f"{path}: expected '{node_name}: ros__parameters:' with a mapping under it")
+    try:
+        return str(node_name), validate(flatten(body["ros__parameters"]))
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``key=value`` (value parsed as YAML) → (key, value)."""
+    if "=" not in text:
+        raise ValueError(f"--set expects key=value, got {text!r}")
+    key, raw = text.split("=", 1)
+    return key.strip(), yaml.safe_load(raw)
