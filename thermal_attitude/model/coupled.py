@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -85,6 +86,10 @@ def dynamic_amplification(B: float) -> float:
     return 1.0 + 1.0 / math.sqrt(1.0 + B * B)
 
 
+SCALAR_OUTPUTS = ("theta", "theta_dot", "theta_qs", "T_TID", "tip", "dT", "M_T", "H")
+"""Names of the scalar outputs, in the row order of :attr:`CoupledModel.output_map`."""
+
+
 @dataclass(frozen=True)
 class CoupledModel:
     """The N+1 matrices of Eq 20 and the reconstruction of physical outputs.
@@ -131,6 +136,11 @@ class CoupledModel:
         D = np.concatenate(([0.0], c_n * x2phi / (2.0 * app.EI)))
         return cls(hub, app, modes, tau, c_M, I_sc, g, M, C, K, G, D)
 
+    @cached_property
+    def M_inv(self) -> np.ndarray:
+        """M⁻¹ (M is symmetric positive definite)."""
+        return np.linalg.inv(self.M)
+
     @property
     def n_dof(self) -> int:
         """N + 1."""
@@ -176,7 +186,7 @@ class CoupledModel:
     def state_space(self) -> tuple[np.ndarray, np.ndarray]:
         """Continuous (A, Bw) with ż = A z + Bw w, z = (X, P, ΔT), w = (ΔT_target, u)."""
         n = self.n_dof
-        Minv = np.linalg.inv(self.M)
+        Minv = self.M_inv
         # Ṁ_T = (c_M/τ)(ΔT_target − ΔT)
         kappa = self.c_M / self.tau
         A = np.zeros((2 * n + 1, 2 * n + 1))
@@ -216,7 +226,7 @@ class CoupledModel:
         M_T = self.c_M * dT
         M_T_dot = self.c_M * (dT_target - dT) / self.tau
         M_T_ddot = -M_T_dot / self.tau
-        Minv = np.linalg.inv(self.M)
+        Minv = self.M_inv
         Xd = (P + np.multiply.outer(M_T_dot, self.G)) @ Minv.T
         F = np.multiply.outer(M_T_ddot, self.G) + np.multiply.outer(M_T_dot, self.D)
         F[..., 0] += u
@@ -235,6 +245,14 @@ class CoupledModel:
             "q": X[..., 1:],
             "q_dot": Xd[..., 1:],
         }
+
+    @cached_property
+    def output_map(self) -> np.ndarray:
+        """Matrix Y with (SCALAR_OUTPUTS) = Y @ (z, w); the outputs are linear in state and inputs."""
+        n = self.n_state
+        basis = np.eye(n + 2)
+        out = self.outputs(basis[:, :n], basis[:, n:])
+        return np.array([out[name] for name in SCALAR_OUTPUTS])
 
     def shape(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Deflected shape v(x) = v_qs(x) + Σ q_n φ_n(x) (Eq 17) for one state, m."""

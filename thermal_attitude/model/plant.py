@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .coupled import SCALAR_OUTPUTS
 from .presets import coupled_model, thermal_model
 from .propagate import ExactPropagator
 
@@ -62,7 +63,8 @@ class Plant:
 
     def outputs(self) -> dict[str, float]:
         """Scalar outputs at the current time (see :meth:`CoupledModel.outputs`), plus t and S."""
-        out = {k: float(v) for k, v in self.model.outputs(self.z, self._w).items() if np.ndim(v) == 0}
+        y = self.model.output_map @ np.concatenate((self.z, self._w))
+        out = dict(zip(SCALAR_OUTPUTS, y.tolist()))
         out["t"] = self.t
         out["S"] = self.S
         out["u"] = self.u
