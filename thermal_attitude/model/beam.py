@@ -103,7 +103,7 @@ class CantileverModes:
     w: np.ndarray
 
     @classmethod
-    def solve(cls, L: float, rhoA: float, EI: float, m_tip: float, N: int) -> "CantileverModes":
+    def solve(cls, L: float, rhoA: float, EI: float, m_tip: float, N: int) -> CantileverModes:
         """Solve the eigenproblem for the first N modes."""
         lam = eigenvalues(m_tip / (rhoA * L), N)
         omega = lam**2 * math.sqrt(EI / (rhoA * L**4))

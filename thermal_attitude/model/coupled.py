@@ -112,7 +112,7 @@ class CoupledModel:
     D: np.ndarray
 
     @classmethod
-    def build(cls, hub: Hub, app: Appendage, tau: float, c_M: float) -> "CoupledModel":
+    def build(cls, hub: Hub, app: Appendage, tau: float, c_M: float) -> CoupledModel:
         """Assemble Eq 18–20 for the given hub, appendage and thermal constants."""
         modes = CantileverModes.solve(app.L, app.rhoA, app.EI, app.m_tip, app.N)
         R, L, x = hub.R_sc, app.L, modes.x

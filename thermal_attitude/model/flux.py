@@ -53,17 +53,17 @@ class FluxSchedule:
         self.t, self.s = t, s
 
     @classmethod
-    def constant(cls, S: float) -> "FluxSchedule":
+    def constant(cls, S: float) -> FluxSchedule:
         """Constant flux S."""
         return cls([0.0], [S])
 
     @classmethod
-    def sunrise(cls, S0: float, t_on: float = 0.0) -> "FluxSchedule":
+    def sunrise(cls, S0: float, t_on: float = 0.0) -> FluxSchedule:
         """The paper's step: S = 0 for t < t_on, S = S0 after (eclipse exit)."""
         return cls([t_on, t_on], [0.0, S0])
 
     @classmethod
-    def eclipses(cls, S0: float, events, ramp: float = 0.0, start_lit: bool = False) -> "FluxSchedule":
+    def eclipses(cls, S0: float, events, ramp: float = 0.0, start_lit: bool = False) -> FluxSchedule:
         """Alternating sunrise/sunset at the event times, each a linear ramp of ``ramp`` s.
 
         ``events`` are the ramp start times; with ``start_lit`` the first one is a sunset.

@@ -64,7 +64,7 @@ class Plant:
     def outputs(self) -> dict[str, float]:
         """Scalar outputs at the current time (see :meth:`CoupledModel.outputs`), plus t and S."""
         y = self.model.output_map @ np.concatenate((self.z, self._w))
-        out = dict(zip(SCALAR_OUTPUTS, y.tolist()))
+        out = dict(zip(SCALAR_OUTPUTS, y.tolist(), strict=True))
         out["t"] = self.t
         out["S"] = self.S
         out["u"] = self.u

@@ -15,6 +15,8 @@ velocity jump.  It is conditionally stable (dt < 2/ω_max).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.linalg import expm
 
@@ -73,7 +75,7 @@ class ExactPropagator:
         Z[0] = z0
         changes = np.flatnonzero(np.any(W[1:] != W[:-1], axis=1)) + 1
         bounds = np.concatenate(([0], changes, [K]))
-        for k0, k1 in zip(bounds[:-1], bounds[1:]):
+        for k0, k1 in itertools.pairwise(bounds):
             self._run_constant(Z, k0, k1, W[k0])
         return Z
 
