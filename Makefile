@@ -1,0 +1,35 @@
+# Two commands for a new user (README "Quick start"):  make run   and   make test
+# Both create .venv first if needed; the second time the venv step is a stamp-file check (no pip call).
+
+PYTHON  ?= python3.11
+VENV    := .venv
+BIN     := $(VENV)/bin
+# The stamp's name carries a hash of everything the venv is built from: edit one and the venv is refreshed.
+VENV_HASH := $(shell cat requirements.txt setup.py setup.cfg | sha256sum | cut -c1-16)
+STAMP   := $(VENV)/.installed-$(VENV_HASH)
+LINT_PATHS := $(wildcard thermal_attitude test bench docs)
+
+.PHONY: venv run test lint
+.DEFAULT_GOAL := run
+
+venv: $(STAMP)
+
+$(STAMP):
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11) and "thermal_attitude needs Python 3.11, got " + sys.version.split()[0])'
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet -U pip
+	$(BIN)/python -m pip install --quiet -r requirements.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	rm -f $(VENV)/.installed-*
+	touch $@
+
+# The main job: the boom preset, a sunrise at t = 0, 600 s of sim time; prints a summary and where the outputs are.
+run: $(STAMP)
+	$(BIN)/python -m thermal_attitude.demo
+
+# Lint, then the whole test suite.
+test: lint
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check $(LINT_PATHS)

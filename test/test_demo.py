@@ -1,0 +1,74 @@
+"""The main job (`make run`): its numbers against closed forms and the CSV it writes read back independently."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+import procs
+from thermal_attitude import demo
+from thermal_attitude import params as P
+from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
+from thermal_attitude.model.simulate import simulate
+
+
+def eq16_by_hand(p: dict, M_Tss: float) -> float:
+    """Eq 16 written out from the paper, with I_sc from Eq 9: θ_ss in rad."""
+    R, L, rhoA, EI, m_tip = (p["hub.R_sc"], p["appendage.L"], p["appendage.rhoA"], p["appendage.EI"],
+                             p["appendage.m_tip"])
+    I_sc = p["hub.I_hub"] + rhoA * ((R + L) ** 3 - R**3) / 3.0 + m_tip * (R + L) ** 2
+    return M_Tss / (2.0 * EI * I_sc) * (rhoA * (R * L**3 / 3.0 + L**4 / 4.0) + m_tip * (R * L**2 + L**3))
+
+
+@pytest.mark.parametrize("preset", [BOOM, SOLAR_PANEL], ids=["boom", "solar_panel"])
+def test_summary_matches_eq16_and_the_eigenfrequency(preset):
+    p = P.validate({"sim.duration": 600.0}, base=P.validate(preset))
+    s = demo.summarize(p, simulate(p))
+    thermal = thermal_model(p)
+    assert s.theta_ss_eq16 == pytest.approx(eq16_by_hand(p, thermal.c_M * thermal.dT_steady(p["thermal.S0"])),
+                                            rel=1e-12)
+    assert s.theta_ss_run == pytest.approx(s.theta_ss_eq16, rel=1e-3)
+    assert s.f_jitter_run == pytest.approx(s.f_system, rel=1e-4)
+    assert 0.0 < s.jitter_pp < s.theta_ss_eq16
+
+
+def test_upward_crossings_of_a_sine_are_its_period_starts():
+    t = np.linspace(0.0, 10.0, 10_001)
+    crossings = demo.upward_crossings(t, np.sin(2.0 * math.pi * 0.7 * t - 0.3))
+    expected = (0.3 / (2.0 * math.pi) + np.arange(7)) / 0.7
+    np.testing.assert_allclose(crossings, expected, atol=1e-6)
+
+
+def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, tmp_path):
+    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.demo", "--out-dir", str(tmp_path)], env=ros_env,
+                            cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    csv = tmp_path / "boom_run.csv"
+    assert str(csv) in result.stdout
+    table = np.genfromtxt(csv, delimiter=",", names=True)
+    assert table.shape == (60_001,)
+    assert table["t"][-1] == pytest.approx(600.0)
+    assert {"theta", "theta_qs", "tip", "M_T", "H"} <= set(table.dtype.names)
+    numbers = {name: float(re.search(rf"{name}\s+(-?[0-9.]+)", result.stdout).group(1))
+               for name in ("theta_ss", "jitter", "frequency")}
+    jitter = np.degrees(table["theta"] - table["theta_qs"])
+    assert numbers["jitter"] == pytest.approx(jitter.max() - jitter.min(), abs=1e-4)
+    settled = table["t"] > 300.0
+    assert numbers["theta_ss"] == pytest.approx(np.degrees(table["theta"][settled]).mean(), abs=2e-3)
+    assert numbers["frequency"] == pytest.approx(0.1003, abs=1e-4)  # f_system of the boom preset
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--duration", "100"], "run too short"),
+    (["--dt", "-1"], "'sim.dt'"),
+])
+def test_bad_arguments_are_one_clear_line(ros_env, tmp_path, args, message):
+    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.demo", "--out-dir", str(tmp_path), *args],
+                            env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr

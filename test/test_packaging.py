@@ -1,0 +1,133 @@
+"""The ament_python packaging: a real `colcon build` into a temporary directory and the installed layout.
+
+The ros2 CLI is not installable here, so `ros2 run thermal_attitude <exe>` is reproduced the way ros2run
+resolves it: source the colcon-generated ``install/setup.bash``, ask the ament index for the package
+prefix, run ``<prefix>/lib/thermal_attitude/<exe>``.
+"""
+
+from __future__ import annotations
+
+import configparser
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from procs import REPO_ROOT
+
+pytestmark = pytest.mark.slow
+
+PACKAGE = "thermal_attitude"
+EXECUTABLES = ("thermal-attitude", "plant", "sun_source", "pd_controller", "replay")
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "thermal_attitude", "config", "launch")
+
+
+def _build_env(tmp: Path) -> dict[str, str]:
+    """colcon's environment: the venv on AMENT_PREFIX_PATH (message packages), no repo on PYTHONPATH."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "COLCON_PREFIX_PATH")}
+    env["AMENT_PREFIX_PATH"] = sys.prefix
+    env["COLCON_HOME"] = str(tmp / "colcon_home")
+    return env
+
+
+@pytest.fixture(scope="module")
+def colcon_build(tmp_path_factory) -> tuple[Path, dict[str, str], str]:
+    """Copy the package sources to a temporary workspace, `colcon build` it; returns (install base, env, output)."""
+    ws = tmp_path_factory.mktemp("colcon_ws")
+    src = ws / "src" / PACKAGE
+    src.mkdir(parents=True)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info")
+    for name in SOURCES:
+        path = REPO_ROOT / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=ignore)
+        elif path.exists():
+            shutil.copy2(path, src / name)
+    env = _build_env(ws)
+    colcon = Path(sys.executable).parent / "colcon"
+    cmd = [str(colcon), "--log-base", str(ws / "log"), "build", "--base-paths", str(ws / "src"),
+           "--build-base", str(ws / "build"), "--install-base", str(ws / "install"),
+           "--event-handlers", "console_direct+"]
+    result = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, f"colcon build failed:\n{result.stdout}\n{result.stderr}"
+    return ws / "install", env, result.stdout + result.stderr
+
+
+@pytest.fixture(scope="module")
+def colcon_install(colcon_build) -> tuple[Path, dict[str, str]]:
+    """(install base, env) of the colcon build."""
+    return colcon_build[:2]
+
+
+def _sourced(install: Path, env: dict[str, str], command: str) -> subprocess.CompletedProcess:
+    """Run a bash command after sourcing the workspace's setup.bash, as a ROS user would."""
+    script = f'source "{install}/setup.bash" && {command}'
+    return subprocess.run(["bash", "-c", script], cwd=install.parent, env=env, capture_output=True, text=True,
+                          timeout=120)
+
+
+def _ros2_run(install: Path, env: dict[str, str], exe: str, *args: str) -> subprocess.CompletedProcess:
+    """What `ros2 run thermal_attitude <exe> <args>` does: ament-index prefix, then lib/<package>/<exe>."""
+    locate = (f'prefix=$("{sys.executable}" -c "from ament_index_python.packages import get_package_prefix; '
+              f'print(get_package_prefix(\'{PACKAGE}\'))") && exec "$prefix/lib/{PACKAGE}/{exe}"')
+    return _sourced(install, env, " ".join([locate, *args]))
+
+
+def test_executables_are_installed_under_lib_package(colcon_install):
+    install, _ = colcon_install
+    lib = install / PACKAGE / "lib" / PACKAGE
+    for exe in EXECUTABLES:
+        path = lib / exe
+        assert path.is_file(), f"{path} missing; lib/{PACKAGE} holds {sorted(p.name for p in lib.glob('*'))}"
+        assert os.access(path, os.X_OK), f"{path} is not executable"
+
+
+def test_plant_script_points_at_plant_node_main(colcon_install):
+    install, _ = colcon_install
+    entry_points = configparser.ConfigParser()
+    found = list((install / PACKAGE / "lib").glob(f"python3.11/site-packages/{PACKAGE}-*/entry_points.txt"))
+    assert len(found) == 1, f"expected one installed entry_points.txt, found {found}"
+    entry_points.read(found[0])
+    assert entry_points["console_scripts"]["plant"] == "thermal_attitude.nodes.plant_node:main"
+    shebang = (install / PACKAGE / "lib" / PACKAGE / "plant").read_text().splitlines()[0]
+    assert shebang.startswith("#!") and Path(shebang[2:]).parent == Path(sys.executable).parent, shebang
+
+
+def test_ros2_run_thermal_attitude_help_uses_the_install_tree(colcon_install):
+    install, env = colcon_install
+    result = _ros2_run(install, env, "thermal-attitude", "--help")
+    assert result.returncode == 0, result.stderr
+    assert "usage: thermal-attitude" in result.stdout
+    assert "simulate" in result.stdout
+    where = _sourced(install, env, f'"{sys.executable}" -c "import {PACKAGE}; print({PACKAGE}.__file__)"')
+    assert where.returncode == 0, where.stderr
+    assert Path(where.stdout.strip()).is_relative_to(install), where.stdout
+
+
+def test_setup_py_installs_marker_and_manifest_itself(colcon_build):
+    # colcon-ros adds both implicitly, with a warning, when setup.py's data_files lack them
+    output = colcon_build[2]
+    assert "doesn't explicitly" not in output, output
+
+
+def test_ament_resource_index_marker_is_installed(colcon_install):
+    install, env = colcon_install
+    marker = install / PACKAGE / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE
+    assert marker.is_file()
+    result = _sourced(install, env, f'"{sys.executable}" -c "from ament_index_python.packages import '
+                      f'get_package_share_directory as d; print(d(\'{PACKAGE}\'))"')
+    assert result.returncode == 0, result.stderr
+    assert Path(result.stdout.strip()) == install / PACKAGE / "share" / PACKAGE
+
+
+def test_package_xml_and_parameter_files_are_installed(colcon_install):
+    install, _ = colcon_install
+    share = install / PACKAGE / "share" / PACKAGE
+    assert (share / "package.xml").read_bytes() == (REPO_ROOT / "package.xml").read_bytes()
+    configs = sorted(p.name for p in (REPO_ROOT / "config").glob("*.yaml"))
+    assert "boom.yaml" in configs
+    for name in configs:
+        assert (share / "config" / name).read_bytes() == (REPO_ROOT / "config" / name).read_bytes(), name
