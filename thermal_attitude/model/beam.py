@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
@@ -52,6 +53,12 @@ def eigenvalues(mu: float, N: int) -> np.ndarray:
             roots.append(brentq(frequency_function, a, b, args=(mu,), xtol=1e-15, rtol=1e-15))
         a, fa = b, fb
     return np.array(roots[:N])
+
+
+@lru_cache(maxsize=32)
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss–Legendre nodes and weights on [−1, 1] (cached: they depend on n only)."""
+    return np.polynomial.legendre.leggauss(n)
 
 
 def _shape_terms(lam: float, xi: np.ndarray):
@@ -108,7 +115,7 @@ class CantileverModes:
         lam = eigenvalues(m_tip / (rhoA * L), N)
         omega = lam**2 * math.sqrt(EI / (rhoA * L**4))
         n_quad = 64 + 4 * int(math.ceil(lam[-1]))
-        g, gw = np.polynomial.legendre.leggauss(n_quad)
+        g, gw = _gauss_legendre(n_quad)
         x = 0.5 * L * (g + 1.0)
         w = 0.5 * L * gw
         raw = np.array([shape_derivatives(lk, x / L)[0] for lk in lam])

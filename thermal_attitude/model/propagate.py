@@ -22,8 +22,8 @@ from scipy.linalg import expm
 
 from .coupled import CoupledModel
 
-BLOCK = 128
-"""Steps per block of precomputed powers in :meth:`ExactPropagator.run`."""
+BLOCK_ENTRIES = 120_000
+"""Size budget (matrix entries) of the precomputed powers used by :meth:`ExactPropagator.run`."""
 
 
 class ExactPropagator:
@@ -58,13 +58,15 @@ class ExactPropagator:
         return self.Phi @ z + self.Gamma @ w
 
     def _block_powers(self) -> np.ndarray:
-        """Ψ^j for j = 1 … BLOCK, stacked (BLOCK, n+2, n+2)."""
+        """Ψ^j for j = 1 … b, stacked as one (b·(n+2), n+2) matrix; b from BLOCK_ENTRIES, 16 … 512."""
         if self._powers is None:
-            P = np.empty((BLOCK,) + self.Psi.shape)
+            size = self.Psi.shape[0]
+            b = int(np.clip(BLOCK_ENTRIES // size**2, 16, 512))
+            P = np.empty((b, size, size))
             P[0] = self.Psi
-            for j in range(1, BLOCK):
+            for j in range(1, b):
                 P[j] = self.Psi @ P[j - 1]
-            self._powers = P
+            self._powers = P.reshape(b * size, size)
         return self._powers
 
     def run(self, z0: np.ndarray, W: np.ndarray) -> np.ndarray:
@@ -83,11 +85,13 @@ class ExactPropagator:
         """Fill Z[k0+1 … k1] from Z[k0] with input w held (block powers)."""
         n = self.n_state
         powers = self._block_powers()
+        size = n + w.size
+        b = powers.shape[0] // size
         zhat = np.concatenate((Z[k0], w))
         k = k0
         while k < k1:
-            m = min(BLOCK, k1 - k)
-            block = powers[:m] @ zhat
+            m = min(b, k1 - k)
+            block = (powers[: m * size] @ zhat).reshape(m, size)
             Z[k + 1 : k + 1 + m] = block[:, :n]
             zhat = block[-1]
             k += m
@@ -103,11 +107,21 @@ class CentralDifference:
         self.model = model
         self.dt = float(dt)
 
+    def _force(self, M_T_dot: float, u: float) -> np.ndarray:
+        """F = G M̈_T + D Ṁ_T + e0 u of Eq 20, with M̈_T = −Ṁ_T/τ between flux jumps."""
+        F = self.model.G * (-M_T_dot / self.model.tau) + self.model.D * M_T_dot
+        F[0] += u
+        return F
+
     def run(self, W: np.ndarray) -> np.ndarray:
         """States z_0 … z_K (same layout as the exact propagator) for held inputs W (K, 2).
 
         ΔT is advanced exactly; X by central differences; Ẋ (and so P) by the
         central difference of X, so z is comparable with the exact states.
+        Where a held input jumps at t_k, the force at t_k is the mean of its
+        one-sided limits (the midpoint rule over the step around t_k); sampling
+        the right limit instead would make the method first order and break
+        the conservation of H by O(dt).
         """
         mdl, dt = self.model, self.dt
         W = np.asarray(W, dtype=float)
@@ -119,15 +133,21 @@ class CentralDifference:
         X_back = np.zeros((K + 1, n))  # X_{k-1} as used at step k (after any velocity jump)
         dT = np.zeros(K + 1)
         X_prev = np.zeros(n)
-        target_prev = 0.0
+        target_prev, u_prev = 0.0, 0.0
+        F_right = {}  # right-limit forces at the steps where an input jumps
         for k in range(K + 1):
             target, u = W[min(k, K - 1)]
+            M_T_dot = kappa * (target - dT[k])
             if target != target_prev:  # impulse of M̈_T: velocity jump at t_k
                 X_prev = X_prev - dt * mdl.velocity_jump(target - target_prev)
+                # the finite force jumps at t_k too: sample it as the mean of its one-sided limits
+                F_right[k] = self._force(M_T_dot, u)
+                M_T_dot = 0.5 * (M_T_dot + kappa * (target_prev - dT[k]))
                 target_prev = target
-            M_T_dot = kappa * (target - dT[k])
-            F = mdl.G * (-M_T_dot / mdl.tau) + mdl.D * M_T_dot
-            F[0] += u
+            elif u != u_prev:
+                F_right[k] = self._force(M_T_dot, u)
+            F = self._force(M_T_dot, 0.5 * (u + u_prev))  # held torque: mean of the one-sided limits at t_k
+            u_prev = u
             rhs = F - (mdl.K - 2.0 * mdl.M / dt**2) @ X[k] - (mdl.M / dt**2 - mdl.C / (2.0 * dt)) @ X_prev
             X_back[k] = X_prev
             X_prev = X[k]
@@ -135,6 +155,10 @@ class CentralDifference:
             if k < K:
                 dT[k + 1] = target + (dT[k] - target) * decay
         Xd = (X[1:] - X_back) / (2.0 * dt)
+        Minv = np.linalg.inv(mdl.M)
+        for k, F_k in F_right.items():  # Ẋ is discontinuous there: report the right limit, to O(dt²)
+            v_half = (X[k + 1] - X[k]) / dt
+            Xd[k] = v_half - 0.5 * dt * Minv @ (F_k - mdl.C @ v_half - mdl.K @ X[k])
         Z = np.empty((K + 1, 2 * n + 1))
         Z[:, :n] = X[: K + 1]
         M_T_dot = kappa * (np.concatenate((W[:, 0], W[-1:, 0])) - dT)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .coupled import SCALAR_OUTPUTS
 from .presets import coupled_model, flux_history, thermal_model
 from .propagate import CentralDifference, ExactPropagator
 
@@ -45,7 +46,7 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     else:
         raise ValueError(f"method must be 'exact' or 'central_difference', got {method!r}")
     out = {"t": t, "S": S, "u": u}
-    out.update({k: v for k, v in model.outputs(Z, W).items() if v.ndim == 1})
+    out.update(zip(SCALAR_OUTPUTS, model.output_map @ np.hstack((Z, W)).T, strict=True))
     for frac in SHAPE_FRACTIONS:
         out[f"v_{frac:g}L"] = Z[:, 1 : model.n_dof] @ model.modes.phi([frac * model.app.L])[:, 0] - (
             out["M_T"] * (frac * model.app.L) ** 2 / (2.0 * model.app.EI)
