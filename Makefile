@@ -29,7 +29,7 @@ run: $(STAMP)
 
 # Lint, then the whole test suite.
 test: lint
-	$(BIN)/python -m pytest -q
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINT_PATHS)

@@ -29,6 +29,7 @@ w = (ΔT_target, u), where ΔT_target = ΔT_ss(S) of the current flux.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,12 +38,24 @@ import numpy as np
 from .beam import CantileverModes
 
 
+def _require(name: str, value, unit: str, positive: bool = True) -> None:
+    """Raise ValueError naming the parameter unless value is finite and > 0 (or ≥ 0)."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or (value <= 0.0 if positive else value < 0.0):
+        bound = "> 0" if positive else ">= 0"
+        raise ValueError(f"parameter {name!r}: got {value!r}; must be finite and {bound} {unit}".rstrip())
+
+
 @dataclass(frozen=True)
 class Hub:
     """Rigid hub: mass moment of inertia I_hub (kg m²) and radius R_sc (m)."""
 
     I_hub: float
     R_sc: float
+
+    def __post_init__(self):
+        _require("hub.I_hub", self.I_hub, "kg m^2")
+        _require("hub.R_sc", self.R_sc, "m", positive=False)
 
 
 @dataclass(frozen=True)
@@ -55,6 +68,15 @@ class Appendage:
     m_tip: float
     zeta: float
     N: int
+
+    def __post_init__(self):
+        _require("appendage.L", self.L, "m")
+        _require("appendage.rhoA", self.rhoA, "kg/m")
+        _require("appendage.EI", self.EI, "N m^2")
+        _require("appendage.m_tip", self.m_tip, "kg", positive=False)
+        _require("appendage.zeta", self.zeta, "", positive=False)
+        if isinstance(self.N, bool) or not isinstance(self.N, numbers.Integral) or self.N < 1:
+            raise ValueError(f"parameter 'appendage.N_modes': got {self.N!r}; must be an integer >= 1")
 
 
 def composite_inertia(hub: Hub, app: Appendage) -> float:
@@ -114,6 +136,8 @@ class CoupledModel:
     @classmethod
     def build(cls, hub: Hub, app: Appendage, tau: float, c_M: float) -> CoupledModel:
         """Assemble Eq 18–20 for the given hub, appendage and thermal constants."""
+        _require("tau", tau, "s")
+        _require("c_M", c_M, "N m/K", positive=False)
         modes = CantileverModes.solve(app.L, app.rhoA, app.EI, app.m_tip, app.N)
         R, L, x = hub.R_sc, app.L, modes.x
         tip = modes.phi_tip
