@@ -42,3 +42,29 @@ plant:
     sim:
       dt: 0.01
       duration: 600.0
+    node:
+      publish_rate: 50.0
+      real_time_factor: 1.0
+      publish_clock: auto
+      max_lag: 0.0
+      autostart: true
+      lockstep: false
+      lockstep_timeout: 1.0
+      stop_time: 0.0
+      frame_id: body
+      reference_frame_id: inertial
+      max_flux: 20000.0
+      max_torque: 1000.0
+      telemetry_reliability: best_effort
+      telemetry_depth: 5
+      diagnostics_period: 1.0
+    log:
+      mcap_path: ''
+      compression: zstd
+    rerun:
+      mode: 'off'
+      url: ''
+      path: ''
+      grpc_port: 9876
+      web_port: 9090
+      bind: 127.0.0.1

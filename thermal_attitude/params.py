@@ -40,6 +40,10 @@ class Param:
         """Human-readable allowed range."""
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is bool:
+            return "true or false"
+        if self.kind is str:
+            return "a string"
         if self.kind is list:
             return "a list of finite numbers"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
@@ -52,6 +56,10 @@ class Param:
         bad = ValueError(f"parameter {name!r}: got {value!r}; allowed: {self.allowed()} {self.unit}".rstrip())
         if kind is str:
             if not isinstance(value, str) or (self.choices and value not in self.choices):
+                raise bad
+            return value
+        if kind is bool:
+            if not isinstance(value, bool):
                 raise bad
             return value
         if kind is list:
@@ -127,22 +135,53 @@ SCHEMA: dict[str, Param] = {
     # integration
     "sim.dt": _p(0.01, "s", "physics step (exact propagator: any size is stable)", 0.0, 100.0, True),
     "sim.duration": _p(600.0, "s", "batch run duration", 0.0, 1e9, True),
+    # ROS node (thermal_attitude.nodes.plant_node); batch runs ignore these
+    "node.publish_rate": _p(50.0, "Hz", "telemetry rate; 1/(rate dt) must be a whole number of steps", 0.0, 1e4, True),
+    "node.real_time_factor": _p(1.0, "", "sim seconds per wall second; 1 = real time, 0 = unlimited", 0.0, 1e6),
+    "node.publish_clock": _p("auto", "", "publish /clock: 'auto' = unless real_time_factor is 1",
+                             choices=("auto", "always", "never")),
+    "node.max_lag": _p(0.0, "s", "wall-clock lag after which pacing restarts from now (0 = always catch up)",
+                       0.0, 3600.0),
+    "node.autostart": _p(True, "", "step from start-up; false = wait for ~/run"),
+    "node.lockstep": _p(False, "", "after each sample, wait for the control_torque stamped with it"),
+    "node.lockstep_timeout": _p(1.0, "s", "lockstep: wall time to wait before stepping on without it",
+                                0.0, 3600.0, True),
+    "node.stop_time": _p(0.0, "s", "sim time at which stepping holds (0 = run for ever)", 0.0, 1e9),
+    "node.frame_id": _p("body", "", "body frame B (B1 along the undeformed appendage, rotation about B3)"),
+    "node.reference_frame_id": _p("inertial", "", "inertial frame N the attitude is given in"),
+    "node.max_flux": _p(2e4, "W/m^2", "largest accepted sun_flux input", 0.0, 1e6, True),
+    "node.max_torque": _p(1e3, "N m", "largest accepted control torque component", 0.0, 1e9, True),
+    "node.telemetry_reliability": _p("best_effort", "", "telemetry QoS reliability (start-up only)",
+                                     choices=("best_effort", "reliable")),
+    "node.telemetry_depth": _p(5, "", "telemetry QoS history depth (start-up only)", 1, 100000),
+    "node.diagnostics_period": _p(1.0, "s", "wall-clock period of /diagnostics", 0.0, 3600.0, True),
+    # logging and visualisation (start-up only)
+    "log.mcap_path": _p("", "", "MCAP file the plant records its topics to ('' = off)"),
+    "log.compression": _p("zstd", "", "MCAP chunk compression", choices=("zstd", "lz4", "none")),
+    "rerun.mode": _p("off", "", "Rerun mirror", choices=("off", "spawn", "connect", "serve", "save")),
+    "rerun.url": _p("", "", "connect mode: gRPC URL of a running viewer ('' = Rerun's default)"),
+    "rerun.path": _p("", "", "save mode: .rrd output path"),
+    "rerun.grpc_port": _p(9876, "", "serve mode: gRPC port", 1, 65535),
+    "rerun.web_port": _p(9090, "", "serve mode: web viewer port", 1, 65535),
+    "rerun.bind": _p("127.0.0.1", "", "serve mode: address the servers bind to"),
 }
 
 
-def validate(values: dict, base: dict | None = None) -> dict:
+def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param] | None = None) -> dict:
     """Complete and check a parameter set.
 
     Unknown names are rejected (typos must not be silently ignored).  Missing
     names take their value from ``base`` or the schema default.  Raises
-    ValueError naming the parameter and its allowed range.
+    ValueError naming the parameter and its allowed range.  ``schema`` is
+    :data:`SCHEMA` (the plant's) unless another node passes its own.
     """
-    unknown = sorted(set(values) - set(SCHEMA))
+    schema = SCHEMA if schema is None else schema
+    unknown = sorted(set(values) - set(schema))
     if unknown:
         raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
-    out = {k: p.default for k, p in SCHEMA.items()} if base is None else dict(base)
+    out = {k: p.default for k, p in schema.items()} if base is None else dict(base)
     for name, value in values.items():
-        out[name] = SCHEMA[name].check(name, value)
+        out[name] = schema[name].check(name, value)
     return out
 
 

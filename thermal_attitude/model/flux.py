@@ -154,7 +154,8 @@ class OrbitSun:
         rho_s = math.asin(R_SUN / AU)
         # separation between the Earth's centre (at −r) and the sun, seen from the satellite
         sep = math.acos(max(-1.0, min(1.0, -cos_psi)))
-        return 1.0 - _disc_overlap(rho_s, rho_e, sep) / (math.pi * rho_s**2)
+        visible = 1.0 - _disc_overlap(rho_s, rho_e, sep) / (math.pi * rho_s**2)
+        return min(1.0, max(0.0, visible))  # rounding at the umbra edge must not give −1e-11
 
     def flux(self, t: float) -> float:
         """S = S0 × illumination, W/m²."""

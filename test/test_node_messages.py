@@ -1,0 +1,100 @@
+"""The topic table and conversions of thermal_attitude.messages, and the PD law, without DDS."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from std_msgs.msg import Bool, Float64
+
+from thermal_attitude import messages as M
+from thermal_attitude import params as P
+from thermal_attitude.model.plant import Plant
+from thermal_attitude.model.presets import BOOM
+from thermal_attitude.nodes.pd_controller import SCHEMA as PD_SCHEMA
+from thermal_attitude.nodes.pd_controller import pd_torque
+
+
+@pytest.fixture(scope="module")
+def sample() -> dict:
+    plant = Plant(P.validate(BOOM))
+    plant.set_flux(1367.0)
+    plant.set_torque(0.25)
+    plant.step(1234)
+    out = plant.outputs()
+    out["t_S"] = 0.0
+    return out
+
+
+def test_every_output_topic_is_built_with_its_table_type(sample):
+    msgs = M.to_messages(sample, 12_340_000_000, "body", "inertial")
+    assert list(msgs) == list(M.OUTPUT_TOPICS)
+    for name, msg in msgs.items():
+        assert type(msg) is M.TOPICS[name][0], name
+        if hasattr(msg, "header"):
+            assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 340_000_000), name
+    assert msgs["attitude"].header.frame_id == "inertial" and msgs["imu"].header.frame_id == "body"
+    assert msgs["angular_momentum"].header.frame_id == "inertial"
+
+
+def test_values_land_in_the_documented_fields(sample):
+    m = M.to_messages(sample, 0)
+    q = m["attitude"].quaternion
+    assert math.isclose(q.x**2 + q.y**2 + q.z**2 + q.w**2, 1.0) and q.x == q.y == 0.0
+    assert M.theta_from_quaternion(q) == pytest.approx(sample["theta"], rel=1e-14)
+    assert m["imu"].angular_velocity.z == sample["theta_dot"] and m["theta"].data == sample["theta"]
+    assert m["imu"].linear_acceleration_covariance[0] == -1.0, "sensor_msgs/Imu: not provided"
+    assert m["disturbance_torque"].wrench.torque.z == sample["T_TID"]
+    assert m["tip_deflection"].vector.y == sample["tip"] and m["tip_deflection"].vector.x == 0.0
+    assert m["delta_T"].temperature == sample["dT"] and m["thermal_moment"].wrench.torque.z == sample["M_T"]
+    assert m["angular_momentum"].vector.z == sample["H"]
+    assert (m["sun_flux_applied"].vector.x, m["sun_flux_applied"].vector.y) == (1367.0, 0.0)
+    assert m["control_torque_applied"].wrench.torque.z == 0.25
+    missing = dict(sample)
+    del missing["t_S"]
+    assert math.isnan(M.to_messages(missing, 0)["sun_flux_applied"].vector.y)
+
+
+def test_theta_round_trips_through_the_quaternion_on_the_whole_circle():
+    for theta in (-3.1, -1.0, -1e-9, 0.0, 1e-9, 0.5, 3.1):
+        x, y, z, w = M.quaternion_z(theta)
+        q = type("Q", (), {"z": z, "w": w})
+        assert M.theta_from_quaternion(q) == pytest.approx(theta, abs=1e-15)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, -1.0, 1e30])
+def test_bad_flux_is_rejected(value):
+    with pytest.raises(ValueError, match="sun_flux"):
+        M.flux_value(Float64(data=value), 2e4)
+
+
+@pytest.mark.parametrize("value", [math.nan, -0.01, 1.01, math.inf])
+def test_bad_illumination_is_rejected(value):
+    with pytest.raises(ValueError, match="illumination"):
+        M.illumination_value(Float64(data=value))
+
+
+@pytest.mark.parametrize("part, axis, value", [("torque", "z", math.nan), ("torque", "z", 1e30),
+                                               ("force", "y", -math.inf), ("torque", "x", 2e3)])
+def test_bad_torque_is_rejected(part, axis, value):
+    msg = WrenchStamped()
+    setattr(getattr(msg.wrench, part), axis, value)
+    with pytest.raises(ValueError, match="control_torque"):
+        M.torque_value(msg, 1e3)
+
+
+def test_good_inputs_pass():
+    assert M.flux_value(Float64(data=0.0), 2e4) == 0.0 and M.flux_value(Float64(data=1367.0), 2e4) == 1367.0
+    assert M.illumination_value(Float64(data=1.0)) == 1.0 and M.eclipse_value(Bool(data=True)) is True
+    msg = WrenchStamped()
+    msg.wrench.torque.z, msg.wrench.force.x = -0.3, 5.0  # a force does not act on the planar plant
+    assert M.torque_value(msg, 1e3) == -0.3
+
+
+def test_pd_law():
+    g = P.validate({"kp": 344.0, "kd": 963.0, "max_torque": 10.0}, schema=PD_SCHEMA)
+    assert pd_torque(0.01, 0.001, g) == pytest.approx(-344.0 * 0.01 - 963.0 * 0.001)
+    assert pd_torque(1.0, 0.0, g) == -10.0 and pd_torque(-1.0, 0.0, g) == 10.0, "clipped to max_torque"
+    near_pi = P.validate({"theta_ref": -math.pi + 0.01}, base=g, schema=PD_SCHEMA)
+    assert pd_torque(math.pi - 0.01, 0.0, near_pi) == pytest.approx(344.0 * 0.02), "error wrapped across ±π"

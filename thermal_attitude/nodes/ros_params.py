@@ -1,0 +1,121 @@
+"""A parameter schema (:class:`thermal_attitude.params.Param`) as ROS 2 parameters.
+
+* :func:`startup_values` checks everything given to the node at start-up
+  (``--params-file``, ``-p``): unknown names and bad values raise ValueError
+  naming the parameter and its range, so ``main`` can exit with one line.
+* :func:`declare` declares every schema entry with a ParameterDescriptor:
+  description with unit and allowed values, FloatingPointRange /
+  IntegerRange where both bounds are finite, ``read_only`` for start-up-only
+  names.  Open lower bounds (``L > 0``) cannot be expressed by a ROS range,
+  whose bounds are inclusive; the schema check rejects them at set time.
+* :class:`ParameterGate` validates each set request as a whole (atomic: the
+  new set is the current one with all requested changes, checked by
+  ``params.validate`` and then by the node's own ``prepare``); a rejection
+  carries the reason and changes nothing.  Accepted sets are handed to the
+  node's ``apply`` after rclpy has stored them.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from collections.abc import Callable, Iterable
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+
+from .. import params as P
+
+ROS_OWNED = frozenset({"use_sim_time", "start_type_description_service"})
+"""Parameters rclpy declares itself; they are not part of any schema."""
+
+
+def python_value(value):
+    """A parameter value as a plain Python value (arrays become lists)."""
+    if isinstance(value, (array, tuple)) or type(value).__name__ == "ndarray":
+        return list(value)
+    return value
+
+
+def overrides(node) -> dict:
+    """Parameter values given to the node at start-up (params files, -p), without rclpy's own."""
+    return {
+        name: python_value(p.value)
+        for name, p in node._parameter_overrides.items()  # noqa: SLF001 - rclpy keeps them only here
+        if name not in ROS_OWNED and not name.startswith("qos_overrides.")
+    }
+
+
+def startup_values(node, schema: dict[str, P.Param]) -> dict:
+    """The validated full parameter set from the node's start-up overrides (ValueError on any problem)."""
+    return P.validate(overrides(node), schema=schema)
+
+
+def descriptor(name: str, param: P.Param, read_only: bool = False) -> ParameterDescriptor:
+    """ParameterDescriptor for one schema entry."""
+    unit = f" [{param.unit}]" if param.unit else ""
+    d = ParameterDescriptor(
+        name=name,
+        description=f"{param.description}{unit}",
+        additional_constraints=f"allowed: {param.allowed()}{unit}",
+        read_only=read_only,
+    )
+    bounded = param.lo is not None and param.hi is not None
+    if bounded and param.kind is float and math.isfinite(param.lo) and math.isfinite(param.hi):
+        d.floating_point_range = [FloatingPointRange(from_value=float(param.lo), to_value=float(param.hi), step=0.0)]
+    elif bounded and param.kind is int:
+        d.integer_range = [IntegerRange(from_value=int(param.lo), to_value=int(param.hi), step=1)]
+    return d
+
+
+def declare(node, schema: dict[str, P.Param], values: dict, read_only: Iterable[str] = ()) -> None:
+    """Declare every schema entry with its validated value (start-up overrides were already folded in)."""
+    read_only = set(read_only)
+    node.declare_parameters(
+        "",
+        [(name, values[name], descriptor(name, param, name in read_only)) for name, param in schema.items()],
+        ignore_override=True,
+    )
+
+
+class ParameterGate:
+    """Atomic validation of parameter changes for one node.
+
+    ``prepare(new_values, changed_names)`` may raise ValueError (the set is
+    rejected with its message) and returns whatever ``apply(prepared)``
+    needs; ``apply`` runs once the set is stored.  ``values`` is always the
+    accepted set.
+    """
+
+    def __init__(self, node, schema: dict[str, P.Param], values: dict, prepare: Callable, apply: Callable):
+        self.schema = schema
+        self.values = dict(values)
+        self.rejected = 0
+        self.last_rejection = ""
+        self._node = node
+        self._prepare, self._apply = prepare, apply
+        self._pending = None
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def _on_set(self, parameters) -> SetParametersResult:
+        changes = {p.name: python_value(p.value) for p in parameters if p.name not in ROS_OWNED}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            new_values = P.validate(changes, base=self.values, schema=self.schema)
+            prepared = self._prepare(new_values, frozenset(changes))
+        except ValueError as exc:
+            self.rejected += 1
+            self.last_rejection = str(exc)
+            self._node.get_logger().warning(f"parameter change rejected: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._pending = (new_values, prepared)
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, parameters) -> None:
+        if self._pending is None:
+            return
+        new_values, prepared = self._pending
+        self._pending = None
+        self.values = new_values
+        self._apply(prepared)

@@ -1,0 +1,111 @@
+"""``sun_source``: sun flux and eclipse state on a circular orbit (:class:`~thermal_attitude.model.flux.OrbitSun`).
+
+Publishes, at ``publish_rate`` on the node's clock (sim time with
+``use_sim_time:=true``, then the plant's /clock drives it):
+
+* ``sun_flux`` std_msgs/Float64, S = S0 × illumination (W/m²), or, with
+  ``output:=illumination``, ``illumination`` std_msgs/Float64 (0–1);
+* ``eclipse`` std_msgs/Bool: true in the umbra (illumination 0).
+
+The orbit time is the node's clock time (sim time), or the wall time since
+start-up without sim time.  ``shadow:=cylindrical`` gives sharp eclipse
+entry and exit; ``conical`` gives the penumbra ramp from the overlap of the
+solar and Earth discs.  Parameters can be changed at run time; a bad set is
+rejected with its reason.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.node import Node
+from std_msgs.msg import Bool, Float64
+
+from .. import messages as M
+from .. import params as P
+from ..model.flux import OrbitSun
+from . import qos, ros_params, run
+
+NODE_NAME = "sun_source"
+SCHEMA: dict[str, P.Param] = {
+    "altitude": P.SCHEMA["sun.altitude"],
+    "beta_deg": P.SCHEMA["sun.beta_deg"],
+    "S0": P.SCHEMA["thermal.S0"],
+    "start_phase_deg": P.SCHEMA["sun.start_phase_deg"],
+    "shadow": P.SCHEMA["sun.shadow"],
+    "publish_rate": P.Param(10.0, "Hz", "rate of the flux and eclipse messages (node clock)", 0.0, 1e4, True),
+    "output": P.Param("flux", "", "publish sun_flux (W/m^2) or illumination (0-1), with eclipse",
+                      choices=("flux", "illumination")),
+}
+"""The sun source's parameters (orbit entries shared with the plant schema's sun.* and thermal.S0)."""
+
+
+def orbit(values: dict) -> OrbitSun:
+    """The orbit of a validated parameter set."""
+    return OrbitSun(values["altitude"], values["beta_deg"], values["S0"], values["start_phase_deg"], values["shadow"])
+
+
+def illumination(sun: OrbitSun, t: float) -> float:
+    """Illumination at orbit time t, clipped to [0, 1].
+
+    The disc-overlap formula of the conical shadow can return −1e−11 near the
+    umbra edge (round-off); a negative flux would be rejected by the plant.
+    """
+    return min(1.0, max(0.0, sun.illumination(t)))
+
+
+class SunSource(Node):
+    """The ``sun_source`` node (see the module docstring)."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        values = ros_params.startup_values(self, SCHEMA)
+        self._orbit = orbit(values)
+        ros_params.declare(self, SCHEMA, values)
+        self._values = values
+        command = qos(M.COMMAND)
+        self._flux_pub = self.create_publisher(Float64, "sun_flux", command)
+        self._illumination_pub = self.create_publisher(Float64, "illumination", command)
+        self._eclipse_pub = self.create_publisher(Bool, "eclipse", command)
+        sim = self.get_parameter("use_sim_time").value
+        self._t0 = 0 if sim else self.get_clock().now().nanoseconds
+        self._timer = self.create_timer(1.0 / values["publish_rate"], self._tick)
+        self._gate = ros_params.ParameterGate(self, SCHEMA, values, self._prepare, self._apply)
+        o = self._orbit
+        self.get_logger().info(f"orbit period {o.period:.1f} s, {values['shadow']} shadow, beta {o.beta_deg:g} deg;"
+                               f" time base: {'sim time' if sim else 'wall time since start'}")
+
+    def orbit_time(self) -> float:
+        """Seconds on the orbit (node clock minus the start)."""
+        return (self.get_clock().now().nanoseconds - self._t0) * 1e-9
+
+    def _tick(self) -> None:
+        x = illumination(self._orbit, self.orbit_time())
+        if self._values["output"] == "flux":
+            self._flux_pub.publish(Float64(data=self._orbit.S0 * x))
+        else:
+            self._illumination_pub.publish(Float64(data=x))
+        self._eclipse_pub.publish(Bool(data=x == 0.0))
+
+    def _prepare(self, values: dict, changed: frozenset):
+        try:
+            return values, orbit(values)
+        except ValueError as exc:
+            raise ValueError(f"orbit: {exc}") from None
+
+    def _apply(self, prepared) -> None:
+        values, new_orbit = prepared
+        rate_changed = values["publish_rate"] != self._values["publish_rate"]
+        self._values, self._orbit = values, new_orbit
+        if rate_changed:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / values["publish_rate"], self._tick)
+
+
+def main(args=None) -> int:
+    """Console script ``sun_source``."""
+    return run(SunSource, args, prog=NODE_NAME)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
