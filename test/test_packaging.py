@@ -10,13 +10,17 @@ from __future__ import annotations
 import configparser
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from procs import REPO_ROOT
+
+from thermal_attitude.mcap_read import McapReader, McapReadError
 
 pytestmark = pytest.mark.slow
 
@@ -131,3 +135,37 @@ def test_package_xml_and_parameter_files_are_installed(colcon_install):
     assert "boom.yaml" in configs
     for name in configs:
         assert (share / "config" / name).read_bytes() == (REPO_ROOT / "config" / name).read_bytes(), name
+
+
+def test_ros2_run_plant_from_the_install_tree_simulates_and_records(colcon_install, tmp_path):
+    """`ros2 run thermal_attitude plant` with the installed boom.yaml runs the physics and writes its MCAP."""
+    install, env = colcon_install
+    env = dict(env, PYTHONUNBUFFERED="1")
+    config = install / PACKAGE / "share" / PACKAGE / "config" / "boom.yaml"
+    bag = tmp_path / "plant.mcap"
+    locate = (f'prefix=$("{sys.executable}" -c "from ament_index_python.packages import get_package_prefix; '
+              f'print(get_package_prefix(\'{PACKAGE}\'))") && exec "$prefix/lib/{PACKAGE}/plant"')
+    args = f"--ros-args --params-file {config} -p node.real_time_factor:=0.0 -p node.stop_time:=2.0 " \
+           f"-p log.mcap_path:={bag}"
+    proc = subprocess.Popen(["bash", "-c", f'source "{install}/setup.bash" && {locate} {args}'], cwd=tmp_path,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        stamps: list[float] = []
+        while time.monotonic() < deadline and (not stamps or stamps[-1] < 2.0):
+            time.sleep(0.5)
+            assert proc.poll() is None, proc.stdout.read()
+            try:
+                stamps = [m.log_time * 1e-9 for m in McapReader(bag).messages(topics=["/theta"])]
+            except McapReadError:
+                stamps = []
+        os.killpg(proc.pid, signal.SIGINT)
+        output = proc.communicate(timeout=30)[0]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, output
+    assert "plant ready" in output, output
+    stamps = [m.log_time * 1e-9 for m in McapReader(bag).messages(topics=["/theta"])]
+    assert stamps[0] == 0.0 and abs(stamps[-1] - 2.0) < 1e-9, (stamps[:3], stamps[-3:])

@@ -1,7 +1,8 @@
 """The main job (``make run``): the boom preset through a sunrise at t = 0, then a short summary.
 
 ``python -m thermal_attitude.demo`` simulates the paper's Bi-STEM boom (Table 1) on the paper's hub for
-600 s at dt = 0.01 s with the exact propagator, writes every output to ``out/boom_run.csv`` and prints:
+600 s at dt = 0.01 s with the exact propagator, writes every output to ``out/boom_run.csv``, the
+plant's telemetry topics to ``out/boom_run.mcap`` and prints:
 
 - θ_ss measured from the run (θ averaged over whole oscillation periods once the thermal transient has
   died out, t > 10 τ) next to Eq 16's closed form;
@@ -23,6 +24,7 @@ import numpy as np
 
 from . import params as P
 from .cli_simulate import write_table
+from .mcap_log import log_simulation
 from .model.presets import BOOM, coupled_model, thermal_model
 from .model.simulate import simulate
 
@@ -91,6 +93,13 @@ def write_csv(out: dict[str, np.ndarray], path: Path) -> Path:
     return path
 
 
+def write_mcap(out: dict[str, np.ndarray], params: dict, path: Path) -> Path:
+    """The run as the plant's telemetry topics in a rosbag2-compatible MCAP; returns the path."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    log_simulation(out, path, params)
+    return path
+
+
 def format_summary(s: Summary, duration: float, files: dict[str, Path]) -> str:
     """The text printed at the end of the main job."""
     deg = math.degrees
@@ -116,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         params = boom_sunrise_params(args.duration, args.dt)
         out = simulate(params)
-        files = {"CSV": write_csv(out, args.out_dir / "boom_run.csv")}
+        files = {"CSV": write_csv(out, args.out_dir / "boom_run.csv"),
+                 "MCAP": write_mcap(out, params, args.out_dir / "boom_run.mcap")}
         print(format_summary(summarize(params, out), args.duration, files))
     except (ValueError, OSError) as exc:
         print(f"thermal_attitude.demo: error: {exc}", file=sys.stderr)
