@@ -19,7 +19,6 @@ from pathlib import Path
 import pytest
 
 from procs import REPO_ROOT
-
 from thermal_attitude.mcap_read import McapReader, McapReadError
 
 pytestmark = pytest.mark.slow
