@@ -9,7 +9,7 @@ VENV_HASH := $(shell cat requirements.txt setup.py setup.cfg | sha256sum | cut -
 STAMP   := $(VENV)/.installed-$(VENV_HASH)
 LINT_PATHS := $(wildcard thermal_attitude test bench docs)
 
-.PHONY: venv run test lint
+.PHONY: venv run test lint system-deps
 .DEFAULT_GOAL := run
 
 venv: $(STAMP)
@@ -27,8 +27,20 @@ $(STAMP):
 run: $(STAMP)
 	$(BIN)/python -m thermal_attitude.demo
 
+# Debian packages the tests use: chromium (the web-viewer test) and mesa-vulkan-drivers (a headless
+# native Rerun viewer). Installed with apt-get when missing and running as root; otherwise say what to install.
+SYSTEM_DEPS := chromium mesa-vulkan-drivers
+system-deps:
+	@missing="$$(for p in $(SYSTEM_DEPS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done)"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing $$missing (apt-get)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	  else echo "warning: install $$missing (apt-get) for the browser and viewer tests" >&2; fi; \
+	fi
+
 # Lint, then the whole test suite.
-test: lint
+test: lint system-deps
 	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q
 
 lint: $(STAMP)

@@ -1,0 +1,142 @@
+"""Live mirroring between processes, and the servers' bind address.
+
+* ``serve``: the gRPC server and the web viewer listen on 127.0.0.1 only
+  (inspected on the listening sockets), and the web viewer answers there.
+* ``spawn``: the spawned viewer (headless, as on a machine without a display)
+  listens on 127.0.0.1 only, and a second process (``rerun --save``) pulls
+  from it exactly what was logged.
+* the plant node: it serves gRPC on a loopback port while it runs; a second
+  process saves from that server, and the saved θ(t) is the batch
+  simulation of the same sunrise (published on ``sun_flux`` while it runs).
+"""
+
+from __future__ import annotations
+
+import math
+import urllib.request
+
+import numpy as np
+import psutil
+import pytest
+from ros_util import CONFIG, params, start_node, wait_until
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool
+
+import procs
+from thermal_attitude import messages as M
+from thermal_attitude import params as P
+from thermal_attitude import rerun_view as rv
+from thermal_attitude.model.simulate import simulate
+from thermal_attitude.nodes import qos
+
+pytest_plugins = ["ros_util"]
+
+DEG = 180.0 / math.pi
+
+
+def _listening(pid: int, port: int) -> set[str]:
+    """Addresses on which process ``pid`` listens on TCP ``port``."""
+    return {c.laddr.ip for c in psutil.Process(pid).net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+
+
+def _save_from(url: str, path) -> object:
+    """A second process that saves everything the gRPC server at ``url`` holds (its own server on loopback)."""
+    port = rv.free_port("127.0.0.1")
+    return procs.spawn([rv.rerun_executable(), "--save", path, "--bind", "127.0.0.1", "--port", port, url],
+                       procs.ros_env())
+
+
+def _saved(path, entity: str, n: int):
+    """The entity's series once the file being saved holds at least n samples, else None."""
+    if not path.exists():
+        return None
+    try:
+        t_ns, values = rv.read_series(path, entity)
+    except Exception:  # noqa: BLE001 - the file is still being written
+        return None
+    return (t_ns, values) if t_ns.size >= n else None
+
+
+def test_serve_binds_loopback_by_default():
+    mirror = rv.RerunMirror("serve", grpc_port=0, web_port=0)
+    try:
+        assert mirror.wait_ready(60), mirror.error
+        assert mirror.bind == "127.0.0.1"
+        assert _listening(psutil.Process().pid, mirror.grpc_port) == {"127.0.0.1"}
+        assert _listening(mirror.viewer_process.pid, mirror.web_port) == {"127.0.0.1"}
+        assert mirror.url == f"rerun+http://127.0.0.1:{mirror.grpc_port}/proxy"
+        assert mirror.web_url.startswith(f"http://127.0.0.1:{mirror.web_port}/?url=rerun%2Bhttp")
+        with urllib.request.urlopen(f"http://127.0.0.1:{mirror.web_port}/", timeout=30) as page:
+            assert page.status == 200 and b"<canvas" in page.read().lower()
+    finally:
+        mirror.close()
+    assert mirror.viewer_process.poll() is not None, "close() stops the web viewer it started"
+
+
+@pytest.mark.slow
+def test_spawned_viewer_is_on_loopback_and_receives_the_data(tmp_path):
+    mirror = rv.RerunMirror("spawn", grpc_port=0, headless=True)
+    try:
+        assert mirror.wait_ready(90), mirror.error
+        assert _listening(mirror.viewer_process.pid, mirror.grpc_port) == {"127.0.0.1"}
+        t = np.arange(1, 501) * 0.01
+        for tk in t:
+            assert mirror.log(tk, {"theta": 1e-3 * tk, "T_TID": math.sin(tk)})
+        wait_until(lambda: mirror.sent_rows == t.size, 30, "the mirror to send every sample")
+        out = tmp_path / "from_viewer.rrd"
+        saver = _save_from(mirror.url, out)
+        got = wait_until(lambda: _saved(out, "torque/T_TID", t.size), 60, "the saved samples", saver)
+        np.testing.assert_array_equal(got[0], rv.to_ns(t))
+        np.testing.assert_array_equal(got[1], np.sin(t))
+        procs.stop(saver)
+    finally:
+        mirror.close()
+        procs.stop(mirror.viewer_process)  # a spawned viewer outlives the mirror; the test ends it
+
+
+RATE, STOP = 10.0, 60.0
+N_SAMPLES = int(STOP * RATE) + 1
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
+    grpc_port, web_port = rv.free_port("127.0.0.1"), rv.free_port("127.0.0.1")
+    plant = start_node("plant_node", *params(
+        node__autostart=False, node__real_time_factor=20.0, node__publish_rate=RATE, node__stop_time=STOP,
+        rerun__mode="serve", rerun__grpc_port=grpc_port, rerun__web_port=web_port,
+    ), params_file=CONFIG / "boom.yaml")
+    url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
+    flux = probe.publisher("sun_flux", Float64, qos(M.COMMAND))
+    probe.wait_matched(flux, plant)
+    wait_until(lambda: _listening(plant.pid, grpc_port), 30, "the plant's gRPC server", plant)
+    assert _listening(plant.pid, grpc_port) == {"127.0.0.1"}
+    out = tmp_path / "live.rrd"
+    saver = _save_from(url, out)
+    assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
+    sim_s = lambda: (_saved(out, "sun/S", 1) or ([0],))[0][-1] * 1e-9  # noqa: E731
+    wait_until(lambda: sim_s() >= 2.0, 60, "2 s of sim time in the saved file", saver)
+    S0 = P.SCHEMA["thermal.S0"].default
+    flux.publish(Float64(data=S0))  # the sunrise, while the plant runs
+
+    t_ns, theta = wait_until(lambda: _saved(out, "attitude/theta", N_SAMPLES), 120, "every sample saved", saver)
+    t_S_ns, S = _saved(out, "sun/S", N_SAMPLES)
+    procs.stop(saver)
+    np.testing.assert_array_equal(t_ns, np.arange(N_SAMPLES, dtype=np.int64) * 100_000_000)
+    np.testing.assert_array_equal(t_S_ns, t_ns)
+    lit = np.flatnonzero(S > 0)
+    assert lit.size and np.all(S[lit[0]:] == S0) and np.all(S[:lit[0]] == 0.0)
+    # the flux was applied at a step boundary between the last dark sample and the first lit one
+    # (10 steps of 10 ms apart): exactly one of those sunrise times reproduces the saved θ(t)
+    _, base = P.load_yaml(CONFIG / "boom.yaml")
+    k = np.round(t_ns / 10_000_000).astype(int)
+    errors = {}
+    for k_S in range(k[lit[0]] - 9, k[lit[0]] + 1):
+        batch = simulate(P.validate({"sun.mode": "sunrise", "sun.sunrise_time": k_S * 0.01}, base=base),
+                         duration=STOP)
+        expected = batch["theta"][k] * DEG
+        errors[k_S] = np.max(np.abs(theta - expected)) / np.max(np.abs(expected))
+    best = sorted(errors.values())
+    assert np.max(np.abs(theta)) > 0.05
+    assert best[0] < 1e-6 < best[1], errors

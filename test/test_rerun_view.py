@@ -1,0 +1,151 @@
+"""``thermal-attitude view``: plant logs (MCAP, simulate's CSV/Parquet) become .rrd files with the same content.
+
+The MCAP log is a real file written by the project's ``McapLogger`` from the
+plant's own messages (``messages.to_messages``), exactly as the node records
+it; the command runs as a separate process; the .rrd is read back with
+``rerun.chunk.RrdReader``.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+import procs
+from thermal_attitude import messages as M
+from thermal_attitude import params as P
+from thermal_attitude import rerun_view as rv
+from thermal_attitude.mcap_log import McapLogger
+from thermal_attitude.model.plant import Plant
+from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
+
+CONFIG = procs.REPO_ROOT / "config" / "boom.yaml"
+DEG = 180.0 / math.pi
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli", *map(str, args)], env=procs.ros_env(),
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def plant_log(tmp_path_factory):
+    """A namespaced plant recorded to MCAP for 20 s (sunrise at 1 s, sunset at 12 s): (path, samples)."""
+    params = P.validate(dict(BOOM, **{"sun.mode": "eclipses", "sun.events": [1.0, 12.0]}))
+    plant, S = Plant(params), flux_history(params)
+    path = tmp_path_factory.mktemp("mcap") / "plant.mcap"
+    seen = []
+    with McapLogger(path) as logger:
+        for k in range(2001):  # as the node: the flux of step k is set, the sample at t_k published, then the step
+            plant.set_flux(float(S(plant.t)))
+            out = plant.outputs()
+            stamp = k * 10_000_000
+            for topic, msg in M.to_messages(out, stamp).items():
+                logger.write(f"/sc1/{topic}", msg, stamp)
+            seen.append(out)
+            plant.step()
+    return path, {key: np.array([o[key] for o in seen]) for key in seen[0]}
+
+
+def test_mcap_log_converts_with_the_plant_values(plant_log, tmp_path):
+    path, seen = plant_log
+    out = tmp_path / "plant.rrd"
+    done = _cli("view", path, "--config", CONFIG, "-o", out)
+    assert done.returncode == 0, done.stderr
+    assert f"wrote {out}" in done.stdout
+    stamps = np.arange(2001, dtype=np.int64) * 10_000_000
+    for entity, key in (("torque/T_TID", "T_TID"), ("tip/v_L", "tip"), ("delta_T/dT", "dT"),
+                        ("thermal_moment/M_T", "M_T"), ("sun/S", "S")):
+        t_ns, values = rv.read_series(out, entity)
+        np.testing.assert_array_equal(t_ns, stamps, err_msg=entity)
+        np.testing.assert_array_equal(values, seen[key], err_msg=entity)
+    # θ travels as a quaternion: equal to rounding; θ_qs is rebuilt from M_T with the configured model
+    _, theta = rv.read_series(out, "attitude/theta")
+    np.testing.assert_allclose(theta, seen["theta"] * DEG, rtol=1e-12, atol=1e-15)
+    _, theta_qs = rv.read_series(out, "attitude/theta_qs")
+    np.testing.assert_allclose(theta_qs, seen["theta_qs"] * DEG, rtol=1e-12, atol=1e-15)
+    assert np.max(np.abs(theta)) > 0.05
+    t_exit, _ = rv.read_series(out, rv.ECLIPSE_EXIT)
+    t_entry, _ = rv.read_series(out, rv.ECLIPSE_ENTRY)
+    np.testing.assert_array_equal(t_exit, [1_000_000_000])
+    np.testing.assert_array_equal(t_entry, [12_000_000_000])
+    assert [b.application_id for b in RrdReader(out).blueprints()] == [rv.APPLICATION_ID]
+
+
+def test_mcap_without_config_still_converts_and_says_what_is_missing(plant_log, tmp_path):
+    path, seen = plant_log
+    log_copy = tmp_path / "copy.mcap"
+    log_copy.write_bytes(path.read_bytes())
+    done = _cli("view", log_copy)
+    assert done.returncode == 0, done.stderr
+    assert "no --config" in done.stderr and "θ_qs is not shown" in done.stderr
+    out = log_copy.with_suffix(".rrd")  # the default output name
+    _, torque = rv.read_series(out, "torque/T_TID")
+    np.testing.assert_array_equal(torque, seen["T_TID"])
+    assert rv.read_series(out, "attitude/theta_qs")[0].size == 0
+
+
+def test_rosbag2_directory_converts(plant_log, tmp_path):
+    path, seen = plant_log
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "bag_0.mcap").write_bytes(path.read_bytes())
+    out = tmp_path / "bag.rrd"
+    done = _cli("view", bag, "--config", CONFIG, "-o", out)
+    assert done.returncode == 0, done.stderr
+    np.testing.assert_array_equal(rv.read_series(out, "tip/v_L")[1], seen["tip"])
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_simulate_table_converts(tmp_path, suffix):
+    table = tmp_path / f"run{suffix}"
+    done = _cli("simulate", CONFIG, "--duration", "30", "--set", "sun.mode=eclipses", "--set",
+                "sun.events=[2.0, 20.0]", "--out", table)
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "run.rrd"
+    done = _cli("view", table, "--config", CONFIG, "-o", out, "--scale", "8")
+    assert done.returncode == 0, done.stderr
+    columns = rv.read_table(table)
+    for s in rv.SERIES:
+        t_ns, values = rv.read_series(out, s.entity)
+        np.testing.assert_array_equal(t_ns, rv.to_ns(columns["t"]), err_msg=s.entity)
+        np.testing.assert_array_equal(values, columns[s.key] * s.factor, err_msg=s.entity)
+    np.testing.assert_array_equal(rv.read_series(out, rv.ECLIPSE_EXIT)[0], [2_000_000_000])
+
+
+def test_config_sizes_the_drawing(tmp_path, plant_log):
+    """With --config the appendage tip is drawn at (R_sc + L, scale·v(L)) in the body frame (boom: 8.5 m out)."""
+    import pyarrow.compute as pc
+
+    path, seen = plant_log
+    out = tmp_path / "drawn.rrd"
+    assert _cli("view", path, "--config", CONFIG, "-o", out).returncode == 0
+    model = coupled_model(P.load_yaml(CONFIG)[1])
+    column = f"/{rv.APPENDAGE}:LineStrips2D:strips"
+    table = RrdReader(out).stream().collect().reader(index=rv.TIMELINE, contents=f"/{rv.APPENDAGE}").to_arrow_table()
+    table = table.filter(pc.is_valid(table[column])).sort_by(rv.TIMELINE)
+    assert table[rv.TIMELINE].cast("int64").to_numpy()[-1] == 20_000_000_000
+    tip = np.array(table[column][-1].as_py()[0])[-1]
+    expected = math.hypot(model.hub.R_sc + model.app.L, rv.DEFAULT_SCALE * seen["tip"][-1])
+    assert math.hypot(*tip) == pytest.approx(expected, rel=1e-6)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["nowhere.mcap"], "no such file"),
+    (["{empty}"], "no plant telemetry topics"),
+    (["{empty}", "--scale", "-1"], "scale must be"),
+    (["{empty}", "--set", "hub.R_sc=2"], "--set needs --config"),
+])
+def test_bad_input_is_one_line_and_status_2(tmp_path, args, message):
+    empty = tmp_path / "inputs_only.mcap"
+    with McapLogger(empty) as logger:  # a log with only command topics: nothing to plot
+        from std_msgs.msg import Float64
+
+        logger.write("sun_flux", Float64(data=1367.0), 0)
+    done = _cli("view", *[a.format(empty=empty) for a in args])
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
