@@ -20,7 +20,8 @@ class Param:
     """One parameter: default, unit, description and allowed values.
 
     ``lo``/``hi`` bound numbers (``lo_open`` excludes lo); ``choices`` lists
-    allowed strings.  The type is the default's type (float, int, str, list).
+    allowed strings.  The type is the default's type (float, int, str, list);
+    ``items`` is the element type of a list (float or str).
     """
 
     default: object
@@ -30,6 +31,7 @@ class Param:
     hi: float | None = None
     lo_open: bool = False
     choices: tuple[str, ...] | None = None
+    items: type = float
 
     @property
     def kind(self) -> type:
@@ -45,7 +47,7 @@ class Param:
         if self.kind is str:
             return "a string"
         if self.kind is list:
-            return "a list of finite numbers"
+            return "a list of strings" if self.items is str else "a list of finite numbers"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         return f"{'(' if self.lo_open else '['}{lo}, {hi}]"
@@ -65,6 +67,10 @@ class Param:
         if kind is list:
             if not isinstance(value, (list, tuple)):
                 raise bad
+            if self.items is str:
+                if not all(isinstance(v, str) and v for v in value):
+                    raise bad
+                return list(value)
             vals = [_number(v, bad) for v in value]
             return vals
         if kind is int:
@@ -90,8 +96,8 @@ def _number(value, bad: ValueError) -> float:
     return value
 
 
-def _p(default, unit, description, lo=None, hi=None, lo_open=False, choices=None) -> Param:
-    return Param(default, unit, description, lo, hi, lo_open, choices)
+def _p(default, unit, description, lo=None, hi=None, lo_open=False, choices=None, items=float) -> Param:
+    return Param(default, unit, description, lo, hi, lo_open, choices, items)
 
 
 SCHEMA: dict[str, Param] = {
@@ -151,6 +157,10 @@ SCHEMA: dict[str, Param] = {
     "node.reference_frame_id": _p("inertial", "", "inertial frame N the attitude is given in"),
     "node.max_flux": _p(2e4, "W/m^2", "largest accepted sun_flux input", 0.0, 1e6, True),
     "node.max_torque": _p(1e3, "N m", "largest accepted control torque component", 0.0, 1e9, True),
+    "node.max_stamp_lead": _p(1.0, "s", "largest accepted lead of a control_torque stamp over the plant's sim time",
+                              0.0, 1e12),
+    "node.torque_timeout": _p(0.0, "s", "sim time after which a control torque not refreshed is zeroed (0 = off)",
+                              0.0, 1e9),
     "node.telemetry_reliability": _p("best_effort", "", "telemetry QoS reliability (start-up only)",
                                      choices=("best_effort", "reliable")),
     "node.telemetry_depth": _p(5, "", "telemetry QoS history depth (start-up only)", 1, 100000),
@@ -158,6 +168,8 @@ SCHEMA: dict[str, Param] = {
     # logging and visualisation (start-up only)
     "log.mcap_path": _p("", "", "MCAP file the plant records its topics to ('' = off)"),
     "log.compression": _p("zstd", "", "MCAP chunk compression", choices=("zstd", "lz4", "none")),
+    "log.topics": _p([], "", "topics the plant records (relative names, /clock, /diagnostics; empty = all)",
+                     items=str),
     "rerun.mode": _p("off", "", "Rerun mirror", choices=("off", "spawn", "connect", "serve", "save")),
     "rerun.url": _p("", "", "connect mode: gRPC URL of a running viewer ('' = Rerun's default)"),
     "rerun.path": _p("", "", "save mode: .rrd output path"),

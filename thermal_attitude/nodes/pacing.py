@@ -5,7 +5,9 @@ Deadlines are absolute, so sleep overshoot never accumulates: sim time and
 wall time do not drift apart.  A late step is not skipped; the loop runs the
 following steps without sleeping until it is back on schedule (catch-up).
 With ``max_lag`` > 0 a lag larger than that restarts the schedule from now
-instead (counted as a resync; that is a deliberate, reported drift).
+instead (counted as a resync, the dropped lag summed in ``skipped``: a
+deliberate, reported drift of sim time behind the wall clock; no sim step is
+skipped, so the physics stays continuous).
 ``rtf = 0`` means unlimited: no deadlines at all.
 """
 
@@ -24,6 +26,8 @@ class Pacer:
         self.clock = clock
         self.overruns = 0
         self.resyncs = 0
+        self.skipped = 0.0  # wall seconds of lag dropped by resyncs
+        self.last_late = 0.0  # lateness of the last step waited for, s
         self._late: list[float] = []
         self.configure(dt, rtf, max_lag)
 
@@ -61,10 +65,12 @@ class Pacer:
             return False
         late = max(0.0, self.clock() - due)
         self._late.append(late)
+        self.last_late = late
         if late > self.period:
             self.overruns += 1
         if self.max_lag > 0.0 and late > self.max_lag:
             self.resyncs += 1
+            self.skipped += late
             self.restart(k)
         return True
 

@@ -16,6 +16,34 @@ time at which the flux took its current value is published as
 ``sun_flux_applied.vector.y``.  The flux in use is 0 while ``eclipse`` is true,
 else the last ``sun_flux`` (or ``illumination`` × thermal.S0).
 
+Policies (reliability):
+
+* Control-torque stamps are sim time (:func:`messages.torque_stamp`): a stamp
+  older than the newest accepted one (out of order), more than
+  ``node.max_stamp_lead`` ahead of the plant's sim time (far future, e.g. a
+  wall-clock stamp, or a command computed before a ``~/reset``), negative, or
+  with nanosec ≥ 1e9 is rejected like a bad value.  Equal stamps are accepted.
+* ``node.torque_timeout`` > 0: a torque not refreshed by an accepted
+  ``control_torque`` within that much sim time is set to 0 (the safe value:
+  no actuation) at the step boundary where it expires, with a throttled
+  warning and the ``torque_timeouts`` counter; it is armed again by the next
+  accepted torque.  0 holds the last torque for ever.
+* A stall of the loop (the process stopped, the machine overloaded) at real
+  time: with ``node.max_lag`` = 0 the plant catches up, stepping without
+  sleeping until sim time is back on the wall-clock schedule (counted in
+  ``overruns_total``, the lag in ``lateness_max_ms``); with ``node.max_lag`` > 0
+  a lag larger than that restarts the schedule from now (``resyncs_total``,
+  ``resync_skipped_s``, a warning).  Either way every step is computed: sim time
+  never jumps and the trajectory is the batch one.
+
+Recording (``log.mcap_path``): every output and applied input under its
+resolved name (``/sc1/attitude`` in namespace ``/sc1``), /clock and
+/diagnostics, or only the names in ``log.topics``.  An executor timer closes
+the open chunk every 0.5 s of wall time, so a paused plant's data reaches the
+disk.  Log time is sim time plus an offset that grows at each ``~/reset`` by the
+sim time reached plus one step, so it keeps increasing across resets; header
+stamps (and publish_time) restart at 0.
+
 Parameters are the whole :data:`thermal_attitude.params.SCHEMA`.  A change of
 any physics parameter (hub.*, appendage.*, thermal.*, sim.dt) rebuilds the
 model at the next telemetry sample (so the sample grid is kept); the state
@@ -55,7 +83,7 @@ from .pacing import Pacer
 
 NODE_NAME = "plant"
 START_ONLY = frozenset(
-    ["node.telemetry_reliability", "node.telemetry_depth", "log.mcap_path", "log.compression"]
+    ["node.telemetry_reliability", "node.telemetry_depth", "log.mcap_path", "log.compression", "log.topics"]
     + [name for name in P.SCHEMA if name.startswith("rerun.")]
 )
 """Parameters read at start-up only (declared read-only)."""
@@ -65,6 +93,10 @@ SERVICE_TIMEOUT = 10.0
 """Wall seconds a service waits for the loop to apply its request."""
 SHAPE_POINTS = 33
 """Stations of the deflected shape sent to the Rerun mirror."""
+MCAP_POLL_PERIOD = 0.25
+"""Wall seconds between checks that close an MCAP chunk open longer than its flush interval."""
+STALL_WARNING = 0.5
+"""Wall seconds of lag behind the real-time schedule that the plant reports with a warning."""
 
 
 def publish_every(values: dict) -> int:
@@ -117,6 +149,7 @@ class _Counters:
     rejected: dict = field(default_factory=lambda: dict.fromkeys(M.INPUT_TOPICS, 0))
     last_rejection: str = ""
     lockstep_timeouts: int = 0
+    torque_timeouts: int = 0
     loop_errors: int = 0
     last_loop_error: str = ""
     sink_errors: int = 0
@@ -125,8 +158,8 @@ class _Counters:
 class PlantNode(Node):
     """The ``plant`` node (see the module docstring)."""
 
-    def __init__(self):
-        super().__init__(NODE_NAME)
+    def __init__(self, *, context=None):
+        super().__init__(NODE_NAME, context=context)
         values = ros_params.startup_values(self, P.SCHEMA)
         self._n_pub = publish_every(values)
         self._plant = build_plant(values)
@@ -141,12 +174,15 @@ class PlantNode(Node):
         self._t_offset = 0.0  # sim time of plant.k = 0 (moves on at a model rebuild)
         self._epoch = 0  # bumps at every reset / rebuild
         self._S_src, self._eclipse, self._t_S = 0.0, False, 0.0
-        self._torque_stamp = -1  # newest accepted control_torque stamp, ns (lockstep)
+        self._torque_stamp = -1  # newest accepted control_torque stamp, ns (order check, lockstep)
+        self._t_torque: float | None = None  # sim time the torque was last refreshed (None: timeout disarmed)
+        self._log_t0 = 0  # ns added to sim time for MCAP log time (grows at each reset)
         self._control_latency: list[float] = []  # sim s from a torque's stamp to its application
         self._running = values["node.autostart"]
         self._pacer = Pacer(values["sim.dt"], values["node.real_time_factor"], values["node.max_lag"])
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
         self._mcap = self._rerun = None
+        self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values)
         self._make_interfaces(values)
         self._gate = ros_params.ParameterGate(self, P.SCHEMA, values, self._prepare, self._apply_params)
@@ -174,18 +210,41 @@ class PlantNode(Node):
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_sunlight", self._srv_set_sunlight)
         self.create_service(SetBool, "~/run", self._srv_run)
+        if self._mcap is not None:
+            self.create_timer(MCAP_POLL_PERIOD, self._poll_mcap)
+
+    def _recorded_topics(self, values: dict) -> list[str] | None:
+        """Resolved names of ``log.topics`` (None: all); ValueError naming any topic the plant does not have."""
+        wanted = values["log.topics"]
+        if not wanted:
+            return None
+        known = set(self._names) | set(self._names.values())
+        unknown = [t for t in wanted if t not in known]
+        if unknown:
+            raise ValueError(f"log.topics: unknown topic(s) {', '.join(unknown)}; allowed: "
+                             f"{', '.join(self._names)} (relative, or resolved as {self._names['attitude']})")
+        return [self._names.get(t, t) for t in wanted]
+
+    def _topic_qos(self, values: dict) -> dict:
+        """Resolved topic name → the QoS the plant offers or subscribes with (for the MCAP channel metadata)."""
+        telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
+        out = {self._names[name]: telemetry for name in M.OUTPUT_TOPICS}
+        out.update({self._names[name]: qos(M.COMMAND) for name in M.INPUT_TOPICS})
+        out[self._names[M.CLOCK_TOPIC]] = qos(M.TELEMETRY, "reliable", max(10, values["node.telemetry_depth"]))
+        out[self._names[M.DIAGNOSTICS_TOPIC]] = qos(M.COMMAND)
+        return out
 
     def _open_sinks(self, values: dict) -> None:
         """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
+        topics = self._recorded_topics(values)
         if values["log.mcap_path"]:
             logger_class = _optional_import("thermal_attitude.mcap_log", "McapLogger")
             if logger_class is None:
                 self.get_logger().warning("log.mcap_path is set but thermal_attitude.mcap_log is not available")
             else:
-                telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
                 try:
                     self._mcap = logger_class(values["log.mcap_path"], compression=values["log.compression"],
-                                              qos={name: telemetry for name in M.OUTPUT_TOPICS})
+                                              topics=topics, qos=self._topic_qos(values))
                 except (OSError, ValueError) as exc:
                     raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
@@ -236,10 +295,12 @@ class PlantNode(Node):
     def _on_control_torque(self, msg) -> None:
         try:
             u = M.torque_value(msg, self._values["node.max_torque"])
+            stamp = M.torque_stamp(msg, self._torque_stamp, round(self._sim_time() * 1e9),
+                                   self._values["node.max_stamp_lead"])
         except ValueError as exc:
             return self._reject("control_torque", exc)
         self._accept("control_torque", self._set_torque, u, msg)
-        self._torque_stamp = max(self._torque_stamp, M.stamp_ns(msg.header))
+        self._torque_stamp = stamp
         self._wake.set()  # after the stamp: _await_control clears, checks, then waits
 
     # --- services (executor thread) -----------------------------------------------------------------------------------
@@ -303,7 +364,7 @@ class PlantNode(Node):
                     paced = self._epoch
                 p.step()
                 self._count.steps += 1
-                self._pacer.wait(p.k, self._stop)
+                self._pace(p.k)
             except Exception as exc:  # the plant must keep running; report and carry on
                 if not rclpy.ok(context=self.context):
                     return
@@ -311,6 +372,21 @@ class PlantNode(Node):
                 self._count.last_loop_error = f"{type(exc).__name__}: {exc}"
                 self.get_logger().error(f"plant loop error: {self._count.last_loop_error}", throttle_duration_sec=5.0)
                 self._stop.wait(0.1)
+
+    def _pace(self, k: int) -> None:
+        """Wait until step k is due; report a stall (catch-up or resync, see the module docstring)."""
+        resyncs = self._pacer.resyncs
+        self._pacer.wait(k, self._stop)
+        late = self._pacer.last_late
+        if self._pacer.resyncs != resyncs:
+            self.get_logger().warning(
+                f"pacing: {late:.3g} s behind real time at t = {self._sim_time():.9g} s > node.max_lag ="
+                f" {self._values['node.max_lag']:g} s: schedule restarted, sim time now trails the wall clock by"
+                f" {self._pacer.skipped:.3g} s more than at the start (no step skipped)", throttle_duration_sec=5.0)
+        elif late > STALL_WARNING:
+            self.get_logger().warning(
+                f"pacing: {late:.3g} s behind real time at t = {self._sim_time():.9g} s: catching up"
+                " (node.max_lag = 0)", throttle_duration_sec=5.0)
 
     def _await_control(self, stamp: int) -> None:
         """Lockstep: hold step k until the control torque computed from sample k is in, then apply it.
@@ -355,10 +431,26 @@ class PlantNode(Node):
             action(*args)
         while self._param_sets and self._plant.k % self._n_pub == 0:  # on the sample grid only
             self._reconfigure(*self._param_sets.popleft())
+        self._expire_torque()
         S = self._flux_in_use()
         if S != self._plant.S:
             self._plant.set_flux(S)
             self._t_S = self._sim_time()
+
+    def _expire_torque(self) -> None:
+        """node.torque_timeout: zero a torque that was not refreshed within that much sim time."""
+        limit = self._values["node.torque_timeout"]
+        if limit <= 0.0 or self._t_torque is None:
+            return
+        age = self._sim_time() - self._t_torque
+        if age < limit - 0.5 * self._plant.dt:
+            return
+        self._t_torque = None
+        self._count.torque_timeouts += 1
+        self.get_logger().warning(
+            f"control torque {self._plant.u:g} N m not refreshed for {age:.6g} s (node.torque_timeout ="
+            f" {limit:g} s): set to 0 at t = {self._sim_time():.9g} s", throttle_duration_sec=5.0)
+        self._plant.set_torque(0.0)
 
     def _take_inbox(self) -> list:
         items = []
@@ -371,9 +463,24 @@ class PlantNode(Node):
     def _flux_in_use(self) -> float:
         return 0.0 if self._eclipse else self._S_src
 
-    def _log_input(self, topic: str, msg) -> None:
+    def _log_time(self, stamp: int | None = None) -> int:
+        """MCAP log time (ns) of sim time ``stamp`` (ns; default now): increasing across resets."""
+        return self._log_t0 + (round(self._sim_time() * 1e9) if stamp is None else stamp)
+
+    def _log(self, topic: str, msg, stamp: int | None = None) -> None:
+        """Record ``msg`` on the resolved name of ``topic`` (publish_time = the sim-time stamp)."""
         if self._mcap is not None:
-            self._sink("mcap", self._mcap.write, topic, msg, round(self._sim_time() * 1e9))
+            stamp = round(self._sim_time() * 1e9) if stamp is None else stamp
+            self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
+
+    def _poll_mcap(self) -> None:
+        """Executor timer: let the open chunk reach the disk while the loop is idle (paused, held)."""
+        mcap = self._mcap
+        if mcap is not None:
+            self._sink("mcap", mcap.poll)
+
+    def _log_input(self, topic: str, msg) -> None:
+        self._log(topic, msg)
 
     def _set_source_flux(self, S, topic: str, msg, illumination: float | None = None) -> None:
         self._S_src = self._values["thermal.S0"] * illumination if S is None else S
@@ -385,14 +492,16 @@ class PlantNode(Node):
 
     def _set_torque(self, u: float, msg) -> None:
         self._plant.set_torque(u)
+        self._t_torque = self._sim_time()
         self._control_latency.append(self._sim_time() - M.stamp_ns(msg.header) * 1e-9)
         self._log_input("control_torque", msg)
 
     def _serve(self, req: _Request) -> None:
         if req.action == "reset":
+            self._log_t0 = self._log_time() + round(self._plant.dt * 1e9)
             self._plant.reset()
             self._t_offset, self._t_S = 0.0, 0.0
-            self._torque_stamp = -1
+            self._torque_stamp, self._t_torque = -1, None
             self._S_src, self._eclipse = 0.0, False
             self._epoch += 1
             req.message = "reset: rest state, t = 0 s, dark, no torque"
@@ -434,12 +543,12 @@ class PlantNode(Node):
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
             self._clock_pub.publish(clock)
+            self._log(M.CLOCK_TOPIC, clock, stamp)
         for name, msg in msgs.items():
             self._pubs[name].publish(msg)
         self._count.samples += 1
-        if self._mcap is not None:
-            for name, msg in msgs.items():
-                self._sink("mcap", self._mcap.write, name, msg, stamp, stamp)
+        for name, msg in msgs.items():
+            self._log(name, msg, stamp)
         if self._rerun is not None:
             x = np.linspace(0.0, p.model.app.L, SHAPE_POINTS)
             self._sink("rerun", self._rerun.log, t, out, x, p.shape(x))
@@ -471,10 +580,12 @@ class PlantNode(Node):
         n_late, p50, p99, worst = self._pacer.take_lateness()
         overruns_before = getattr(self, "_overruns_reported", 0)
         self._overruns_reported = self._pacer.overruns
-        self._diag_pub.publish(self._diagnostics(
+        array = self._diagnostics(
             span=span, steps=c.steps - steps0, samples=c.samples - samples0, sim_span=sim - sim0,
             lateness=(n_late, p50, p99, worst), new_overruns=self._pacer.overruns - overruns_before,
-        ))
+        )
+        self._diag_pub.publish(array)
+        self._log(M.DIAGNOSTICS_TOPIC, array)
 
     def _diagnostics(self, *, span, steps, samples, sim_span, lateness, new_overruns) -> DiagnosticArray:
         c, v = self._count, self._values
@@ -491,15 +602,17 @@ class PlantNode(Node):
             achieved_publish_rate_hz=f"{samples / span:.6g}", publish_rate_sim_hz=f"{v['node.publish_rate']:g}",
             lateness_samples=n_late, lateness_p50_ms=f"{p50 * 1e3:.4g}", lateness_p99_ms=f"{p99 * 1e3:.4g}",
             lateness_max_ms=f"{worst * 1e3:.4g}", overruns_total=self._pacer.overruns,
-            overruns_in_window=new_overruns, resyncs_total=self._pacer.resyncs, loop_errors=c.loop_errors,
+            overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=self._pacer.resyncs,
+            resync_skipped_s=f"{self._pacer.skipped:.6g}", samples_total=c.samples, loop_errors=c.loop_errors,
             last_loop_error=c.last_loop_error, sink_errors=c.sink_errors,
         )
         latency, self._control_latency = self._control_latency, []
         lat = np.percentile(latency, [50.0, 99.0]) if latency else (math.nan, math.nan)
         rejected = sum(c.rejected.values())
         inputs = DiagnosticStatus(name=f"{self.get_name()}: inputs", hardware_id=self.get_fully_qualified_name())
-        inputs.level = DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK
-        inputs.message = f"{rejected} input(s) rejected" if rejected else "all inputs accepted"
+        inputs.level = DiagnosticStatus.WARN if rejected or c.torque_timeouts else DiagnosticStatus.OK
+        inputs.message = (f"{rejected} input(s) rejected" if rejected else "all inputs accepted") + (
+            f"; {c.torque_timeouts} torque timeout(s)" if c.torque_timeouts else "")
         inputs.values = _key_values(
             rejected_total=rejected, **{f"rejected_{k}": n for k, n in c.rejected.items()},
             **{f"accepted_{k}": n for k, n in c.accepted.items()}, last_rejection=c.last_rejection,
@@ -508,7 +621,8 @@ class PlantNode(Node):
             control_torque_n_m=f"{self._plant.u:.9g}", control_latency_samples=len(latency),
             control_latency_p50_s=f"{lat[0]:.6g}", control_latency_p99_s=f"{lat[1]:.6g}",
             control_latency_max_s=f"{max(latency) if latency else math.nan:.6g}",
-            lockstep_timeouts=c.lockstep_timeouts,
+            lockstep_timeouts=c.lockstep_timeouts, torque_timeouts=c.torque_timeouts,
+            torque_age_s=f"{self._sim_time() - self._t_torque:.6g}" if self._t_torque is not None else "",
         )
         array = DiagnosticArray(status=[timing, inputs])
         array.header.stamp = self.get_clock().now().to_msg()

@@ -46,8 +46,16 @@ def overrides(node) -> dict:
 
 
 def startup_values(node, schema: dict[str, P.Param]) -> dict:
-    """The validated full parameter set from the node's start-up overrides (ValueError on any problem)."""
-    return P.validate(overrides(node), schema=schema)
+    """The validated full parameter set from the node's start-up overrides (ValueError on any problem).
+
+    An empty list in a params file or ``-p name:=[]`` reaches rclpy without a type (NOT_SET, None);
+    for a list parameter of the schema that is the empty list.
+    """
+    values = overrides(node)
+    for name, value in values.items():
+        if value is None and name in schema and schema[name].kind is list:
+            values[name] = []
+    return P.validate(values, schema=schema)
 
 
 def descriptor(name: str, param: P.Param, read_only: bool = False) -> ParameterDescriptor:
