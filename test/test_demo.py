@@ -12,8 +12,10 @@ import pytest
 import procs
 from thermal_attitude import demo
 from thermal_attitude import params as P
+from thermal_attitude.mcap_read import McapReader
 from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
 from thermal_attitude.model.simulate import simulate
+from thermal_attitude.rerun_view import read_series
 
 
 def eq16_by_hand(p: dict, M_Tss: float) -> float:
@@ -60,6 +62,13 @@ def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, t
     settled = table["t"] > 300.0
     assert numbers["theta_ss"] == pytest.approx(np.degrees(table["theta"][settled]).mean(), abs=2e-3)
     assert numbers["frequency"] == pytest.approx(0.1003, abs=1e-4)  # f_system of the boom preset
+    # the MCAP and the Rerun recording hold the same θ(t) as the CSV
+    theta_msgs = list(McapReader(tmp_path / "boom_run.mcap").decoded(topics=["/theta"]))
+    np.testing.assert_array_equal([m.log_time for m, _ in theta_msgs], np.round(table["t"] * 1e9).astype(np.int64))
+    np.testing.assert_array_equal([d.data for _, d in theta_msgs], table["theta"])
+    t_ns, theta_deg = read_series(tmp_path / "boom_run.rrd", "attitude/theta")
+    np.testing.assert_array_equal(t_ns, np.round(table["t"] * 1e9).astype(np.int64))
+    np.testing.assert_allclose(theta_deg, np.degrees(table["theta"]), rtol=1e-15, atol=0)
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -2,7 +2,7 @@
 
 ``python -m thermal_attitude.demo`` simulates the paper's Bi-STEM boom (Table 1) on the paper's hub for
 600 s at dt = 0.01 s with the exact propagator, writes every output to ``out/boom_run.csv``, the
-plant's telemetry topics to ``out/boom_run.mcap`` and prints:
+plant's telemetry topics to ``out/boom_run.mcap``, a Rerun recording to ``out/boom_run.rrd`` and prints:
 
 - θ_ss measured from the run (θ averaged over whole oscillation periods once the thermal transient has
   died out, t > 10 τ) next to Eq 16's closed form;
@@ -27,6 +27,7 @@ from .cli_simulate import write_table
 from .mcap_log import log_simulation
 from .model.presets import BOOM, coupled_model, thermal_model
 from .model.simulate import simulate
+from .rerun_view import log_simulation as rerun_log_simulation
 
 SETTLED_TAUS = 10.0
 """θ_ss and the frequency are measured after t > SETTLED_TAUS τ, where θ_qs is within e^-10 of θ_ss (Eq 15)."""
@@ -100,6 +101,13 @@ def write_mcap(out: dict[str, np.ndarray], params: dict, path: Path) -> Path:
     return path
 
 
+def write_rrd(out: dict[str, np.ndarray], params: dict, path: Path) -> Path:
+    """The run as a Rerun recording with the project's blueprint; returns the path."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rerun_log_simulation(out, coupled_model(params), mode="save", path=str(path))
+    return path
+
+
 def format_summary(s: Summary, duration: float, files: dict[str, Path]) -> str:
     """The text printed at the end of the main job."""
     deg = math.degrees
@@ -126,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
         params = boom_sunrise_params(args.duration, args.dt)
         out = simulate(params)
         files = {"CSV": write_csv(out, args.out_dir / "boom_run.csv"),
-                 "MCAP": write_mcap(out, params, args.out_dir / "boom_run.mcap")}
+                 "MCAP": write_mcap(out, params, args.out_dir / "boom_run.mcap"),
+                 "Rerun": write_rrd(out, params, args.out_dir / "boom_run.rrd")}
         print(format_summary(summarize(params, out), args.duration, files))
     except (ValueError, OSError) as exc:
         print(f"thermal_attitude.demo: error: {exc}", file=sys.stderr)
