@@ -278,8 +278,15 @@ class CoupledModel:
         out = self.outputs(basis[:, :n], basis[:, n:])
         return np.array([out[name] for name in SCALAR_OUTPUTS])
 
+    def shape_map(self, x) -> np.ndarray:
+        """Matrix V with v(x) = V @ z: Eq 17, v = −M_T x²/(2EI) + Σ q_n φ_n(x), is linear in the state."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        n = self.n_dof
+        V = np.zeros((x.size, self.n_state))
+        V[:, 1:n] = self.modes.phi(x).T
+        V[:, 2 * n] = -self.c_M * x**2 / (2.0 * self.app.EI)
+        return V
+
     def shape(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Deflected shape v(x) = v_qs(x) + Σ q_n φ_n(x) (Eq 17) for one state, m."""
-        n = self.n_dof
-        M_T = self.c_M * z[2 * n]
-        return -M_T * np.asarray(x) ** 2 / (2.0 * self.app.EI) + z[1:n] @ self.modes.phi(x)
+        return self.shape_map(x) @ z

@@ -58,15 +58,18 @@ class ExactPropagator:
         return self.Phi @ z + self.Gamma @ w
 
     def _block_powers(self) -> np.ndarray:
-        """Ψ^j for j = 1 … b, stacked as one (b·(n+2), n+2) matrix; b from BLOCK_ENTRIES, 16 … 512."""
+        """[Ψ¹ᵀ Ψ²ᵀ … Ψᵇᵀ] as one (n+2, b·(n+2)) matrix; b from BLOCK_ENTRIES, 16 … 512."""
         if self._powers is None:
             size = self.Psi.shape[0]
             b = int(np.clip(BLOCK_ENTRIES // size**2, 16, 512))
             P = np.empty((b, size, size))
             P[0] = self.Psi
-            for j in range(1, b):
-                P[j] = self.Psi @ P[j - 1]
-            self._powers = P.reshape(b * size, size)
+            m = 1
+            while m < b:  # doubling: Ψ^(m+j) = Ψ^j Ψ^m for j = 1 … m
+                k = min(m, b - m)
+                P[m : m + k] = P[:k] @ P[m - 1]
+                m += k
+            self._powers = np.ascontiguousarray(P.transpose(2, 0, 1).reshape(size, b * size))
         return self._powers
 
     def run(self, z0: np.ndarray, W: np.ndarray) -> np.ndarray:
@@ -82,19 +85,23 @@ class ExactPropagator:
         return Z
 
     def _run_constant(self, Z: np.ndarray, k0: int, k1: int, w: np.ndarray) -> None:
-        """Fill Z[k0+1 … k1] from Z[k0] with input w held (block powers)."""
+        """Fill Z[k0+1 … k1] from Z[k0] with input w held.
+
+        With ẑ = (z, w) and the constant input as extra states, ẑ_{k0+ib+j} = Ψʲ ẑ_{k0+ib}: the block starts
+        are stepped by Ψᵇ, then every state of every block comes from one product with the stacked powers.
+        """
         n = self.n_state
-        powers = self._block_powers()
+        powers_T = self._block_powers()
         size = n + w.size
-        b = powers.shape[0] // size
-        zhat = np.concatenate((Z[k0], w))
-        k = k0
-        while k < k1:
-            m = min(b, k1 - k)
-            block = (powers[: m * size] @ zhat).reshape(m, size)
-            Z[k + 1 : k + 1 + m] = block[:, :n]
-            zhat = block[-1]
-            k += m
+        b = powers_T.shape[1] // size
+        n_blocks = -(-(k1 - k0) // b)
+        starts = np.empty((n_blocks, size))
+        starts[0, :n], starts[0, n:] = Z[k0], w
+        step_b_T = powers_T[:, (b - 1) * size :]  # (Ψᵇ)ᵀ
+        for i in range(1, n_blocks):
+            starts[i] = starts[i - 1] @ step_b_T
+        states = (starts @ powers_T).reshape(n_blocks * b, size)
+        Z[k0 + 1 : k1 + 1] = states[: k1 - k0, :n]
 
 
 class CentralDifference:

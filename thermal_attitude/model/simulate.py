@@ -36,8 +36,7 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     t = np.arange(K + 1) * dt
     S = np.asarray((flux_history(params) if flux is None else flux)(t), dtype=float)
     u = np.zeros_like(t) if torque is None else np.asarray(torque(t), dtype=float)
-    levels, inverse = np.unique(S, return_inverse=True)
-    W = np.column_stack((np.array([thermal.dT_steady(s) for s in levels])[inverse], u))
+    W = np.column_stack((_held_targets(thermal, S), u))
     if method == "exact":
         prop = ExactPropagator(model, dt)
         Z = prop.run(prop.initial_state(), W[:-1])
@@ -45,10 +44,21 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
         Z = CentralDifference(model, dt).run(W[:-1])
     else:
         raise ValueError(f"method must be 'exact' or 'central_difference', got {method!r}")
-    out = {"t": t, "S": S, "u": u}
-    out.update(zip(SCALAR_OUTPUTS, model.output_map @ np.hstack((Z, W)).T, strict=True))
-    for frac in SHAPE_FRACTIONS:
-        out[f"v_{frac:g}L"] = Z[:, 1 : model.n_dof] @ model.modes.phi([frac * model.app.L])[:, 0] - (
-            out["M_T"] * (frac * model.app.L) ** 2 / (2.0 * model.app.EI)
-        )
-    return out
+    rows = np.vstack((model.output_map, _station_rows(model)))
+    n = model.n_state
+    values = rows[:, :n] @ Z.T + rows[:, n:] @ W.T
+    names = SCALAR_OUTPUTS + tuple(f"v_{frac:g}L" for frac in SHAPE_FRACTIONS)
+    return {"t": t, "S": S, "u": u, **dict(zip(names, values, strict=True))}
+
+
+def _held_targets(thermal, S: np.ndarray) -> np.ndarray:
+    """ΔT_target = ΔT_ss(S_k) for every sample, evaluated once per run of equal flux values."""
+    starts = np.flatnonzero(np.concatenate(([True], S[1:] != S[:-1])))
+    levels = np.array([thermal.dT_steady(S[i]) for i in starts])
+    return np.repeat(levels, np.diff(np.append(starts, S.size)))
+
+
+def _station_rows(model) -> np.ndarray:
+    """Rows Y with v(x_i) = Y @ (z, w) at the SHAPE_FRACTIONS stations (Eq 17)."""
+    V = model.shape_map(np.array(SHAPE_FRACTIONS) * model.app.L)
+    return np.hstack((V, np.zeros((V.shape[0], 2))))
