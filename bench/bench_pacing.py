@@ -69,7 +69,7 @@ def real_time(dt: float, seconds: float) -> list[dict]:
     context = rclpy.Context()
     rclpy.init(args=args, context=context)
     try:
-        plant = _with_context(PlantNode, context)
+        plant = PlantNode(context=context)
         timer_node = rclpy.create_node("plain_timer", context=context)
         stamps: list[float] = []
         timer_node.create_timer(dt, lambda: stamps.append(time.monotonic()))
@@ -116,22 +116,6 @@ def _spin(executor) -> None:
         executor.spin()
     except Exception:  # noqa: BLE001 - only the interrupted shutdown ends up here
         pass
-
-
-def _with_context(node_class, context):
-    """Instantiate a node class whose __init__ takes no context, on ``context``."""
-    import rclpy.node
-
-    original = rclpy.node.Node.__init__
-
-    def init(self, name, **kwargs):
-        original(self, name, context=context, **kwargs)
-
-    rclpy.node.Node.__init__ = init
-    try:
-        return node_class()
-    finally:
-        rclpy.node.Node.__init__ = original
 
 
 def fast_mode(rate: float, seconds: float, rtf: float = 0.0) -> list[dict]:

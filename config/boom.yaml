@@ -1,4 +1,5 @@
-# boom preset of Johnston & Thornton (Table 1); every name is documented in README.md
+# boom preset of Johnston & Thornton (Table 1); every name is documented in README.md.
+# Regenerate with: python -m thermal_attitude.params config
 plant:
   ros__parameters:
     hub:
@@ -55,12 +56,15 @@ plant:
       reference_frame_id: inertial
       max_flux: 20000.0
       max_torque: 1000.0
+      max_stamp_lead: 1.0
+      torque_timeout: 0.0
       telemetry_reliability: best_effort
       telemetry_depth: 5
       diagnostics_period: 1.0
     log:
       mcap_path: ''
       compression: zstd
+      topics: []
     rerun:
       mode: 'off'
       url: ''

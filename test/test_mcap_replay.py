@@ -208,7 +208,7 @@ def test_live_plant_recording_round_trips_through_replay(probe, tmp_path):
     try:
         boxes = {t: record_timed(fresh, "/" + t, M.TOPICS[t][0], RELIABLE_ALL) for t in M.OUTPUT_TOPICS}
         proc = start_replay(path, "--reliable", "--wait-for-subscribers", "1", "--delay", "2",
-                            boxes=boxes.values())
+                            "--topics", *["/" + t for t in M.OUTPUT_TOPICS], boxes=boxes.values())
         wait_until(lambda: all(len(boxes[t]) >= len(file_msgs[t]) for t in boxes), TIMEOUT, "the replay", proc)
         wait_until(lambda: proc.poll() is not None, TIMEOUT, "replay to finish")
         for t in M.OUTPUT_TOPICS:

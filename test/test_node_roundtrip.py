@@ -49,6 +49,9 @@ CONFIG_FILE = CONFIG / "solar_panel.yaml"
 GAINS = {"kp": 403.0, "kd": 1128.0}
 """ω_n = 0.5 rad/s, ζ = 0.7 for the panel's I_sc = 1612 kg m² (kp = I_sc ω_n², kd = 2 ζ ω_n I_sc)."""
 TOL = 1e-6
+RTF = 10.0
+"""Plant pacing: fast, but slow enough that sun_source's sim-time timer keeps up on a loaded machine (unlimited
+pacing let the sunrise arrive 10 s of sim time late under load)."""
 
 
 def closed_loop_theta(p: dict, t_S: float, t_end: float, gains: dict) -> np.ndarray:
@@ -80,7 +83,7 @@ def test_closed_loop_reduces_steady_pointing_error(probe):
     t_end = LEAD + WINDOW[1] + 5.0
     children = [
         start_node("plant_node", *params(
-            node__autostart=False, node__real_time_factor=0.0, node__publish_rate=RATE, node__stop_time=t_end,
+            node__autostart=False, node__real_time_factor=RTF, node__publish_rate=RATE, node__stop_time=t_end,
             node__lockstep=True, node__lockstep_timeout=10.0, node__telemetry_reliability="reliable",
             node__telemetry_depth=100,
         ), params_file=CONFIG_FILE),

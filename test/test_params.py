@@ -33,6 +33,12 @@ def test_presets_match_table_1(name):
 
 
 @pytest.mark.parametrize("name", ["boom", "solar_panel"])
+def test_config_file_is_the_generated_one_with_every_key(name):
+    assert (CONFIG / f"{name}.yaml").read_text() == P.config_text(name)
+    assert set(P.load_yaml(CONFIG / f"{name}.yaml")[1]) == set(P.SCHEMA)
+
+
+@pytest.mark.parametrize("name", ["boom", "solar_panel"])
 def test_config_yaml_equals_preset(name):
     node, values = P.load_yaml(CONFIG / f"{name}.yaml")
     assert node == "plant"

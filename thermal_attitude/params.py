@@ -241,3 +241,49 @@ def parse_override(text: str) -> tuple[str, object]:
         raise ValueError(f"--set expects key=value, got {text!r}")
     key, raw = text.split("=", 1)
     return key.strip(), yaml.safe_load(raw)
+
+
+def nest(flat: dict) -> dict:
+    """Dotted names → nested mapping (the inverse of :func:`flatten`)."""
+    tree: dict = {}
+    for name, value in flat.items():
+        *groups, leaf = name.split(".")
+        node = tree
+        for group in groups:
+            node = node.setdefault(group, {})
+        node[leaf] = value
+    return tree
+
+
+def dump_yaml(values: dict, node_name: str = "plant", header: str = "") -> str:
+    """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order."""
+    ordered = {name: values[name] for name in SCHEMA}
+    comment = "".join(f"# {line}\n" for line in header.splitlines())
+    return comment + yaml.safe_dump({node_name: {"ros__parameters": nest(ordered)}}, sort_keys=False)
+
+
+def config_text(preset: str) -> str:
+    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults."""
+    from .model.presets import PRESETS
+
+    header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in README.md.\n"
+              "Regenerate with: python -m thermal_attitude.params config")
+    return dump_yaml(validate(PRESETS[preset]), header=header)
+
+
+def main(argv=None) -> int:
+    """``python -m thermal_attitude.params DIR``: write DIR/boom.yaml and DIR/solar_panel.yaml."""
+    import argparse
+
+    from .model.presets import PRESETS
+
+    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.params", description=main.__doc__)
+    ap.add_argument("directory", type=Path)
+    args = ap.parse_args(argv)
+    for preset in PRESETS:
+        (args.directory / f"{preset}.yaml").write_text(config_text(preset))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -20,8 +20,8 @@ Policies (reliability):
 
 * Control-torque stamps are sim time (:func:`messages.torque_stamp`): a stamp
   older than the newest accepted one (out of order), more than
-  ``node.max_stamp_lead`` ahead of the plant's sim time (far future, e.g. a
-  wall-clock stamp, or a command computed before a ``~/reset``), negative, or
+  ``node.max_stamp_lead`` ahead of the plant's sim time (far future: a
+  wall-clock stamp, or a command from before a ``~/reset``), negative, or
   with nanosec ≥ 1e9 is rejected like a bad value.  Equal stamps are accepted.
 * ``node.torque_timeout`` > 0: a torque not refreshed by an accepted
   ``control_torque`` within that much sim time is set to 0 (the safe value:
@@ -36,13 +36,20 @@ Policies (reliability):
   ``resync_skipped_s``, a warning).  Either way every step is computed: sim time
   never jumps and the trajectory is the batch one.
 
+Names: all topics are relative (a namespace moves them) except /clock and
+/diagnostics, which are domain-wide by ROS convention.  Two plants in one
+domain that both publish /clock (fast mode) are two time sources: run each
+with ``-r /clock:=clock`` (its /clock moves into its namespace) or give them
+separate domains.
+
 Recording (``log.mcap_path``): every output and applied input under its
 resolved name (``/sc1/attitude`` in namespace ``/sc1``), /clock and
-/diagnostics, or only the names in ``log.topics``.  An executor timer closes
-the open chunk every 0.5 s of wall time, so a paused plant's data reaches the
-disk.  Log time is sim time plus an offset that grows at each ``~/reset`` by the
-sim time reached plus one step, so it keeps increasing across resets; header
-stamps (and publish_time) restart at 0.
+/diagnostics, or only the names in ``log.topics``.  An executor timer (every
+0.25 s) closes a chunk open longer than the logger's flush interval (0.5 s of
+wall time), so a paused plant's data reaches the disk too.  Log time is sim
+time plus an offset that grows at each ``~/reset`` by the sim time reached
+plus one step, so it keeps increasing across resets; header stamps (and
+publish_time) restart at 0.
 
 Parameters are the whole :data:`thermal_attitude.params.SCHEMA`.  A change of
 any physics parameter (hub.*, appendage.*, thermal.*, sim.dt) rebuilds the
@@ -182,6 +189,7 @@ class PlantNode(Node):
         self._pacer = Pacer(values["sim.dt"], values["node.real_time_factor"], values["node.max_lag"])
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
         self._mcap = self._rerun = None
+        self._shape_sampler = None
         self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values)
         self._make_interfaces(values)
@@ -238,22 +246,18 @@ class PlantNode(Node):
         """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
         topics = self._recorded_topics(values)
         if values["log.mcap_path"]:
-            logger_class = _optional_import("thermal_attitude.mcap_log", "McapLogger")
-            if logger_class is None:
-                self.get_logger().warning("log.mcap_path is set but thermal_attitude.mcap_log is not available")
-            else:
-                try:
-                    self._mcap = logger_class(values["log.mcap_path"], compression=values["log.compression"],
-                                              topics=topics, qos=self._topic_qos(values))
-                except (OSError, ValueError) as exc:
-                    raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
-        if values["rerun.mode"] != "off":
-            mirror_class = _optional_import("thermal_attitude.rerun_view", "RerunMirror")
-            if mirror_class is None:
-                self.get_logger().warning("rerun.mode is set but thermal_attitude.rerun_view is not available")
-                return
+            from ..mcap_log import McapLogger
+
             try:
-                self._rerun = mirror_class(
+                self._mcap = McapLogger(values["log.mcap_path"], compression=values["log.compression"],
+                                        topics=topics, qos=self._topic_qos(values))
+            except (OSError, ValueError) as exc:
+                raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
+        if values["rerun.mode"] != "off":
+            from ..rerun_view import RerunMirror
+
+            try:
+                self._rerun = RerunMirror(
                     values["rerun.mode"], path=values["rerun.path"] or None, url=values["rerun.url"] or None,
                     grpc_port=values["rerun.grpc_port"], web_port=values["rerun.web_port"],
                     bind=values["rerun.bind"], model=self._plant.model,
@@ -550,8 +554,13 @@ class PlantNode(Node):
         for name, msg in msgs.items():
             self._log(name, msg, stamp)
         if self._rerun is not None:
-            x = np.linspace(0.0, p.model.app.L, SHAPE_POINTS)
-            self._sink("rerun", self._rerun.log, t, out, x, p.shape(x))
+            sampler = self._shape_sampler
+            if sampler is None or sampler.model is not p.model:
+                from ..rerun_view import ShapeSampler
+
+                sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
+            shape = sampler(p.z) if self._rerun.wants_shape(t) else None
+            self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
         return stamp
 
     def _sink(self, name: str, call, *args) -> None:
@@ -587,6 +596,14 @@ class PlantNode(Node):
         self._diag_pub.publish(array)
         self._log(M.DIAGNOSTICS_TOPIC, array)
 
+    def _rerun_values(self) -> dict:
+        """What the Rerun mirror delivered (empty without one)."""
+        mirror = self._rerun
+        if mirror is None:
+            return {}
+        return {"rerun_sent_rows": mirror.sent_rows, "rerun_dropped_rows": mirror.dropped,
+                "rerun_error": mirror.error or ""}
+
     def _diagnostics(self, *, span, steps, samples, sim_span, lateness, new_overruns) -> DiagnosticArray:
         c, v = self._count, self._values
         rtf = v["node.real_time_factor"]
@@ -604,7 +621,7 @@ class PlantNode(Node):
             lateness_max_ms=f"{worst * 1e3:.4g}", overruns_total=self._pacer.overruns,
             overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=self._pacer.resyncs,
             resync_skipped_s=f"{self._pacer.skipped:.6g}", samples_total=c.samples, loop_errors=c.loop_errors,
-            last_loop_error=c.last_loop_error, sink_errors=c.sink_errors,
+            last_loop_error=c.last_loop_error, sink_errors=c.sink_errors, **self._rerun_values(),
         )
         latency, self._control_latency = self._control_latency, []
         lat = np.percentile(latency, [50.0, 99.0]) if latency else (math.nan, math.nan)
@@ -647,18 +664,6 @@ class PlantNode(Node):
 
 def _key_values(**items) -> list[KeyValue]:
     return [KeyValue(key=k, value=str(v)) for k, v in items.items()]
-
-
-def _optional_import(module: str, name: str):
-    """``module.name``, or None if that module does not exist (other import errors propagate)."""
-    import importlib
-
-    try:
-        return getattr(importlib.import_module(module), name)
-    except ModuleNotFoundError as exc:
-        if exc.name != module:
-            raise
-        return None
 
 
 GIL_SWITCH_INTERVAL = 0.0005

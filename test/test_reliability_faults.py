@@ -1,0 +1,274 @@
+"""Faults (issue 9): signals during a plant recording, a 5 s stall, a subscriber or the Rerun server dying.
+
+* SIGINT and SIGTERM while the plant records: exit 0, a complete MCAP (footer,
+  summary, statistics), read through its index by the ``mcap`` library.
+* SIGKILL while the plant records at real time: our reader recovers a prefix
+  of the samples; the samples lost (published, seen by a reliable subscriber,
+  but not in the file) are at most 1 s of data.
+* A 5 s SIGSTOP/SIGCONT of the plant at real time: with ``node.max_lag`` = 0
+  it catches up exactly (sim time is back on the wall-clock schedule,
+  overruns reported); with ``node.max_lag`` = 1 s it resyncs (reported with
+  the skipped wall time; sim time then trails the wall clock by that much).
+  In both, every sample is there, sim time never jumps and θ(t) is the batch
+  simulation.
+* A subscriber process or the Rerun gRPC server (``rerun.mode connect``)
+  SIGKILLed mid-run: the plant keeps publishing every sample at real time
+  with no loop error, and still shuts down cleanly.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from mcap.reader import make_reader
+from ros_util import CONFIG, params, start_node, wait_until
+from sensor_msgs.msg import Imu
+from std_srvs.srv import SetBool
+
+import procs
+from thermal_attitude import messages as M
+from thermal_attitude import params as P
+from thermal_attitude import rerun_view as rv
+from thermal_attitude.mcap_log import serialize
+from thermal_attitude.mcap_read import McapReader
+from thermal_attitude.model.simulate import simulate
+from thermal_attitude.nodes import qos
+
+pytest_plugins = ["ros_util"]
+
+RATE, DT = 10.0, 0.01
+PERIOD_NS = round(1e9 / RATE)
+RELIABLE = qos(M.TELEMETRY, "reliable", 2000)
+S0 = P.SCHEMA["thermal.S0"].default
+
+
+def plant_args(**extra) -> list[str]:
+    values = dict(node__autostart=False, node__publish_rate=RATE, node__telemetry_reliability="reliable",
+                  node__telemetry_depth=2000, node__diagnostics_period=0.5)
+    values.update(extra)
+    return params(**values)
+
+
+def diagnostics(box, status_name: str) -> list[dict]:
+    out = []
+    for array in list(box):
+        for status in array.status:
+            if status.name == status_name:
+                out.append({kv.key: kv.value for kv in status.values})
+    return out
+
+
+class Timed(list):
+    """(arrival wall time, stamp ns, θ) of every imu sample (reliable, deep); holds its subscription."""
+
+    subscription = None
+
+
+def timed_imu(probe) -> Timed:
+    box = Timed()
+    box.subscription = probe.node.create_subscription(
+        Imu, "imu", lambda m: box.append((time.monotonic(), M.stamp_ns(m.header), M.theta_from_quaternion(
+            m.orientation))), RELIABLE)
+    return box
+
+
+def start_lit(probe, plant, box: Timed) -> None:
+    """Sunlight from t = 0, then run (the batch sunrise at t = 0)."""
+    wait_until(lambda: box.subscription.get_publisher_count() >= 1, 20, "the plant's imu", plant)
+    assert probe.call(SetBool, "/plant/set_sunlight", SetBool.Request(data=True), plant).success
+    assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
+    wait_until(lambda: box, 20, "the first sample", plant)
+
+
+def newest(box) -> int:
+    return box[-1][1] if box else -1
+
+
+def assert_every_sample_and_batch_theta(box) -> None:
+    stamps = [s for _, s, _ in box]
+    assert stamps == [k * PERIOD_NS for k in range(len(stamps))], "every sample, in order, none skipped or repeated"
+    _, base = P.load_yaml(CONFIG / "boom.yaml")
+    duration = stamps[-1] * 1e-9
+    batch = simulate(P.validate({"sun.sunrise_time": 0.0}, base=base), duration=duration, dt=DT)
+    k = [round(s * 1e-9 / DT) for s in stamps]
+    theta = np.array([th for *_, th in box])
+    assert np.max(np.abs(theta - batch["theta"][k])) <= 1e-9 * np.max(np.abs(batch["theta"])), "the batch θ(t)"
+
+
+# --- signals during a recording -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_sigint_and_sigterm_leave_a_complete_mcap(probe, tmp_path, sig):
+    path = tmp_path / "signalled.mcap"
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=4.0, log__mcap_path=str(path)),
+                       params_file=CONFIG / "boom.yaml")
+    box = timed_imu(probe)
+    start_lit(probe, plant, box)
+    wait_until(lambda: newest(box) >= 4e9, 30, "4 s of sim time", plant)
+    os.killpg(plant.pid, sig)
+    assert plant.wait(timeout=30) == 0, procs.output(plant)
+
+    reader = McapReader(path)
+    assert not reader.recovered and not reader.truncated, reader.problem
+    with open(path, "rb") as f:
+        mcap = make_reader(f)
+        summary = mcap.get_summary()
+        assert summary is not None and summary.statistics is not None and summary.chunk_indexes
+        messages = [(c.topic, m.log_time, m.data) for _, c, m in mcap.iter_messages()]
+    assert summary.statistics.message_count == len(messages)
+    topics = {t for t, _, _ in messages}
+    assert {f"/{name}" for name in M.OUTPUT_TOPICS} | {M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC} <= topics, topics
+    imu = [(t, d) for topic, t, d in messages if topic == "/imu"]
+    assert [t for t, _ in imu] == [k * PERIOD_NS for k in range(len(imu))], "every sample up to the signal"
+    received = {s for _, s, _ in box}
+    assert len(imu) >= len(received), "everything published before the signal is in the file"
+
+
+def test_sigkill_loses_at_most_1_s_of_the_recording(probe, tmp_path):
+    path = tmp_path / "killed.mcap"
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=1.0, log__mcap_path=str(path)),
+                       params_file=CONFIG / "boom.yaml")
+    live = probe.record("imu", Imu, RELIABLE)
+    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
+    box = timed_imu(probe)
+    start_lit(probe, plant, box)
+    wait_until(lambda: newest(box) >= 3e9, 30, "3 s of sim time", plant)
+    os.killpg(plant.pid, signal.SIGKILL)
+    plant.wait(timeout=10)
+    time.sleep(0.5)  # samples already on the wire may still arrive; nothing can be published any more
+    published = max(len({s for _, s, _ in box}), max((int(d["samples_total"]) for d in
+                                                        diagnostics(diag, "plant: timing")), default=0))
+
+    reader = McapReader(path)
+    assert reader.recovered and reader.truncated
+    imu = [m for m in reader.messages() if m.topic == "/imu"]
+    assert [m.log_time for m in imu] == [k * PERIOD_NS for k in range(len(imu))], "a prefix of the samples"
+    by_stamp = {M.stamp_ns(m.header): serialize(m) for m in live}
+    assert all(by_stamp[m.log_time] == m.data for m in imu), "recovered payloads are what was published"
+    lost = published - len(imu)
+    print(f"SIGKILL: recovered {len(imu)}/{published} imu samples, lost {lost / RATE:.2f} s")
+    assert 0 <= lost <= RATE * 1.0, f"lost {lost} samples = {lost / RATE:.2f} s of data"
+    assert len(imu) >= 20
+
+
+# --- a 5 s stall --------------------------------------------------------------------------------------------------
+
+STALL = 5.0
+
+
+def wall_minus_sim(samples) -> float:
+    """Smallest arrival wall time − sim stamp over samples: the schedule's offset plus the least latency."""
+    return min(w - s * 1e-9 for w, s, _ in samples)
+
+
+@pytest.mark.parametrize("max_lag", [0.0, 1.0], ids=["max_lag_0_catch_up", "max_lag_1_resync"])
+def test_stall_of_5_s_is_caught_up_or_resynced_and_reported(probe, max_lag):
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=1.0, node__max_lag=max_lag),
+                       params_file=CONFIG / "boom.yaml")
+    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
+    box = timed_imu(probe)
+    start_lit(probe, plant, box)
+    wait_until(lambda: newest(box) >= 2e9, 30, "2 s of sim time", plant)
+    os.killpg(plant.pid, signal.SIGSTOP)
+    time.sleep(STALL)  # the stall itself
+    os.killpg(plant.pid, signal.SIGCONT)
+    resumed = time.monotonic()
+    wait_until(lambda: box[-1][0] > resumed + 2.5, 30, "2.5 s after the stall", plant)
+    n_before = sum(1 for w, _, _ in box if w < resumed - STALL)
+    before, after = box[:n_before], [b for b in box if b[0] > resumed + 1.0]
+    shift = wall_minus_sim(after) - wall_minus_sim(before)
+    timing = wait_until(lambda: (d := diagnostics(diag, "plant: timing")) and d[-1]["state"] == "running" and
+                        float(d[-1]["sim_time_s"]) > after[0][1] * 1e-9 and d, 30, "diagnostics after", plant)
+    last = timing[-1]
+    print(f"stall {STALL} s, max_lag {max_lag}: wall-sim shift {shift:.3f} s, overruns {last['overruns_total']},"
+          f" resyncs {last['resyncs_total']}, skipped {last['resync_skipped_s']} s,"
+          f" max lateness {max(float(d['lateness_max_ms']) for d in timing):.0f} ms")
+    assert_every_sample_and_batch_theta(box)
+    assert int(last["loop_errors"]) == 0
+    if max_lag == 0.0:
+        assert abs(shift) < 0.25, f"caught up: back on the wall-clock schedule (shift {shift:.3f} s)"
+        assert int(last["resyncs_total"]) == 0
+        assert int(last["overruns_total"]) >= 0.9 * STALL / DT, "each step run late is reported as an overrun"
+        assert max(float(d["lateness_max_ms"]) for d in timing) >= 0.9 * STALL * 1e3
+        assert "catching up" in procs.output(plant)
+    else:
+        skipped = float(last["resync_skipped_s"])
+        assert int(last["resyncs_total"]) == 1
+        assert STALL - 0.2 < skipped < STALL + 1.0, skipped
+        assert abs(shift - skipped) < 0.25, f"sim time trails the wall clock by the reported {skipped} s"
+        spread = max(w - s * 1e-9 for w, s, _ in after) - wall_minus_sim(after)
+        assert spread < 0.25, "no catch-up burst after a resync: the samples come at real time"
+        assert "schedule restarted" in procs.output(plant)
+
+
+# --- a subscriber or the Rerun server dying -----------------------------------------------------------------------
+
+SUBSCRIBER = """
+import rclpy
+from sensor_msgs.msg import Imu
+from thermal_attitude import messages as M
+from thermal_attitude.nodes import qos
+rclpy.init()
+node = rclpy.create_node("doomed_subscriber")
+count = [0]
+def on_imu(msg):
+    count[0] += 1
+    print(count[0], flush=True)
+node.create_subscription(Imu, "imu", on_imu, qos(M.TELEMETRY, "reliable", 2000))
+rclpy.spin(node)
+"""
+
+
+def assert_keeps_running(plant, box, diag) -> None:
+    """After a kill: every sample still comes, at real time, without a loop error; the plant then stops cleanly."""
+    since, sim_since = time.monotonic(), newest(box) * 1e-9
+    wait_until(lambda: box[-1][0] > since + 3.0, 30, "3 s after the kill", plant)
+    assert plant.poll() is None, procs.output(plant)
+    stamps = [s for _, s, _ in box]
+    assert stamps == [k * PERIOD_NS for k in range(len(stamps))], "no sample lost or repeated"
+    after = [b for b in box if b[0] > since + 0.5]
+    assert (after[-1][1] - after[0][1]) * 1e-9 == pytest.approx(after[-1][0] - after[0][0], abs=0.3), "real time"
+    windows = wait_until(lambda: [d for d in diagnostics(diag, "plant: timing")
+                                  if float(d["sim_time_s"]) > sim_since + 1.0], 30, "diagnostics after the kill", plant)
+    assert all(int(d["loop_errors"]) == 0 and int(d["sink_errors"]) == 0 for d in windows)
+    assert "[ERROR]" not in procs.output(plant)
+    assert procs.stop(plant) == 0, procs.output(plant)
+
+
+def test_a_subscriber_dying_does_not_disturb_the_plant(probe):
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=1.0), params_file=CONFIG / "boom.yaml")
+    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
+    box = timed_imu(probe)
+    doomed = procs.spawn([procs.PYTHON, "-c", SUBSCRIBER], procs.ros_env(), stdout=subprocess.PIPE)
+    wait_until(lambda: probe.node.count_subscribers("imu") >= 2, 20, "the second subscriber", doomed)
+    start_lit(probe, plant, box)
+    for _ in range(10):
+        assert doomed.stdout.readline(), procs.output(doomed)
+    os.killpg(doomed.pid, signal.SIGKILL)
+    doomed.wait(timeout=10)
+    assert_keeps_running(plant, box, diag)
+
+
+def test_the_rerun_server_dying_does_not_disturb_the_plant(probe):
+    port = rv.free_port("127.0.0.1")
+    server = procs.spawn([rv.rerun_executable(), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)],
+                         procs.ros_env())
+    rv.wait_listening("127.0.0.1", port, 30, server)
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=1.0, rerun__mode="connect",
+                                                 rerun__url=f"rerun+http://127.0.0.1:{port}/proxy"),
+                       params_file=CONFIG / "boom.yaml")
+    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
+    box = timed_imu(probe)
+    start_lit(probe, plant, box)
+    wait_until(lambda: any(int(d.get("rerun_sent_rows", 0)) >= 10 for d in diagnostics(diag, "plant: timing")), 30,
+               "samples sent to the Rerun server", plant)
+    os.killpg(server.pid, signal.SIGKILL)
+    server.wait(timeout=10)
+    assert_keeps_running(plant, box, diag)
