@@ -80,10 +80,15 @@ STAMP_CASES = [  # (message, words of the rejection or None if accepted); the pl
 ]
 
 
-def test_out_of_order_and_far_future_torque_stamps_are_rejected(probe):
+def torque_rig(probe, **node_params):
+    """A paused boom plant (unlimited pacing, reliable telemetry) and the probe's recorders and torque publisher.
+
+    Returns (plant, applied torques, imu, diagnostics, control_torque publisher), all matched.
+    """
     plant = start_node("plant_node", *params(
-        node__autostart=False, node__real_time_factor=0.0, node__publish_rate=RATE, node__stop_time=3.0,
+        node__autostart=False, node__real_time_factor=0.0, node__publish_rate=RATE,
         node__telemetry_reliability="reliable", node__telemetry_depth=1000, node__diagnostics_period=0.2,
+        **node_params,
     ), params_file=CONFIG / "boom.yaml")
     reliable = qos(M.TELEMETRY, "reliable", 1000)
     applied = probe.record("control_torque_applied", WrenchStamped, reliable)
@@ -92,6 +97,11 @@ def test_out_of_order_and_far_future_torque_stamps_are_rejected(probe):
     pub = probe.publisher("control_torque", WrenchStamped, qos(M.COMMAND))
     probe.wait_recording(plant)
     probe.wait_matched(pub, plant)
+    return plant, applied, imu, diag, pub
+
+
+def test_out_of_order_and_far_future_torque_stamps_are_rejected(probe):
+    plant, applied, imu, diag, pub = torque_rig(probe, node__stop_time=3.0)
     n_good = n_bad = 0
     for msg, words in STAMP_CASES:
         pub.publish(msg)
@@ -304,18 +314,7 @@ TIMEOUT = 0.5
 
 
 def test_torque_timeout_zeroes_a_stale_torque(probe):
-    plant = start_node("plant_node", *params(
-        node__autostart=False, node__real_time_factor=0.0, node__publish_rate=RATE, node__stop_time=2.0,
-        node__torque_timeout=TIMEOUT, node__telemetry_reliability="reliable", node__telemetry_depth=1000,
-        node__diagnostics_period=0.2,
-    ), params_file=CONFIG / "boom.yaml")
-    reliable = qos(M.TELEMETRY, "reliable", 1000)
-    applied = probe.record("control_torque_applied", WrenchStamped, reliable)
-    imu = probe.record("imu", Imu, reliable)
-    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
-    pub = probe.publisher("control_torque", WrenchStamped, qos(M.COMMAND))
-    probe.wait_recording(plant)
-    probe.wait_matched(pub, plant)
+    plant, applied, imu, diag, pub = torque_rig(probe, node__stop_time=2.0, node__torque_timeout=TIMEOUT)
     pub.publish(torque_msg(2.0, stamp_ns=0))
     wait_until(lambda: (v := diag_inputs(diag)) and v["accepted_control_torque"] == "1", 30, "the torque", plant)
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
