@@ -134,14 +134,31 @@ class Probe:
     def wait_publishers(self, topic: str, proc=None, n: int = 1, timeout: float = DISCOVERY_TIMEOUT) -> None:
         wait_until(lambda: self.node.count_publishers(topic) >= n, timeout, f"a publisher on {topic}", proc)
 
-    def call(self, srv_type, name: str, request, proc=None, timeout: float = DISCOVERY_TIMEOUT):
-        """Call a service once it is available; returns the response."""
+    def call(self, srv_type, name: str, request, proc=None, timeout: float = DISCOVERY_TIMEOUT,
+             attempts: int = 4):
+        """Call a service once it is available; returns the response.
+
+        Fast DDS can drop a response sent before the server has matched the client's response reader ("failed
+        to send response (timeout)" on the server side), although ``service_is_ready`` already holds. The
+        request is then sent again, up to ``attempts`` times within ``timeout``; the services used in the
+        tests are idempotent for a repeated request.
+        """
         client = self.node.create_client(srv_type, name)
         wait_until(client.service_is_ready, timeout, f"service {name}", proc)
-        future = client.call_async(request)
-        wait_until(future.done, timeout, f"the response of {name}", proc)
+        futures = []
+        for _ in range(attempts):
+            futures.append(client.call_async(request))
+            try:
+                wait_until(lambda: any(f.done() for f in futures), timeout / attempts, f"the response of {name}",
+                           proc)
+                break
+            except AssertionError:
+                if proc is not None and proc.poll() is not None:
+                    raise
+        else:
+            raise AssertionError(f"no response of {name} to {attempts} requests in {timeout:g} s")
         self.node.destroy_client(client)
-        return future.result()
+        return next(f for f in futures if f.done()).result()
 
     def set_parameters(self, node: str, values: dict, atomically: bool = False, proc=None):
         """Set parameters on ``node`` through its parameter service; returns the list of results."""
