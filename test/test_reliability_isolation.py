@@ -67,6 +67,8 @@ def command_and_check(probe_a, a, plant_a, probe_b, b, plant_b) -> None:
         probe.wait_recording(plant)
         probe.wait_matched(w["flux"], plant)
         probe.wait_matched(w["control"], plant)
+    # both plants seen untouched first, so that the sets below must hold the value before the command too
+    wait_until(lambda: a["applied"] and a["torque"] and b["applied"] and b["torque"], 30, "samples of both", plant_b)
     a["flux"].publish(Float64(data=1000.0))
     torque = WrenchStamped()
     torque.wrench.torque.z = 3.0
