@@ -58,6 +58,8 @@ def start_plant(probe):
     probe.wait_recording(plant)
     for pub in pubs.values():
         probe.wait_matched(pub, plant)
+    # the plant runs from start-up: see it untouched before any input, so the recorded sets hold the initial values
+    wait_until(lambda: boxes["applied"] and boxes["torque"] and boxes["imu"], 30, "the first samples", plant)
     return plant, boxes, pubs
 
 
