@@ -181,15 +181,15 @@ def drawing_for(model=None, L=None, *, scale=DEFAULT_SCALE, theta_scale=DEFAULT_
 class ShapeSampler:
     """v(x) at fixed stations x as one matrix product with the state: v = z A (Eq 17 is linear in z).
 
-    A is built once from :meth:`CoupledModel.shape` applied to the unit
-    states, so the drawing uses the model's own shape; a call then costs a
-    small matrix-vector product instead of re-evaluating the mode shapes.
+    A is the model's own linear shape map (:meth:`CoupledModel.shape_map`),
+    built once, so a call is a small matrix-vector product instead of
+    re-evaluating the mode shapes.
     """
 
     def __init__(self, model, x):
         self.model = model
         self.x = np.asarray(x, dtype=float)
-        self.A = np.array([model.shape(e, self.x) for e in np.eye(model.n_state)])
+        self.A = model.shape_map(self.x).T
 
     def __call__(self, z) -> np.ndarray:
         """v(x) for state z (n_state,), m."""
