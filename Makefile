@@ -25,7 +25,7 @@ $(STAMP):
 
 # The main job: the boom preset, a sunrise at t = 0, 600 s of sim time; prints a summary and where the outputs are.
 run: $(STAMP)
-	$(BIN)/python -m thermal_attitude.demo
+	$(BIN)/python -m thermal_attitude.cli.demo
 
 # Debian packages the tests use: chromium (the web-viewer test) and mesa-vulkan-drivers (a headless
 # native Rerun viewer). Installed with apt-get when missing and running as root; otherwise say what to install.

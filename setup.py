@@ -37,10 +37,10 @@ setup(
     entry_points={
         "console_scripts": [
             "thermal-attitude = thermal_attitude.cli:main",
-            "plant = thermal_attitude.nodes.plant_node:main",
-            "sun_source = thermal_attitude.nodes.sun_source:main",
-            "pd_controller = thermal_attitude.nodes.pd_controller:main",
-            "replay = thermal_attitude.nodes.replay:main",
+            "plant = thermal_attitude.ros.plant_node:main",
+            "sun_source = thermal_attitude.ros.sun_source:main",
+            "pd_controller = thermal_attitude.ros.pd_controller:main",
+            "replay = thermal_attitude.ros.replay:main",
         ],
     },
 )

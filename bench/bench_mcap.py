@@ -34,17 +34,17 @@ sys.path.insert(0, str(HERE.parent))
 
 from timing import best_of, row  # noqa: E402
 
-from thermal_attitude import messages as M  # noqa: E402
-from thermal_attitude import params as P  # noqa: E402
-from thermal_attitude.mcap_log import (  # noqa: E402
+from thermal_attitude.io.mcap_writer import (  # noqa: E402
     McapLogger,
     flux_since,
     log_simulation,
     stamps_ns,
     telemetry_rows,
 )
+from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.presets import BOOM  # noqa: E402
 from thermal_attitude.model.simulate import simulate  # noqa: E402
+from thermal_attitude.ros import messages as M  # noqa: E402
 
 GOAL = 250_000.0  # messages/s
 

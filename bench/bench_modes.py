@@ -27,7 +27,7 @@ sys.path.insert(0, str(HERE.parent))
 
 from timing import row  # noqa: E402
 
-from thermal_attitude import params as schema  # noqa: E402
+from thermal_attitude.model import params as schema  # noqa: E402
 from thermal_attitude.model.plant import Plant  # noqa: E402
 from thermal_attitude.model.presets import BOOM, coupled_model, thermal_model  # noqa: E402
 from thermal_attitude.model.propagate import ExactPropagator  # noqa: E402

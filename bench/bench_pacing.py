@@ -62,7 +62,7 @@ def real_time(dt: float, seconds: float) -> list[dict]:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from thermal_attitude.nodes.plant_node import PlantNode
+    from thermal_attitude.ros.plant_node import PlantNode
 
     args = ["--ros-args", "--params-file", str(CONFIG), "-p", f"sim.dt:={dt}", "-p", "node.publish_rate:=50.0",
             "-p", "node.diagnostics_period:=3600.0"]
@@ -124,15 +124,15 @@ def fast_mode(rate: float, seconds: float, rtf: float = 0.0) -> list[dict]:
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from thermal_attitude import messages as M
-    from thermal_attitude import params as P
+    from thermal_attitude.model import params as P
     from thermal_attitude.model.simulate import simulate
-    from thermal_attitude.nodes import qos
+    from thermal_attitude.ros import messages as M
+    from thermal_attitude.ros import qos
 
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(90 + int(rate) % 7),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     child = subprocess.Popen(
-        [sys.executable, "-m", "thermal_attitude.nodes.plant_node", "--ros-args", "--params-file", str(CONFIG),
+        [sys.executable, "-m", "thermal_attitude.ros.plant_node", "--ros-args", "--params-file", str(CONFIG),
          "-p", f"node.real_time_factor:={rtf}", "-p", f"node.publish_rate:={rate}", "-p", "node.autostart:=false"],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     os.environ.update(ROS_DOMAIN_ID=env["ROS_DOMAIN_ID"], ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -195,7 +195,7 @@ def fast_mode(rate: float, seconds: float, rtf: float = 0.0) -> list[dict]:
 
 
 def run(quick: bool = False) -> dict:
-    from thermal_attitude.nodes.plant_node import GIL_SWITCH_INTERVAL
+    from thermal_attitude.ros.plant_node import GIL_SWITCH_INTERVAL
 
     sys.setswitchinterval(GIL_SWITCH_INTERVAL)  # as the plant's main() does; the rclpy timer shares it
     seconds = 10.0 if quick else 60.0

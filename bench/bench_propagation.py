@@ -38,7 +38,7 @@ import basilisk_env  # noqa: E402
 from basilisk_peer import measured_frequency  # noqa: E402
 from timing import best_of, row, speedup  # noqa: E402
 
-from thermal_attitude import params as schema  # noqa: E402
+from thermal_attitude.model import params as schema  # noqa: E402
 from thermal_attitude.model.presets import BOOM, coupled_model, thermal_model  # noqa: E402
 from thermal_attitude.model.propagate import ExactPropagator  # noqa: E402
 from thermal_attitude.model.simulate import simulate  # noqa: E402

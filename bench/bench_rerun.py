@@ -34,10 +34,10 @@ sys.path.insert(0, str(HERE.parent))
 
 from timing import row  # noqa: E402
 
-from thermal_attitude import params as P  # noqa: E402
-from thermal_attitude import rerun_view as rv  # noqa: E402
+from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.plant import Plant  # noqa: E402
 from thermal_attitude.model.presets import BOOM  # noqa: E402
+from thermal_attitude.viz import rerun_view as rv  # noqa: E402
 
 CONFIG = HERE.parent / "config" / "boom.yaml"
 GOAL = ">= 0.9 (<= 10 % slowdown at 100 Hz output)"
@@ -64,7 +64,7 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict) -> dict[str, float]:
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
 
-    args = [sys.executable, "-m", "thermal_attitude.nodes.plant_node", "--ros-args", "--params-file", str(CONFIG),
+    args = [sys.executable, "-m", "thermal_attitude.ros.plant_node", "--ros-args", "--params-file", str(CONFIG),
             "-p", "node.real_time_factor:=0.0", "-p", "node.publish_rate:=100.0", "-p", "sim.dt:=0.01",
             "-p", "node.diagnostics_period:=1.0", "-p", f"rerun.mode:={mode!r}"]  # quoted: YAML reads off as false
     if mode == "save":

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from thermal_attitude import params as P  # noqa: E402
+from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.flux import OrbitSun  # noqa: E402
 from thermal_attitude.model.plant import Plant  # noqa: E402
 from thermal_attitude.model.presets import BOOM  # noqa: E402

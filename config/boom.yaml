@@ -1,5 +1,5 @@
 # boom preset of Johnston & Thornton (Table 1); every name is documented in README.md.
-# Regenerate with: python -m thermal_attitude.params config
+# Regenerate with: python -m thermal_attitude.model.params config
 plant:
   ros__parameters:
     hub:

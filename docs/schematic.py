@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from thermal_attitude import params as P  # noqa: E402
+from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.plant import Plant  # noqa: E402
 from thermal_attitude.model.presets import BOOM  # noqa: E402
 

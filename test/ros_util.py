@@ -57,8 +57,8 @@ def shadow_exit_phase_deg(altitude: float, offset: float = 0.0) -> float:
 
 
 def start_node(module: str, *ros_args: str, params_file: str | Path | None = None):
-    """Start ``python -m thermal_attitude.nodes.<module> --ros-args [--params-file F] ros_args...`` as a child."""
-    args = [procs.PYTHON, "-m", f"thermal_attitude.nodes.{module}", "--ros-args"]
+    """Start ``python -m thermal_attitude.ros.<module> --ros-args [--params-file F] ros_args...`` as a child."""
+    args = [procs.PYTHON, "-m", f"thermal_attitude.ros.{module}", "--ros-args"]
     if params_file is not None:
         args += ["--params-file", str(params_file)]
     return procs.spawn(args + list(ros_args), procs.ros_env())

@@ -8,7 +8,7 @@ from fe_reference import FEReference
 from numpy.testing import assert_allclose
 from scipy.integrate import quad
 
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.coupled import boley_parameter, composite_inertia, dynamic_amplification
 from thermal_attitude.model.presets import PRESETS, coupled_model, thermal_model
 from thermal_attitude.model.simulate import simulate

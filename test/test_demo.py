@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import procs
-from thermal_attitude import demo
-from thermal_attitude import params as P
-from thermal_attitude.mcap_read import McapReader
+from thermal_attitude.cli import demo
+from thermal_attitude.io.mcap_reader import McapReader
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.rerun_view import read_series
+from thermal_attitude.viz.rerun_view import read_series
 
 
 def eq16_by_hand(p: dict, M_Tss: float) -> float:
@@ -46,7 +46,7 @@ def test_upward_crossings_of_a_sine_are_its_period_starts():
 
 
 def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, tmp_path):
-    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.demo", "--out-dir", str(tmp_path)], env=ros_env,
+    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli.demo", "--out-dir", str(tmp_path)], env=ros_env,
                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     csv = tmp_path / "boom_run.csv"
@@ -76,7 +76,7 @@ def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, t
     (["--dt", "-1"], "'sim.dt'"),
 ])
 def test_bad_arguments_are_one_clear_line(ros_env, tmp_path, args, message):
-    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.demo", "--out-dir", str(tmp_path), *args],
+    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli.demo", "--out-dir", str(tmp_path), *args],
                             env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert result.returncode == 2
     assert message in result.stderr

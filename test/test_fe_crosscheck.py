@@ -12,7 +12,7 @@ import pytest
 from fe_reference import FEReference
 from numpy.testing import assert_allclose
 
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import PRESETS, thermal_model
 from thermal_attitude.model.simulate import simulate
 

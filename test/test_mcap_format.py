@@ -1,4 +1,4 @@
-"""What thermal_attitude.mcap_log writes: rosbag2's MCAP layout, rclpy's CDR bytes, bounded chunks.
+"""What thermal_attitude.io.mcap_writer writes: rosbag2's MCAP layout, rclpy's CDR bytes, bounded chunks.
 
 Every check reads the file back with the ``mcap`` library's own reader (not
 our reader) and compares with values computed independently: the ``.msg``
@@ -28,9 +28,7 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
-from thermal_attitude.mcap_log import (
+from thermal_attitude.io.mcap_writer import (
     McapLogger,
     _fields,
     _nested_class,
@@ -43,8 +41,10 @@ from thermal_attitude.mcap_log import (
     stamps_ns,
     type_hash,
 )
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM
 from thermal_attitude.model.simulate import simulate
+from thermal_attitude.ros import messages as M
 
 SHARE = Path(sys.prefix) / "share"
 
@@ -160,7 +160,7 @@ def test_definitions_are_found_through_ament_prefix_path(monkeypatch, tmp_path):
     (pkg / "Point.msg").write_text("# from the prefix\nfloat64 x\nfloat64 y\nfloat64 z\n")
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
     assert share_prefixes()[0] == tmp_path
-    from thermal_attitude import mcap_log
+    from thermal_attitude.io import mcap_writer as mcap_log
 
     mcap_log._msg_text.cache_clear()
     mcap_log.message_definition.cache_clear()
@@ -269,7 +269,7 @@ def test_chunks_are_bounded_in_log_time_and_bytes(tmp_path):
 
 
 def test_open_chunk_reaches_the_disk_within_the_flush_interval(tmp_path):
-    from thermal_attitude.mcap_read import McapReader
+    from thermal_attitude.io.mcap_reader import McapReader
 
     path = tmp_path / "wall.mcap"
     log = McapLogger(path, chunk_span=1e6, flush_interval=0.3)
@@ -353,8 +353,9 @@ WRITER_SCRIPT = """
 import sys
 from rclpy.serialization import serialize_message
 from geometry_msgs.msg import WrenchStamped
-from thermal_attitude import messages as M, params as P
-from thermal_attitude.mcap_log import McapLogger
+from thermal_attitude.model import params as P
+from thermal_attitude.ros import messages as M
+from thermal_attitude.io.mcap_writer import McapLogger
 from thermal_attitude.model.presets import SOLAR_PANEL
 from thermal_attitude.model.simulate import simulate
 for n in range(int(sys.argv[2])):  # churn the heap differently in each run
@@ -406,7 +407,7 @@ def test_simulate_cli_records_the_selected_topics(tmp_path):
 
 
 def test_vectorized_rows_equal_to_messages_on_every_sample():
-    from thermal_attitude.mcap_log import telemetry_rows
+    from thermal_attitude.io.mcap_writer import telemetry_rows
 
     p = P.validate(BOOM)
     out = {k: np.asarray(v, float) for k, v in simulate(p, duration=3.0, dt=0.01).items()}

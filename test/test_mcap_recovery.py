@@ -20,14 +20,14 @@ from mcap.reader import make_reader
 from std_msgs.msg import Float64
 
 import procs
-from thermal_attitude import params as P
-from thermal_attitude.mcap_log import McapLogger, install_signal_close, log_simulation
-from thermal_attitude.mcap_read import McapReader, McapReadError
+from thermal_attitude.io.mcap_reader import McapReader, McapReadError
+from thermal_attitude.io.mcap_writer import McapLogger, install_signal_close, log_simulation
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import SOLAR_PANEL
 from thermal_attitude.model.simulate import simulate
 
 CLI = [procs.PYTHON, "-m", "thermal_attitude.cli"]
-REPLAY = [procs.PYTHON, "-m", "thermal_attitude.nodes.replay"]
+REPLAY = [procs.PYTHON, "-m", "thermal_attitude.ros.replay"]
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +86,7 @@ KILLED_WRITER = """
 import sys, time
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Float64
-from thermal_attitude.mcap_log import McapLogger
+from thermal_attitude.io.mcap_writer import McapLogger
 log = McapLogger(sys.argv[1])  # default bounds: 1 MiB, 0.5 s of log time, 0.5 s of wall time
 t0 = time.monotonic()
 for k in range(10**6):  # 100 Hz in real time, three topics, like a live plant
@@ -140,7 +140,7 @@ def Float64Value(data: bytes) -> float:  # noqa: N802 - reads like the type it d
 SIGNALLED_WRITER = """
 import sys, time
 from std_msgs.msg import Float64
-from thermal_attitude.mcap_log import McapLogger, install_signal_close
+from thermal_attitude.io.mcap_writer import McapLogger, install_signal_close
 log = McapLogger(sys.argv[1])
 install_signal_close(log)
 for k in range(10**7):

@@ -26,13 +26,13 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
-from thermal_attitude.mcap_log import log_simulation, serialize
-from thermal_attitude.mcap_read import McapReader
+from thermal_attitude.io.mcap_reader import McapReader
+from thermal_attitude.io.mcap_writer import log_simulation, serialize
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import SOLAR_PANEL
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 
@@ -48,7 +48,7 @@ def start_replay(path, *options: str, boxes=()):
     here) the subscribers' side: data sent to a reader that has not yet matched the writer arrives
     only with a later reliable retransmission, which would look like a timing error.
     """
-    proc = procs.spawn([procs.PYTHON, "-m", "thermal_attitude.nodes.replay", str(path), *options], procs.ros_env())
+    proc = procs.spawn([procs.PYTHON, "-m", "thermal_attitude.ros.replay", str(path), *options], procs.ros_env())
     for box in boxes:
         wait_until(lambda box=box: box.subscription.get_publisher_count() > 0, TIMEOUT, "replay's publishers", proc)
     return proc

@@ -17,8 +17,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
-from thermal_attitude import messages as M
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 

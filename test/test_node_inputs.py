@@ -14,9 +14,9 @@ from std_msgs.msg import Bool, Float64
 from std_srvs.srv import SetBool, Trigger
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
-from thermal_attitude.nodes import qos
+from thermal_attitude.model import params as P
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 

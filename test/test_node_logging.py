@@ -20,11 +20,11 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
-from thermal_attitude import rerun_view as rv
+from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
+from thermal_attitude.viz import rerun_view as rv
 
 pytest_plugins = ["ros_util"]
 

@@ -1,4 +1,4 @@
-"""The topic table and conversions of thermal_attitude.messages, and the PD law, without DDS."""
+"""The topic table and conversions of thermal_attitude.ros.messages, and the PD law, without DDS."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import pytest
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Bool, Float64
 
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import BOOM
-from thermal_attitude.nodes.pd_controller import SCHEMA as PD_SCHEMA
-from thermal_attitude.nodes.pd_controller import pd_torque
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros.pd_controller import SCHEMA as PD_SCHEMA
+from thermal_attitude.ros.pd_controller import pd_torque
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Absolute-deadline pacing (thermal_attitude.nodes.pacing) on a simulated clock: no drift, catch-up, resync.
+"""Absolute-deadline pacing (thermal_attitude.runtime.pacing) on a simulated clock: no drift, catch-up, resync.
 
 The clock is simulated so that each sleep overshoots by a known amount; a
 pacer that slept relative to "now" would drift by the sum of the overshoots,
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from thermal_attitude.nodes.pacing import Pacer
+from thermal_attitude.runtime.pacing import Pacer
 
 
 class SimClock:

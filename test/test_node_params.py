@@ -16,10 +16,10 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 
@@ -111,7 +111,7 @@ def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe
 
 
 def run_plant_expecting_failure(*args: str) -> subprocess.CompletedProcess:
-    cmd = [procs.PYTHON, "-m", "thermal_attitude.nodes.plant_node", "--ros-args", *args]
+    cmd = [procs.PYTHON, "-m", "thermal_attitude.ros.plant_node", "--ros-args", *args]
     return subprocess.run(cmd, env=procs.ros_env(), capture_output=True, text=True, timeout=60)
 
 

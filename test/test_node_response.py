@@ -19,10 +19,10 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
 
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 

@@ -31,12 +31,12 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import FluxSchedule
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.nodes import pd_controller, qos, sun_source
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import pd_controller, qos, sun_source
 
 pytest_plugins = ["ros_util"]
 

@@ -18,10 +18,10 @@ from ros_util import params, shadow_exit_phase_deg, start_node, wait_until
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64
 
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import AU, R_SUN
-from thermal_attitude.nodes import qos, sun_source
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos, sun_source
 
 pytest_plugins = ["ros_util"]
 

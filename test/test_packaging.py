@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from procs import REPO_ROOT
-from thermal_attitude.mcap_read import McapReader, McapReadError
+from thermal_attitude.io.mcap_reader import McapReader, McapReadError
 
 pytestmark = pytest.mark.slow
 
@@ -94,7 +94,7 @@ def test_plant_script_points_at_plant_node_main(colcon_install):
     found = list((install / PACKAGE / "lib").glob(f"python3.11/site-packages/{PACKAGE}-*/entry_points.txt"))
     assert len(found) == 1, f"expected one installed entry_points.txt, found {found}"
     entry_points.read(found[0])
-    assert entry_points["console_scripts"]["plant"] == "thermal_attitude.nodes.plant_node:main"
+    assert entry_points["console_scripts"]["plant"] == "thermal_attitude.ros.plant_node:main"
     shebang = (install / PACKAGE / "lib" / PACKAGE / "plant").read_text().splitlines()[0]
     assert shebang.startswith("#!") and Path(shebang[2:]).parent == Path(sys.executable).parent, shebang
 

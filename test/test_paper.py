@@ -25,10 +25,10 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
-from thermal_attitude import paper, sweep
-from thermal_attitude import params as P
 from thermal_attitude.cli import main
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import PRESETS, thermal_model
+from thermal_attitude.studies import paper, sweep
 
 # The paper's values, transcribed here independently of paper.py (Applications section).
 PUBLISHED = {

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.coupled import Appendage, CoupledModel, Hub
 from thermal_attitude.model.presets import PRESETS, coupled_model
 

@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import FluxSchedule
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import PRESETS, coupled_model, thermal_model

@@ -32,13 +32,13 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
-from thermal_attitude import rerun_view as rv
-from thermal_attitude.mcap_log import serialize
-from thermal_attitude.mcap_read import McapReader
+from thermal_attitude.io.mcap_reader import McapReader
+from thermal_attitude.io.mcap_writer import serialize
+from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
+from thermal_attitude.viz import rerun_view as rv
 
 pytest_plugins = ["ros_util"]
 
@@ -213,8 +213,8 @@ def test_stall_of_5_s_is_caught_up_or_resynced_and_reported(probe, max_lag):
 SUBSCRIBER = """
 import rclpy
 from sensor_msgs.msg import Imu
-from thermal_attitude import messages as M
-from thermal_attitude.nodes import qos
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 rclpy.init()
 node = rclpy.create_node("doomed_subscriber")
 count = [0]

@@ -37,9 +37,9 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude.mcap_read import McapReader
-from thermal_attitude.nodes import qos
+from thermal_attitude.io.mcap_reader import McapReader
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 
@@ -226,7 +226,7 @@ def test_nothing_is_written_outside_the_given_paths(probe, tmp_path):
                            str(dirs["out"] / "run.mcap")], cwd=dirs["cwd"], env=env, capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stderr
-    args = [procs.PYTHON, "-m", "thermal_attitude.nodes.plant_node", "--ros-args", "--params-file",
+    args = [procs.PYTHON, "-m", "thermal_attitude.ros.plant_node", "--ros-args", "--params-file",
             str(config), *params(node__real_time_factor=0.0, node__stop_time=2.0,
                                                node__autostart=False, rerun__mode="save",
                                                log__mcap_path=str(dirs["out"] / "plant.mcap"),

@@ -21,9 +21,9 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude.mcap_read import McapReader, McapReadError
-from thermal_attitude.nodes import qos
+from thermal_attitude.io.mcap_reader import McapReader, McapReadError
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros import qos
 
 pytest_plugins = ["ros_util"]
 
@@ -93,7 +93,7 @@ def test_log_time_keeps_increasing_across_reset(probe, tmp_path):
     ("log.topics:=[1, 2]", ["log.topics", "a list of strings"]),
 ])
 def test_bad_values_of_the_reliability_parameters_exit_with_one_line(isolated_domain, override, words):
-    cmd = [procs.PYTHON, "-m", "thermal_attitude.nodes.plant_node", "--ros-args", "--params-file",
+    cmd = [procs.PYTHON, "-m", "thermal_attitude.ros.plant_node", "--ros-args", "--params-file",
            str(CONFIG / "boom.yaml"), "-p", override]
     done = subprocess.run(cmd, env=procs.ros_env(), capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr

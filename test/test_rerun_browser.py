@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 
 import procs
-from thermal_attitude import params as P
-from thermal_attitude import rerun_view as rv
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM, coupled_model
 from thermal_attitude.model.simulate import simulate
+from thermal_attitude.viz import rerun_view as rv
 
 ARTIFACT = procs.REPO_ROOT / "test-artifacts" / "rerun_web.png"
 WINDOW = (1600, 900)

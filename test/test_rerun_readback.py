@@ -16,11 +16,11 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from thermal_attitude import params as P
-from thermal_attitude import rerun_view as rv
+from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
 from thermal_attitude.model.simulate import simulate
+from thermal_attitude.viz import rerun_view as rv
 
 EVENTS = [1.0, 20.0, 40.0]
 """Sunrise at 1 s, sunset at 20 s, sunrise at 40 s (steps, no ramp)."""

@@ -16,12 +16,12 @@ import pytest
 from rerun.chunk import RrdReader
 
 import procs
-from thermal_attitude import messages as M
-from thermal_attitude import params as P
-from thermal_attitude import rerun_view as rv
-from thermal_attitude.mcap_log import McapLogger
+from thermal_attitude.io.mcap_writer import McapLogger
+from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
+from thermal_attitude.ros import messages as M
+from thermal_attitude.viz import rerun_view as rv
 
 CONFIG = procs.REPO_ROOT / "config" / "boom.yaml"
 DEG = 180.0 / math.pi

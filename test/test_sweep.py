@@ -23,10 +23,10 @@ from scipy.linalg import eigh
 
 import procs
 from thermal_attitude import cli
-from thermal_attitude import params as P
-from thermal_attitude import sweep as S
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, coupled_model, thermal_model
 from thermal_attitude.model.simulate import simulate
+from thermal_attitude.studies import sweep as S
 
 
 def column(rows, key):

@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 from scipy.integrate import quad
 from scipy.optimize import fsolve
 
-from thermal_attitude import params as P
+from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import PRESETS, thermal_model
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.model.thermal import SIGMA_SB, GenericThermal

@@ -18,7 +18,7 @@ from .propagate import ExactPropagator
 
 
 class Plant:
-    """Coupled hub + appendage plant for a validated parameter set (see :mod:`thermal_attitude.params`)."""
+    """Coupled hub + appendage plant for a validated parameter set (see :mod:`thermal_attitude.model.params`)."""
 
     def __init__(self, params: dict, dt: float | None = None):
         self.params = dict(params)

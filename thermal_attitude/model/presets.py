@@ -1,7 +1,7 @@
 """The paper's appendages (Table 1 and the Applications section) and builders.
 
 ``BOOM`` and ``SOLAR_PANEL`` are parameter sets in the names of
-:mod:`thermal_attitude.params`; ``config/boom.yaml`` and
+:mod:`thermal_attitude.model.params`; ``config/boom.yaml`` and
 ``config/solar_panel.yaml`` hold the same values.  Both use the paper's hub,
 I_hub = 1250 kg m² and R_sc = 1.0 m.
 """

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import params as P
-from .model.simulate import simulate
+from ..model import params as P
+from ..model.simulate import simulate
 
 
 def register(sub) -> None:
@@ -59,7 +59,7 @@ def run(args) -> int:
         write_table(out, args.out)
         print(f"wrote {len(out['t'])} rows x {len(out)} columns to {args.out}")
     if args.mcap:
-        from .mcap_log import log_simulation
+        from ..io.mcap_writer import log_simulation
 
         rec = log_simulation(out, args.mcap, p, topics=args.topics, compression=p["log.compression"])
         print(f"wrote {rec['messages']} messages ({rec['bytes']} bytes) to {args.mcap}")

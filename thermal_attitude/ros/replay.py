@@ -27,8 +27,8 @@ import argparse
 import sys
 import time
 
-from ..mcap_log import message_class, message_definition
-from ..mcap_read import McapReader, McapReadError, TopicInfo, offered_qos, qos_profile, to_message
+from ..io.mcap_reader import McapReader, McapReadError, TopicInfo, offered_qos, qos_profile, to_message
+from ..io.mcap_writer import message_class, message_definition
 
 EXIT_BAD_INPUT = 2
 CLOCK_TOPIC = "/clock"
@@ -109,7 +109,7 @@ class Player:
         import rclpy
         from rosgraph_msgs.msg import Clock
 
-        from .. import messages as M
+        from . import messages as M
         from . import qos
 
         self.node, self.reader, self.args, self._ok = node, reader, args, rclpy.ok

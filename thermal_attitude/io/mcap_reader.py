@@ -417,7 +417,7 @@ def to_message(decoded, cls):
     """
     from rosidl_parser import definition as D
 
-    from .mcap_log import _fields, _nested_class
+    from .mcap_writer import _fields, _nested_class
 
     msg = cls()
     for name, t in _fields(cls):

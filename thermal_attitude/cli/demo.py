@@ -1,6 +1,6 @@
 """The main job (``make run``): the boom preset through a sunrise at t = 0, then a short summary.
 
-``python -m thermal_attitude.demo`` simulates the paper's Bi-STEM boom (Table 1) on the paper's hub for
+``python -m thermal_attitude.cli.demo`` simulates the paper's Bi-STEM boom (Table 1) on the paper's hub for
 600 s at dt = 0.01 s with the exact propagator, writes every output to ``out/boom_run.csv``, the
 plant's telemetry topics to ``out/boom_run.mcap``, a Rerun recording to ``out/boom_run.rrd`` and prints:
 
@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import params as P
-from .cli_simulate import write_table
-from .mcap_log import log_simulation
-from .model.presets import BOOM, coupled_model, thermal_model
-from .model.simulate import simulate
-from .rerun_view import log_simulation as rerun_log_simulation
+from ..io.mcap_writer import log_simulation
+from ..model import params as P
+from ..model.presets import BOOM, coupled_model, thermal_model
+from ..model.simulate import simulate
+from ..viz.rerun_view import log_simulation as rerun_log_simulation
+from .simulate import write_table
 
 SETTLED_TAUS = 10.0
 """θ_ss and the frequency are measured after t > SETTLED_TAUS τ, where θ_qs is within e^-10 of θ_ss (Eq 15)."""
@@ -125,7 +125,7 @@ def format_summary(s: Summary, duration: float, files: dict[str, Path]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the main job; returns the exit status."""
-    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.demo", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.cli.demo", description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=600.0, help="seconds of sim time (default 600)")
     ap.add_argument("--dt", type=float, default=0.01, help="step, s (default 0.01)")
     ap.add_argument("--out-dir", type=Path, default=Path("out"), help="where outputs go (default ./out)")
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
                  "Rerun": write_rrd(out, params, args.out_dir / "boom_run.rrd")}
         print(format_summary(summarize(params, out), args.duration, files))
     except (ValueError, OSError) as exc:
-        print(f"thermal_attitude.demo: error: {exc}", file=sys.stderr)
+        print(f"thermal_attitude.cli.demo: error: {exc}", file=sys.stderr)
         return 2
     return 0
 

@@ -21,10 +21,11 @@ import sys
 from rclpy.node import Node
 from std_msgs.msg import Bool, Float64
 
-from .. import messages as M
-from .. import params as P
+from ..model import params as P
 from ..model.flux import OrbitSun
-from . import qos, ros_params, run
+from . import messages as M
+from . import parameters as ros_params
+from . import qos, run
 
 NODE_NAME = "sun_source"
 SCHEMA: dict[str, P.Param] = {

@@ -24,9 +24,10 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
-from .. import messages as M
-from .. import params as P
-from . import qos, ros_params, run
+from ..model import params as P
+from . import messages as M
+from . import parameters as ros_params
+from . import qos, run
 
 NODE_NAME = "pd_controller"
 SCHEMA: dict[str, P.Param] = {

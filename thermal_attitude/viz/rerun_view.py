@@ -836,8 +836,8 @@ def register(sub) -> None:
 
 
 def _load_model(config: str | None, overrides: list[str]):
-    from . import params as P
-    from .model.presets import coupled_model
+    from ..model import params as P
+    from ..model.presets import coupled_model
 
     if config is None:
         if overrides:
@@ -889,12 +889,12 @@ def _theta_from_quaternion(q) -> float:
 def read_mcap(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Plant outputs from an MCAP log (or rosbag2 directory): {key: (stamp_ns, values)}, sorted by stamp.
 
-    Read with :class:`thermal_attitude.mcap_read.McapReader` (so a log cut
+    Read with :class:`thermal_attitude.io.mcap_reader.McapReader` (so a log cut
     off by a killed plant reads up to the cut).  Topics are matched on their
     last name component, so a namespaced plant (``/sc1/attitude``) reads the
     same.  Values are the SI message fields; stamps are the header stamps.
     """
-    from .mcap_read import McapReader
+    from ..io.mcap_reader import McapReader
 
     cols: dict[str, list] = {key: [] for key, _ in MCAP_FIELDS.values()}
     for file in mcap_files(path):

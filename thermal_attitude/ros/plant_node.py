@@ -51,7 +51,7 @@ time plus an offset that grows at each ``~/reset`` by the sim time reached
 plus one step, so it keeps increasing across resets; header stamps (and
 publish_time) restart at 0.
 
-Parameters are the whole :data:`thermal_attitude.params.SCHEMA`.  A change of
+Parameters are the whole :data:`thermal_attitude.model.params.SCHEMA`.  A change of
 any physics parameter (hub.*, appendage.*, thermal.*, sim.dt) rebuilds the
 model at the next telemetry sample (so the sample grid is kept); the state
 goes back to rest (θ = 0, q = 0, ΔT = 0, H = 0) while sim time and the held
@@ -82,11 +82,12 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from .. import messages as M
-from .. import params as P
+from ..model import params as P
 from ..model.plant import Plant
-from . import qos, ros_params, run
-from .pacing import Pacer
+from ..runtime.pacing import Pacer
+from . import messages as M
+from . import parameters as ros_params
+from . import qos, run
 
 NODE_NAME = "plant"
 START_ONLY = frozenset(
@@ -246,7 +247,7 @@ class PlantNode(Node):
         """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
         topics = self._recorded_topics(values)
         if values["log.mcap_path"]:
-            from ..mcap_log import McapLogger
+            from ..io.mcap_writer import McapLogger
 
             try:
                 self._mcap = McapLogger(values["log.mcap_path"], compression=values["log.compression"],
@@ -254,7 +255,7 @@ class PlantNode(Node):
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
-            from ..rerun_view import RerunMirror
+            from ..viz.rerun_view import RerunMirror
 
             try:
                 self._rerun = RerunMirror(
@@ -556,7 +557,7 @@ class PlantNode(Node):
         if self._rerun is not None:
             sampler = self._shape_sampler
             if sampler is None or sampler.model is not p.model:
-                from ..rerun_view import ShapeSampler
+                from ..viz.rerun_view import ShapeSampler
 
                 sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
             shape = sampler(p.z) if self._rerun.wants_shape(t) else None

@@ -36,10 +36,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import params as P
-from .model.coupled import appendage_inertia, dynamic_amplification
-from .model.presets import coupled_model, thermal_model
-from .model.simulate import simulate
+from ..model import params as P
+from ..model.coupled import appendage_inertia, dynamic_amplification
+from ..model.presets import coupled_model, thermal_model
+from ..model.simulate import simulate
 
 SAMPLES_PER_PERIOD = 50
 """Default output samples per period of the system fundamental (see :func:`sampling_step`)."""
@@ -541,7 +541,7 @@ def run_grid(base_params: dict, vary: dict[str, Sequence], duration: float, dt: 
     """Cartesian grid sweep: one dict per point with the varied values and every :data:`METRICS` column.
 
     ``base_params`` is a (partial or complete) parameter set, completed by
-    :func:`thermal_attitude.params.validate`; ``vary`` maps schema names to
+    :func:`thermal_attitude.model.params.validate`; ``vary`` maps schema names to
     value sequences.  ``dt`` is the largest step; each point uses
     :func:`sampling_step` of its own f_system.  Points are ordered as
     ``itertools.product`` over ``vary`` (last key fastest).
@@ -583,7 +583,7 @@ Fig 11: panel length 1–30 m."""
 
 def paper_study(name: str, duration: float = 600.0, dt: float = 0.01, **kwargs) -> list[dict]:
     """Run one of :data:`PAPER_STUDIES` through :func:`run_grid` (kwargs: scheduler, workers, progress)."""
-    from .model.presets import PRESETS
+    from ..model.presets import PRESETS
 
     if name not in PAPER_STUDIES:
         raise ValueError(f"unknown study {name!r}; one of {', '.join(PAPER_STUDIES)}")
@@ -645,7 +645,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run the sweep or Monte Carlo study, write the table, print a summary."""
-    from .cli_simulate import load_config
+    from ..cli.simulate import load_config
 
     output_path(args.out)
     if bool(args.vary) == bool(args.sample):

@@ -1,7 +1,7 @@
-"""rclpy adapters around the ROS-free core: ``plant``, ``sun_source``, ``pd_controller``.
+"""rclpy adapters around the ROS-free core: message mapping, QoS, parameters and the nodes.
 
 Each node module has ``main()`` (console script, ``ros2 run thermal_attitude
-<exe>``, or ``python -m thermal_attitude.nodes.<module> --ros-args ...``).
+<exe>``, or ``python -m thermal_attitude.ros.<module> --ros-args ...``).
 :func:`run` is their shared entry: a start-up error (bad parameter file,
 unknown or out-of-range parameter) is one line on stderr and exit status 2,
 never a traceback; SIGINT/SIGTERM end the node cleanly with status 0.
@@ -13,7 +13,7 @@ import sys
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..messages import COMMAND, TELEMETRY
+from .messages import COMMAND, TELEMETRY
 
 EXIT_BAD_CONFIG = 2
 

@@ -25,7 +25,7 @@ Data reaches the kernel one chunk at a time.  A chunk is closed when it holds
 ``chunk_size`` bytes, spans ``chunk_span`` seconds of log time, or has been
 open ``flush_interval`` seconds of wall time; a killed process therefore loses
 at most the open chunk (<= 0.5 s of data by default), and
-:mod:`thermal_attitude.mcap_read` recovers everything before it.
+:mod:`thermal_attitude.io.mcap_reader` recovers everything before it.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ from mcap.records import (
 from rosidl_parser import definition as D
 
 MAGIC = b"\x89MCAP0\r\n"
-LIBRARY = "thermal_attitude.mcap_log"
+LIBRARY = "thermal_attitude.io.mcap_writer"
 COMPRESSIONS = ("zstd", "lz4", "none")
 ROS_DISTRO = "jazzy"
 BAG_VERSION = 9  # rosbag2 metadata version of Jazzy (QoS policies as strings)
@@ -236,7 +236,7 @@ def qos_yaml(profiles) -> str:
 
 
 def default_qos(topic: str):
-    """The QoS the plant offers on ``topic`` by default (thermal_attitude.nodes.qos), else rclpy's default.
+    """The QoS the plant offers on ``topic`` by default (thermal_attitude.ros.qos), else rclpy's default.
 
     Telemetry: sensor-data profile (best effort, keep last 5); commands and /diagnostics: reliable,
     keep last 10; /clock: reliable, keep last 10.  Pass ``qos=`` to McapLogger when the node is
@@ -244,8 +244,8 @@ def default_qos(topic: str):
     """
     from rclpy.qos import QoSProfile
 
-    from . import messages as M
-    from .nodes import qos
+    from ..ros import messages as M
+    from ..ros import qos
 
     name = topic.lstrip("/")
     if name in M.TOPICS:
@@ -1136,7 +1136,7 @@ def encode_rows(template, columns: dict[str, np.ndarray]) -> np.ndarray:
 
 def _quaternion_columns(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """z and w of messages.quaternion_z(theta) per sample (the same function, so the same bits)."""
-    from . import messages as M
+    from ..ros import messages as M
 
     q = np.array([M.quaternion_z(float(x)) for x in theta]).reshape(-1, 4)
     return q[:, 2], q[:, 3]
@@ -1145,7 +1145,7 @@ def _quaternion_columns(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def telemetry_columns(out: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
     """Per telemetry topic, the message fields that vary from sample to sample and their values.
 
-    This is :func:`thermal_attitude.messages.to_messages` for whole arrays; every other field (frames,
+    This is :func:`thermal_attitude.ros.messages.to_messages` for whole arrays; every other field (frames,
     covariances, constants) is taken from ``to_messages`` itself, and :func:`telemetry_rows` checks
     the result against ``to_messages`` on sample rows.
     """
@@ -1192,7 +1192,7 @@ def telemetry_rows(out: dict[str, np.ndarray], stamps: np.ndarray, frame_id: str
     ``serialize(to_messages(...))`` at the first, middle and last sample (RuntimeError if any byte
     differs, which would mean the two conversions have drifted apart).
     """
-    from . import messages as M
+    from ..ros import messages as M
 
     n = len(stamps)
     templates = M.to_messages(_row(out, 0), int(stamps[0]), frame_id, reference_frame_id)
@@ -1225,7 +1225,7 @@ def log_simulation(out: dict, path, params: dict, topics=None, compression: str 
     same inputs give the same file, byte for byte.  The parameter set is stored as the Metadata record
     ``thermal_attitude`` (key ``params``, JSON).  Returns {"messages": n, "bytes": file size}.
     """
-    from . import messages as M
+    from ..ros import messages as M
 
     names = list(M.OUTPUT_TOPICS) if topics is None else [t.lstrip("/") for t in topics]
     unknown = [t for t in names if t not in M.OUTPUT_TOPICS]

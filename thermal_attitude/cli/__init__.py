@@ -12,11 +12,11 @@ import importlib
 import sys
 
 SUBCOMMANDS = {
-    "simulate": "thermal_attitude.cli_simulate",
-    "paper": "thermal_attitude.paper",
-    "info": "thermal_attitude.mcap_info",
-    "view": "thermal_attitude.rerun_view",
-    "sweep": "thermal_attitude.sweep",
+    "simulate": "thermal_attitude.cli.simulate",
+    "paper": "thermal_attitude.studies.paper",
+    "info": "thermal_attitude.io.info",
+    "view": "thermal_attitude.viz.rerun_view",
+    "sweep": "thermal_attitude.studies.sweep",
 }
 
 
@@ -41,7 +41,3 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as exc:
         print(f"thermal-attitude {args.command}: error: {exc}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

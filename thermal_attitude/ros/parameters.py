@@ -1,4 +1,4 @@
-"""A parameter schema (:class:`thermal_attitude.params.Param`) as ROS 2 parameters.
+"""A parameter schema (:class:`thermal_attitude.model.params.Param`) as ROS 2 parameters.
 
 * :func:`startup_values` checks everything given to the node at start-up
   (``--params-file``, ``-p``): unknown names and bad values raise ValueError
@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
-from .. import params as P
+from ..model import params as P
 
 ROS_OWNED = frozenset({"use_sim_time", "start_type_description_service"})
 """Parameters rclpy declares itself; they are not part of any schema."""

@@ -29,10 +29,10 @@ with rel_diff = ours/paper − 1.  Names end in their unit.  Definitions:
                    is excluded: the outputs are the finite part of T_TID between jumps.
                    The paper gives no value.
 
-The run metrics are those of :func:`thermal_attitude.sweep.point_metrics`
+The run metrics are those of :func:`thermal_attitude.studies.sweep.point_metrics`
 (the one definition, shared with the parameter studies).  :func:`write_figures`
 reproduces Figs 3–5 and 8–10 from the same runs, and the parameter studies of
-Figs 6 and 11 through :func:`thermal_attitude.sweep.paper_study`.
+Figs 6 and 11 through :func:`thermal_attitude.studies.sweep.paper_study`.
 """
 
 from __future__ import annotations
@@ -44,10 +44,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import params as P
+from ..model import params as P
+from ..model.presets import PRESETS, coupled_model, thermal_model
+from ..model.simulate import simulate
 from . import sweep
-from .model.presets import PRESETS, coupled_model, thermal_model
-from .model.simulate import simulate
 
 DURATION = 600.0
 """Length of each application run, s."""
@@ -122,7 +122,7 @@ class Run:
 
 
 def application_run(name: str, duration: float = DURATION, dt: float = DT) -> Run:
-    """The paper's sunrise run of one preset, with :func:`thermal_attitude.sweep.point_metrics`."""
+    """The paper's sunrise run of one preset, with :func:`thermal_attitude.studies.sweep.point_metrics`."""
     p = P.validate(PRESETS[name])
     thermal = thermal_model(p)
     model = coupled_model(p, thermal)

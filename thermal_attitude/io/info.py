@@ -11,7 +11,7 @@ import json
 import sys
 from datetime import UTC, datetime
 
-from .mcap_read import McapReader
+from .mcap_reader import McapReader
 
 
 def register(sub) -> None:

@@ -141,7 +141,7 @@ SCHEMA: dict[str, Param] = {
     # integration
     "sim.dt": _p(0.01, "s", "physics step (exact propagator: any size is stable)", 0.0, 100.0, True),
     "sim.duration": _p(600.0, "s", "batch run duration", 0.0, 1e9, True),
-    # ROS node (thermal_attitude.nodes.plant_node); batch runs ignore these
+    # ROS node (thermal_attitude.ros.plant_node); batch runs ignore these
     "node.publish_rate": _p(50.0, "Hz", "telemetry rate; 1/(rate dt) must be a whole number of steps", 0.0, 1e4, True),
     "node.real_time_factor": _p(1.0, "", "sim seconds per wall second; 1 = real time, 0 = unlimited", 0.0, 1e6),
     "node.publish_clock": _p("auto", "", "publish /clock: 'auto' = unless real_time_factor is 1",
@@ -264,20 +264,20 @@ def dump_yaml(values: dict, node_name: str = "plant", header: str = "") -> str:
 
 def config_text(preset: str) -> str:
     """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults."""
-    from .model.presets import PRESETS
+    from .presets import PRESETS
 
     header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in README.md.\n"
-              "Regenerate with: python -m thermal_attitude.params config")
+              "Regenerate with: python -m thermal_attitude.model.params config")
     return dump_yaml(validate(PRESETS[preset]), header=header)
 
 
 def main(argv=None) -> int:
-    """``python -m thermal_attitude.params DIR``: write DIR/boom.yaml and DIR/solar_panel.yaml."""
+    """``python -m thermal_attitude.model.params DIR``: write DIR/boom.yaml and DIR/solar_panel.yaml."""
     import argparse
 
-    from .model.presets import PRESETS
+    from .presets import PRESETS
 
-    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.params", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.params", description=main.__doc__)
     ap.add_argument("directory", type=Path)
     args = ap.parse_args(argv)
     for preset in PRESETS:
