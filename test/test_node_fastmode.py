@@ -18,7 +18,9 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

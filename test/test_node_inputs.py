@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from ros_util import CONFIG, params, start_node, wait_until
@@ -16,7 +17,9 @@ from std_srvs.srv import SetBool, Trigger
 import procs
 from thermal_attitude.model import params as P
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from ros_util import CONFIG, params, start_node, wait_until
@@ -23,8 +24,10 @@ import procs
 from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import rerun_view as rv
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

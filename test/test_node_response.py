@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped, WrenchStamped
 from ros_util import CONFIG, params, start_node, wait_until
 from sensor_msgs.msg import Imu
@@ -22,7 +23,9 @@ from std_srvs.srv import SetBool
 from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import Vector3Stamped
 from ros_util import CONFIG, params, shadow_exit_phase_deg, start_node, wait_until
 from sensor_msgs.msg import Imu
@@ -36,7 +37,10 @@ from thermal_attitude.model.flux import FluxSchedule
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import pd_controller, qos, sun_source
+from thermal_attitude.ros import pd_controller, sun_source
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 from ros_util import params, shadow_exit_phase_deg, start_node, wait_until
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool, Float64
@@ -21,7 +22,10 @@ from std_msgs.msg import Bool, Float64
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import AU, R_SUN
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos, sun_source
+from thermal_attitude.ros import sun_source
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

@@ -21,7 +21,7 @@ import pytest
 from procs import REPO_ROOT
 from thermal_attitude.io.mcap_reader import McapReader, McapReadError
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
 
 PACKAGE = "thermal_attitude"
 EXECUTABLES = ("thermal-attitude", "plant", "sun_source", "pd_controller", "replay")

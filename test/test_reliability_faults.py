@@ -37,7 +37,7 @@ from thermal_attitude.io.mcap_writer import serialize
 from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import rerun_view as rv
 
 pytest_plugins = ["ros_util"]
@@ -214,7 +214,9 @@ SUBSCRIBER = """
 import rclpy
 from sensor_msgs.msg import Imu
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 rclpy.init()
 node = rclpy.create_node("doomed_subscriber")
 count = [0]

@@ -28,6 +28,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from mcap.reader import make_reader
@@ -39,7 +40,9 @@ from std_srvs.srv import SetBool
 import procs
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

@@ -23,7 +23,9 @@ from std_srvs.srv import SetBool, Trigger
 import procs
 from thermal_attitude.io.mcap_reader import McapReader, McapReadError
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

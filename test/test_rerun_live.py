@@ -26,8 +26,10 @@ import procs
 from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros import qos
+from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import rerun_view as rv
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 

@@ -245,7 +245,7 @@ def default_qos(topic: str):
     from rclpy.qos import QoSProfile
 
     from ..ros import messages as M
-    from ..ros import qos
+    from ..ros.qos import qos
 
     name = topic.lstrip("/")
     if name in M.TOPICS:

@@ -27,7 +27,8 @@ from sensor_msgs.msg import Imu
 from ..model import params as P
 from . import messages as M
 from . import parameters as ros_params
-from . import qos, run
+from .qos import qos
+from .spin import run
 
 NODE_NAME = "pd_controller"
 SCHEMA: dict[str, P.Param] = {

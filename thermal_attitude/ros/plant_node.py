@@ -87,7 +87,8 @@ from ..model.plant import Plant
 from ..runtime.pacing import Pacer
 from . import messages as M
 from . import parameters as ros_params
-from . import qos, run
+from .qos import qos
+from .spin import run
 
 NODE_NAME = "plant"
 START_ONLY = frozenset(

@@ -110,7 +110,7 @@ class Player:
         from rosgraph_msgs.msg import Clock
 
         from . import messages as M
-        from . import qos
+        from .qos import qos
 
         self.node, self.reader, self.args, self._ok = node, reader, args, rclpy.ok
         self.log = node.get_logger()

@@ -25,7 +25,8 @@ from ..model import params as P
 from ..model.flux import OrbitSun
 from . import messages as M
 from . import parameters as ros_params
-from . import qos, run
+from .qos import qos
+from .spin import run
 
 NODE_NAME = "sun_source"
 SCHEMA: dict[str, P.Param] = {
