@@ -215,6 +215,18 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
     Every failure (missing file, broken YAML, wrong layout, bad value) is a
     ValueError with one clear line.
     """
+    node_name, flat = read_yaml(path)
+    try:
+        return node_name, validate(flat)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def read_yaml(path: str | Path) -> tuple[str, dict]:
+    """Read a ``node_name: ros__parameters:`` file → (node_name, dotted names → raw values), not validated.
+
+    A missing file, broken YAML or a wrong layout is a ValueError with one clear line.
+    """
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
@@ -229,10 +241,7 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
     (node_name, body), = doc.items()
     if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(body["ros__parameters"], dict):
         raise ValueError(f"{path}: expected '{node_name}: ros__parameters:' with a mapping under it")
-    try:
-        return str(node_name), validate(flatten(body["ros__parameters"]))
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+    return str(node_name), flatten(body["ros__parameters"])
 
 
 def parse_override(text: str) -> tuple[str, object]:

@@ -1,0 +1,222 @@
+"""Check 2: an independent solve_ivp (DOP853, rtol 1e-12) on the full nonlinear equations of a tumbling two-wing case.
+
+The reference is written here from the kinetic energy of mass points: each wing is sampled at Gauss–Legendre
+nodes x_i (masses m_i = ρA w_i at ρ_i = r + x_i a, deflecting along n by w(x) = Σ φ_n(x) q_n − M_T x²/(2EI)), so
+its inertia, coupling vectors and modal masses are point sums, not the engine's closed forms.  The stiffness is
+ω_n² times the modal mass (the cantilever eigenproblem).  The equations are in acceleration form, with the
+velocities (ω, q̇) as states and the flux-step impulse applied as a velocity jump:
+
+    [J_sc D; Dᵀ M_qq] (ω̇, q̈) = (−ω × H + G M̈_T,  −C q̇ − K q + p M̈_T + d Ṁ_T),  H = J_sc ω + D q̇ − G Ṁ_T,
+    q̇_quat = ½ q_quat ⊗ (0, ω),   τ ΔṪ = ΔT_target − ΔT.
+
+The engine instead steps the momentum-like state with a split step (exact linear flow, Cayley rotation).
+"""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from thermal_attitude.model.beam import CantileverModes
+from thermal_attitude.model.presets import thermal_model
+from thermal_attitude.model.spacecraft import config, simulate
+from thermal_attitude.model.spacecraft.incidence import dcm
+
+OMEGA0 = [0.01, 0.02, 0.005]
+
+
+def tumbling_params(frame: str, direction) -> dict:
+    """two_wing.yaml tumbling, with three modes per wing (the reference's cost grows with the top frequency)."""
+    _, p = config.load_yaml("config/two_wing.yaml")
+    values = {"initial.omega": OMEGA0, "sun.frame": frame, "sun.direction": direction,
+              **{f"appendages.{w}.N_modes": 3 for w in ("wing_pos", "wing_neg")}}
+    return config.validate(values, base=p)
+
+
+class PointMassReference:
+    """The two-wing spacecraft as mass points; see the module docstring."""
+
+    def __init__(self, p):
+        self.p = p
+        self.wings = []
+        nq = 0
+        J = np.array(p["hub.J_hub"], dtype=float).reshape(3, 3)
+        for name in p["appendages.names"]:
+            g = f"appendages.{name}."
+            L, rhoA, EI, m_tip = p[g + "L"], p[g + "rhoA"], p[g + "EI"], p[g + "m_tip"]
+            assert m_tip == 0.0  # the panels carry no tip mass
+            modes = CantileverModes.solve(L, rhoA, EI, 0.0, p[g + "N_modes"])
+            xg, wg = np.polynomial.legendre.leggauss(200)
+            x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
+            r, a, n = (np.array(p[g + k]) for k in ("root", "axis", "normal"))
+            rho = r + np.outer(x, a)
+            m = rhoA * w
+            phi = modes.phi(x)
+            arm = np.cross(rho, n)  # ρ_i × n
+            J = J + np.einsum("i,ijk->jk", m, np.einsum("ij,ij->i", rho, rho)[:, None, None] * np.eye(3)
+                              - np.einsum("ij,ik->ijk", rho, rho))
+            th = thermal_model(config.appendage_params(p, name))
+            mass_qq = np.einsum("i,ni,mi->nm", m, phi, phi)
+            c_n = 2.0 * p[g + "zeta"] * modes.omega * rhoA
+            self.wings.append(dict(
+                sl=slice(nq, nq + modes.N), n=n, D=np.einsum("i,ni,ij->jn", m, phi, arm),
+                G=np.einsum("i,i,ij->j", m, x**2 / (2 * EI), arm), M=mass_qq,
+                K=np.diag(modes.omega**2 * np.diag(mass_qq)),
+                C=np.diag(c_n * np.einsum("i,ni,ni->n", w, phi, phi)),
+                p=np.einsum("i,ni,i->n", m, phi, x**2 / (2 * EI)),
+                d=c_n * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI)),
+                tau=th.tau, c_M=th.c_M, th=th, tip=modes.phi([L])[:, 0], L=L, EI=EI))
+            nq += modes.N
+        self.nq, self.J = nq, J
+        nv = 3 + nq
+        self.Mbig = np.zeros((nv, nv))
+        self.Mbig[:3, :3] = J
+        for wg_ in self.wings:
+            rows = slice(3 + wg_["sl"].start, 3 + wg_["sl"].stop)
+            self.Mbig[:3, rows] = wg_["D"]
+            self.Mbig[rows, :3] = wg_["D"].T
+            self.Mbig[rows, rows] = wg_["M"]
+        self.Minv = np.linalg.inv(self.Mbig)
+        self.Gb, self.Db = self.forcing_vectors()
+        self.c_M = np.array([w["c_M"] for w in self.wings])
+        self.tau = np.array([w["tau"] for w in self.wings])
+
+    def targets(self, quat):
+        """ΔT_ss(S0 |n·s_B|) sign(n·s_B) per wing, from the planar thermal model (brentq)."""
+        s = np.array(self.p["sun.direction"])
+        s_B = s if self.p["sun.frame"] == "body" else dcm(quat).T @ s
+        out = []
+        for wg_ in self.wings:
+            c = float(wg_["n"] @ s_B)
+            out.append(np.sign(c) * wg_["th"].dT_steady(self.p["sun.S0"] * abs(c)))
+        return np.array(out)
+
+    def unpack(self, y):
+        nq = self.nq
+        return y[:3], y[3:3 + nq], y[3 + nq:3 + 2 * nq], y[3 + 2 * nq:3 + 2 * nq + 2], y[3 + 2 * nq + 2:]
+
+    def forcing_vectors(self):
+        nv = 3 + self.nq
+        Gb, Db = np.zeros((nv, 2)), np.zeros((nv, 2))
+        for k, wg_ in enumerate(self.wings):
+            rows = slice(3 + wg_["sl"].start, 3 + wg_["sl"].stop)
+            Gb[:3, k], Gb[rows, k], Db[rows, k] = wg_["G"], wg_["p"], wg_["d"]
+        return Gb, Db
+
+    def rhs(self, t, y, target):
+        omega, q, qd, dT, quat = self.unpack(y)
+        tau = self.tau
+        MT_dot = self.c_M * (target - dT) / tau
+        MT_ddot = -MT_dot / tau
+        Gb, Db = self.Gb, self.Db
+        V = np.concatenate((omega, qd))
+        H = self.Mbig[:3] @ V - Gb[:3] @ MT_dot
+        rhs = Gb @ MT_ddot + Db @ MT_dot
+        rhs[:3] -= np.cross(omega, H)
+        for wg_ in self.wings:
+            rows = slice(3 + wg_["sl"].start, 3 + wg_["sl"].stop)
+            rhs[rows] -= wg_["C"] @ qd[wg_["sl"]] + wg_["K"] @ q[wg_["sl"]]
+        acc = self.Minv @ rhs
+        w0, w1, w2 = omega
+        a0, a1, a2, a3 = quat
+        quat_dot = 0.5 * np.array([-a1 * w0 - a2 * w1 - a3 * w2, a0 * w0 + a2 * w2 - a3 * w1,
+                                   a0 * w1 - a1 * w2 + a3 * w0, a0 * w2 + a1 * w1 - a2 * w0])
+        return np.concatenate((acc[:3], qd, acc[3:], (target - dT) / tau, quat_dot))
+
+    def jump(self, y, d_target):
+        """Velocity jump of a jump in the held targets: 𝕄 ΔV = 𝔾 ΔṀ_T (the impulse of M̈_T)."""
+        c_M = np.array([w["c_M"] for w in self.wings])
+        tau = np.array([w["tau"] for w in self.wings])
+        Gb, _ = self.forcing_vectors()
+        dV = np.linalg.solve(self.Mbig, Gb @ (c_M * d_target / tau))
+        y = y.copy()
+        y[:3] += dV[:3]
+        y[3 + self.nq:3 + 2 * self.nq] += dV[3:]
+        return y
+
+    def initial(self):
+        y = np.zeros(3 + 2 * self.nq + 2 + 4)
+        y[:3] = self.p["initial.omega"]
+        y[-4:] = self.p["initial.quaternion"]
+        return y
+
+    def tip(self, y, k):
+        _, q, _, dT, _ = self.unpack(y)
+        wg_ = self.wings[k]
+        return (wg_["tip"] @ q[wg_["sl"]] - wg_["c_M"] * dT[k] * wg_["L"] ** 2 / (2 * wg_["EI"])) * wg_["n"]
+
+
+def _integrate(ref, y, t0, t1, target, t_eval=None):
+    sol = solve_ivp(ref.rhs, (t0, t1), y, method="DOP853", rtol=1e-12, atol=1e-14, args=(target,), t_eval=t_eval)
+    assert sol.status == 0, sol.message
+    return sol
+
+
+def _compare(out, ref, Y, idx, tol):
+    """Max differences of the quaternion, body rate and tip deflections, relative to each quantity's scale."""
+    errs = {}
+    quat = np.column_stack([out[c][idx] for c in ("qw", "qx", "qy", "qz")])
+    quat_ref = Y[:, -4:]
+    errs["quaternion"] = np.max(np.abs(quat - np.sign(np.sum(quat * quat_ref, 1))[:, None] * quat_ref))
+    omega = np.column_stack([out[c][idx] for c in ("wx", "wy", "wz")])
+    errs["omega"] = np.max(np.abs(omega - Y[:, :3])) / np.max(np.abs(Y[:, :3]))
+    for k, name in enumerate(("wing_pos", "wing_neg")):
+        tip = np.column_stack([out[f"{name}.tip_{c}"][idx] for c in "xyz"])
+        tip_ref = np.array([ref.tip(y, k) for y in Y])
+        errs[name] = np.max(np.abs(tip - tip_ref)) / np.max(np.abs(tip_ref))
+    for key, err in errs.items():
+        assert err < tol, f"{key}: {err:.3g} (all: {errs})"
+    return errs
+
+
+def test_tumbling_two_wing_sun_fixed_in_body():
+    """30 s of tumbling at |ω0| = 0.023 rad/s after sunrise, sun fixed in B (one continuous reference solve).
+
+    The engine's error is that of its second-order split step: it must be small at dt = 10 ms and fall by
+    about 4 when dt halves.
+    """
+    p = tumbling_params("body", [0.6, 0.0, 0.8])
+    T = 30.0
+    ref = PointMassReference(p)
+    y0 = ref.initial()
+    target = ref.targets(y0[-4:])
+    y0 = ref.jump(y0, target)
+    sol = _integrate(ref, y0, 0.0, T, target, t_eval=np.arange(0.0, T + 0.5, 1.0))
+    errs = {}
+    for dt in (0.01, 0.005):
+        out = simulate(p, duration=T, dt=dt)
+        errs[dt] = _compare(out, ref, sol.y.T, slice(None, None, int(round(1.0 / dt))), tol=1e-6)
+    for key, err in errs[0.01].items():
+        assert 3.0 < err / errs[0.005][key] < 5.0, (key, errs)
+    assert np.max(np.abs(out["wing_pos.dT"])) > 1.0 and np.max(np.abs(out["wing_pos.tip_z"])) > 0.1
+    assert np.max(2.0 * np.arccos(np.clip(np.abs(out["qw"]), 0.0, 1.0))) > 0.5  # tumbled through 0.7 rad
+
+
+def test_tumbling_two_wing_sun_fixed_in_inertial_frame():
+    """20 s of the same tumble with the sun fixed in N: the reference holds each step's target, as the engine does."""
+    p = tumbling_params("inertial", [0.6, 0.0, 0.8])
+    dt, T = 0.02, 10.0
+    out = simulate(p, duration=T, dt=dt)
+    ref = PointMassReference(p)
+    y = ref.initial()
+    held = np.zeros(2)
+    Y = [y]
+    for k in range(int(round(T / dt))):
+        target = ref.targets(y[-4:])
+        y = ref.jump(y, target - held)
+        held = target
+        y = _integrate(ref, y, k * dt, (k + 1) * dt, target).y[:, -1]
+        Y.append(y)
+    Y = np.array(Y)
+    errs = _compare_states(out, ref, Y, slice(None))
+    assert errs["quaternion"] < 1e-7 and errs["wing_pos"] < 1e-6 and errs["wing_neg"] < 1e-6, errs
+    assert np.ptp(out["wing_pos.S"]) > 50.0  # the incidence follows the tumble
+
+
+def _compare_states(out, ref, Y, idx):
+    errs = {}
+    quat = np.column_stack([out[c][idx] for c in ("qw", "qx", "qy", "qz")])
+    errs["quaternion"] = np.max(np.abs(quat - Y[:, -4:]))
+    for k, name in enumerate(("wing_pos", "wing_neg")):
+        tip = np.column_stack([out[f"{name}.tip_{c}"][idx] for c in "xyz"])
+        tip_ref = np.array([ref.tip(y, k) for y in Y])
+        errs[name] = np.max(np.abs(tip - tip_ref)) / np.max(np.abs(tip_ref))
+    return errs

@@ -1,0 +1,183 @@
+"""The compiled step: Strang splitting of the linear sub-flow and the rotation sub-flow.
+
+One step of length dt from (z, q) with the inputs w = (ΔT_target, u) held
+(ΔT_target from the attitude and the sun at the step's start, :mod:`.incidence`):
+
+1. rotation sub-flow for dt/2: Ḣ = −ω × H with P_q, q, ΔT frozen and
+   ω = A_ωH H + A_ωP P_q + A_ωT Ṁ_T.  Solved by the implicit midpoint rule,
+   written as the Cayley rotation H⁺ = cay(h ω̄/2) H with ω̄ the body rate at
+   the midpoint, iterated to round-off.  It conserves |H| and the kinetic
+   energy exactly (both are quadratic invariants of this sub-flow);
+2. linear sub-flow for dt, exactly (zero-order hold, :meth:`.SpacecraftModel.discretise`):
+   the flexible and thermal states, Ḣ = u, and the rotation vector
+   φ = ∫ω dt; the attitude becomes q ⊗ exp(φ/2) (the coning term of a
+   rotation axis that moves within the step, O(|ω| |ω̇| dt³), is dropped);
+3. rotation sub-flow for dt/2 again.
+
+The composition is symmetric, so second order in the rotation; the flexible
+and thermal parts are exact for held inputs.  About a fixed axis (the planar
+case) ω × H = 0 and the step reduces to the planar engine's exact propagator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .incidence import incidence
+
+ROTATION_ITERATIONS = 30
+"""Cap on the fixed-point iterations of the implicit midpoint rule (it converges in 3–5 at h|ω| ~ 1e-4)."""
+
+
+@njit(cache=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def _cayley(g, H0, H1):
+    """H1 = cay(g) H0 = H0 + 2(−g × H0 + g × (g × H0))/(1 + |g|²), the solution of H1 − H0 = −g × (H0 + H1)."""
+    gxh = np.empty(3)
+    ggxh = np.empty(3)
+    _cross(g, H0, gxh)
+    _cross(g, gxh, ggxh)
+    f = 2.0 / (1.0 + g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+    for i in range(3):
+        H1[i] = H0[i] + f * (ggxh[i] - gxh[i])
+
+
+@njit(cache=True)
+def rotate_momentum(z, h, c, A_wH):
+    """Rotation sub-flow over h: H (z[:3]) ← cay(h ω̄/2) H with ω̄ = A_ωH H̄ + c at the midpoint H̄ = (H + H⁺)/2."""
+    H0 = z[:3].copy()
+    H1 = H0.copy()
+    g = np.zeros(3)
+    for _ in range(ROTATION_ITERATIONS):
+        change = 0.0
+        scale = 0.0
+        for i in range(3):
+            w = c[i]
+            for j in range(3):
+                w += A_wH[i, j] * 0.5 * (H0[j] + H1[j])
+            gi = 0.5 * h * w
+            change = max(change, abs(gi - g[i]))
+            scale = max(scale, abs(gi))
+            g[i] = gi
+        _cayley(g, H0, H1)
+        if change <= 1e-16 * scale:
+            break
+    z[0], z[1], z[2] = H1[0], H1[1], H1[2]
+
+
+@njit(cache=True)
+def _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c):
+    """c = A_ωP P_q + A_ωT Ṁ_T, the part of ω that the rotation sub-flow holds fixed."""
+    for i in range(3):
+        s = 0.0
+        for j in range(n_q):
+            s += A_wP[i, j] * z[3 + j]
+        for d in range(n_dir):
+            s += A_wT[i, d] * kappa[d] * (w[d] - z[n_v + n_q + d])
+        c[i] = s
+
+
+@njit(cache=True)
+def _quat_step(q, phi):
+    """q ← q ⊗ exp(φ/2), renormalised."""
+    angle = np.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    cw = np.cos(0.5 * angle)
+    s = np.sin(0.5 * angle) / angle if angle > 1e-10 else 0.5 - angle * angle / 48.0
+    x, y, zz = s * phi[0], s * phi[1], s * phi[2]
+    a0, a1, a2, a3 = q[0], q[1], q[2], q[3]
+    q[0] = a0 * cw - a1 * x - a2 * y - a3 * zz
+    q[1] = a0 * x + a1 * cw + a2 * zz - a3 * y
+    q[2] = a0 * y - a1 * zz + a2 * cw + a3 * x
+    q[3] = a0 * zz + a1 * y - a2 * x + a3 * cw
+    n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        q[i] /= n
+
+
+@njit(cache=True)
+def _sun_body(q, s, body_frame, out):
+    """s_B = C(q)ᵀ s (or s itself when the sun is fixed in B)."""
+    if body_frame:
+        out[0], out[1], out[2] = s[0], s[1], s[2]
+        return
+    w, x, y, zz = q[0], q[1], q[2], q[3]
+    out[0] = (1 - 2 * (y * y + zz * zz)) * s[0] + 2 * (x * y + w * zz) * s[1] + 2 * (x * zz - w * y) * s[2]
+    out[1] = 2 * (x * y - w * zz) * s[0] + (1 - 2 * (x * x + zz * zz)) * s[1] + 2 * (y * zz + w * x) * s[2]
+    out[2] = 2 * (x * zz + w * y) * s[0] + 2 * (y * zz - w * x) * s[1] + (1 - 2 * (x * x + y * y)) * s[2]
+
+
+@njit(cache=True)
+def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S):
+    """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k)."""
+    s_B = np.empty(3)
+    ks = k if sun.shape[0] > 1 else 0
+    _sun_body(q, sun[ks], body_frame, s_B)
+    kind, dir0, axis, dirs, code, lin, hc = table
+    incidence(s_B, nu[k if nu.shape[0] > 1 else 0], S0, kind, dir0, axis, dirs, code, lin, hc, w[:n_dir], S)
+    ku = k if u.shape[0] > 1 else 0
+    w[n_dir], w[n_dir + 1], w[n_dir + 2] = u[ku, 0], u[ku, 1], u[ku, 2]
+
+
+@njit(cache=True)
+def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kappa, n_q, n_dir,
+            Z, Q, W, S):
+    """Advance (z, q) in place by n_steps; record the samples 0 … n_steps into Z, Q, W, S if Z has rows.
+
+    Parameters
+    ----------
+    z, q : state (n_state,) and quaternion (4,), updated in place.
+    nu, sun, u : illumination (n,), sun vector (n, 3) in N or B, torque (n, 3) per step; n = 1 holds one value.
+    body_frame : the sun vector is in B (fixed in B) instead of N.
+    table : the :class:`.ThermalTable` arrays; flow : (Φ, Γ, Φ_φ, Γ_φ); rot : (A_ωH, A_ωP, A_ωT).
+    Z, Q, W, S : (n_steps+1, ·) records of z, q, the held w and the incident S; zero rows to record nothing.
+    """
+    Phi, Gamma, Phi_phi, Gamma_phi = flow
+    A_wH, A_wP, A_wT = rot
+    n_v = 3 + n_q
+    n = z.shape[0]
+    w = np.empty(n_dir + 3)
+    S_k = np.empty(table[0].shape[0])
+    c = np.empty(3)
+    z_new = np.empty(n)
+    phi = np.empty(3)
+    record = Z.shape[0] > 0
+    for k in range(n_steps):
+        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k)
+        if record:
+            Z[k] = z
+            Q[k] = q
+            W[k] = w
+            S[k] = S_k
+        _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c)
+        rotate_momentum(z, 0.5 * dt, c, A_wH)
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += Phi[i, j] * z[j]
+            for j in range(n_dir + 3):
+                s += Gamma[i, j] * w[j]
+            z_new[i] = s
+        for i in range(3):
+            s = 0.0
+            for j in range(n):
+                s += Phi_phi[i, j] * z[j]
+            for j in range(n_dir + 3):
+                s += Gamma_phi[i, j] * w[j]
+            phi[i] = s
+        z[:] = z_new
+        _quat_step(q, phi)
+        _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c)
+        rotate_momentum(z, 0.5 * dt, c, A_wH)
+    if record:
+        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k)
+        Z[n_steps] = z
+        Q[n_steps] = q
+        W[n_steps] = w
+        S[n_steps] = S_k

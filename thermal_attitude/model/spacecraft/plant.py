@@ -1,0 +1,174 @@
+"""The stateful 3-axis plant: one model, the compiled step, the held inputs.
+
+The same shape as the planar :class:`~thermal_attitude.model.plant.Plant`:
+``reset()``, ``t``, ``dt``, ``k``, ``step(n)``, ``outputs()``, plus setters for
+the 3-axis inputs, each held from the next step on: the control torque u (B),
+the sun vector (in N, or in B when ``sun.frame`` is ``body``), the
+illumination ν ∈ [0, 1] and the flux S = ν S0.  Sim time is exactly ``k dt``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..coupled import Appendage
+from ..presets import thermal_model
+from .config import appendage_params, hub_inertia
+from .dynamics import SpacecraftModel
+from .geometry import AppendageGeometry
+from .kernel import advance
+
+
+def build_model(p: dict) -> SpacecraftModel:
+    """The :class:`SpacecraftModel` of a validated 3-axis parameter set (:func:`.config.validate`)."""
+    geos, thermals = [], []
+    for name in p["appendages.names"]:
+        a = appendage_params(p, name)
+        app = Appendage(L=a["appendage.L"], rhoA=a["appendage.rhoA"], EI=a["appendage.EI"],
+                        m_tip=a["appendage.m_tip"], zeta=a["appendage.zeta"], N=a["appendage.N_modes"])
+        geos.append(AppendageGeometry.place(name, a["kind"], app, a["root"], a["axis"], a["normal"]))
+        thermals.append(thermal_model(a))
+    return SpacecraftModel.build(hub_inertia(p), geos, thermals)
+
+
+class Stepper:
+    """The compiled step of one model and step size: exact linear sub-flow matrices plus the rotation terms."""
+
+    def __init__(self, model: SpacecraftModel, dt: float, S0: float, body_frame: bool):
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
+        self.model, self.dt, self.S0, self.body_frame = model, float(dt), float(S0), bool(body_frame)
+        self.flow = model.discretise(self.dt)
+        self.rot = model.rotation_terms()
+        self.table = model.table.arrays()
+        self._no_record = (np.empty((0, model.n_state)), np.empty((0, 4)), np.empty((0, model.n_input)),
+                           np.empty((0, len(model.appendages))))
+
+    def advance(self, z, q, n_steps, nu, sun, u, record=None) -> None:
+        """Step (z, q) in place; ``nu`` (n,), ``sun`` (n, 3), ``u`` (n, 3) per step or n = 1; records (Z, Q, W, S)."""
+        lay = self.model.layout
+        Z, Q, W, S = self._no_record if record is None else record
+        advance(z, q, int(n_steps), self.dt, nu, sun, u, self.body_frame, self.S0, self.table, self.flow, self.rot,
+                self.model.kappa, lay.n_q, lay.n_dir, Z, Q, W, S)
+
+
+def _vector3(name: str, v) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
+    return a
+
+
+class SpacecraftPlant:
+    """Hub + appendages plant for a validated 3-axis parameter set (see :mod:`.config`).
+
+    Parameters
+    ----------
+    params : dict
+        Validated parameters (:func:`thermal_attitude.model.spacecraft.config.validate`).
+    dt : float, optional
+        Physics step, s (default ``sim.dt``).
+    """
+
+    def __init__(self, params: dict, dt: float | None = None):
+        from .simulate import columns
+
+        self.params = dict(params)
+        self.model = build_model(self.params)
+        self.dt = float(self.params["sim.dt"] if dt is None else dt)
+        self.S0 = float(self.params["sun.S0"])
+        self.body_frame = self.params["sun.frame"] == "body"
+        self.stepper = Stepper(self.model, self.dt, self.S0, self.body_frame)
+        self._columns = columns
+        self.names = tuple(self.params["appendages.names"])
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial attitude and rate, appendages at rest, ΔT = 0, dark, no torque, t = 0."""
+        self.k = 0
+        self.z = self.model.initial_state(self.params["initial.omega"])
+        self.q = np.array(self.params["initial.quaternion"], dtype=float)
+        self._nu = np.zeros(1)
+        self._sun = np.array([self.params["sun.direction"]], dtype=float)
+        self._u = np.zeros((1, 3))
+
+    @property
+    def t(self) -> float:
+        """Sim time, s."""
+        return self.k * self.dt
+
+    @property
+    def u(self) -> np.ndarray:
+        """Held control torque, N m (B)."""
+        return self._u[0].copy()
+
+    @property
+    def illumination(self) -> float:
+        """Held illumination ν."""
+        return float(self._nu[0])
+
+    @property
+    def sun_vector(self) -> np.ndarray:
+        """Held unit sun vector, in N (or in B when ``sun.frame`` is ``body``)."""
+        return self._sun[0].copy()
+
+    def set_torque(self, u) -> None:
+        """Hold the control torque u (3 finite numbers, N m, in B) from the next step on."""
+        self._u[0] = _vector3("control torque", u)
+
+    def set_sun_vector(self, s) -> None:
+        """Hold the sun direction (3 finite numbers, not all zero; normalised), in N (in B if ``sun.frame`` is body)."""
+        s = _vector3("sun vector", s)
+        norm = float(np.linalg.norm(s))
+        if norm == 0.0:
+            raise ValueError("sun vector must not be zero")
+        self._sun[0] = s / norm
+
+    def set_illumination(self, nu: float) -> None:
+        """Hold the illumination factor ν ∈ [0, 1] (eclipse 0, full sun 1)."""
+        nu = float(nu)
+        if not (math.isfinite(nu) and 0.0 <= nu <= 1.0):
+            raise ValueError(f"illumination must be in [0, 1], got {nu!r}")
+        self._nu[0] = nu
+
+    def set_flux(self, S: float) -> None:
+        """Hold the sun flux S = ν S0 (W/m², finite, ≥ 0; above S0 is allowed) from the next step on."""
+        S = float(S)
+        if not (math.isfinite(S) and S >= 0.0):
+            raise ValueError(f"sun flux S must be finite and >= 0 W/m^2, got {S!r}")
+        self._nu[0] = S / self.S0
+
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps with the held inputs."""
+        self.stepper.advance(self.z, self.q, n, self._nu, self._sun, self._u)
+        self.k += n
+
+    def _record(self) -> tuple:
+        """(Z, Q, W, S) of the current sample, with the inputs that the next step holds."""
+        m = self.model
+        rec = (np.empty((1, m.n_state)), np.empty((1, 4)), np.empty((1, m.n_input)),
+               np.empty((1, len(m.appendages))))
+        self.stepper.advance(self.z.copy(), self.q.copy(), 0, self._nu, self._sun, self._u, rec)
+        return rec
+
+    def outputs(self) -> dict[str, float]:
+        """The output columns (see :func:`.simulate.columns`) at the current time, as floats."""
+        Z, Q, W, S = self._record()
+        cols = self._columns(self.model, np.array([self.t]), Z, Q, W, S)
+        return {k: float(v[0]) for k, v in cols.items()}
+
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(z, quaternion, held w) of the current sample (copies)."""
+        Z, Q, W, _ = self._record()
+        return Z[0], Q[0], W[0]
+
+    def shape(self, name: str, x) -> np.ndarray:
+        """Deflection of appendage ``name`` at stations x (m from its root): (len(x), 3), m, in B."""
+        return self.model.deflection(self.z, self.model.index(name), x)
+
+    def tip(self, name: str) -> np.ndarray:
+        """Tip deflection of appendage ``name``, m, in B."""
+        i = self.model.index(name)
+        return self.model.deflection(self.z, i, [self.model.appendages[i].app.L])[0]

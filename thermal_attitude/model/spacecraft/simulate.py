@@ -1,0 +1,116 @@
+"""Batch simulation of the 3-axis spacecraft: a whole input history through the compiled step.
+
+:func:`simulate` holds the illumination ν(t_k), the sun vector s(t_k) and the
+torque u(t_k) over step k, exactly as :class:`.plant.SpacecraftPlant` does
+when they are set before the step, and returns the output columns of
+:func:`columns` sampled at t_k = k dt.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..presets import flux_history
+from .dynamics import SpacecraftModel
+from .incidence import dcm
+from .plant import Stepper, build_model
+
+STATE_COLUMNS = ("t", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "Tx", "Ty", "Tz", "ux", "uy", "uz",
+                 "Hx", "Hy", "Hz")
+"""The spacecraft columns, in order; the per-appendage ones follow (see :func:`appendage_columns`)."""
+
+
+def _names_of(geo) -> list[str]:
+    n = geo.name
+    dT = [f"{n}.dT"] if geo.n_dir == 1 else [f"{n}.dT_1", f"{n}.dT_2"]
+    return [f"{n}.tip_x", f"{n}.tip_y", f"{n}.tip_z", *dT, f"{n}.S", f"{n}.hx", f"{n}.hy", f"{n}.hz"]
+
+
+def appendage_columns(model: SpacecraftModel) -> list[str]:
+    """Per appendage: ``<name>.tip_x|y|z`` (m, B), ``<name>.dT`` or ``.dT_1|.dT_2`` (K), ``<name>.S`` (W/m²),
+    ``<name>.hx|hy|hz`` (its angular momentum about the hub centre, N m s, B)."""
+    return [c for geo in model.appendages for c in _names_of(geo)]
+
+
+def columns(model: SpacecraftModel, t: np.ndarray, Z: np.ndarray, Q: np.ndarray, W: np.ndarray,
+            S: np.ndarray) -> dict[str, np.ndarray]:
+    """Output columns for recorded samples.
+
+    Parameters
+    ----------
+    model : SpacecraftModel
+    t : (K,) sample times, s.
+    Z, Q, W, S : (K, ·) states z, quaternions (scalar first, B relative to N), held inputs
+        w = (ΔT_target, u) and incident flux per appendage.
+
+    Returns
+    -------
+    dict
+        :data:`STATE_COLUMNS` (ω in B, rad/s; T = J_sc ω̇ + ω × J_sc ω − u in B, N m; u in B; H in N, N m s)
+        then :func:`appendage_columns`.
+    """
+    lay = model.layout
+    V, _ = model.velocities(Z, W)
+    T = model.disturbance_torque(Z, W)
+    H_N = np.einsum("kij,kj->ki", dcm(Q), Z[:, :3])
+    u = W[:, lay.n_dir:]
+    out = {"t": t, "qw": Q[:, 0], "qx": Q[:, 1], "qy": Q[:, 2], "qz": Q[:, 3],
+           "wx": V[:, 0], "wy": V[:, 1], "wz": V[:, 2], "Tx": T[:, 0], "Ty": T[:, 1], "Tz": T[:, 2],
+           "ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2], "Hx": H_N[:, 0], "Hy": H_N[:, 1], "Hz": H_N[:, 2]}
+    for i, geo in enumerate(model.appendages):
+        tip = model.deflection(Z, i, [geo.app.L])[:, 0]
+        h = model.appendage_momentum(Z, W, i)
+        values = [tip[:, 0], tip[:, 1], tip[:, 2], *Z[:, lay.dT][:, lay.dirs[i]].T, S[:, i], h[:, 0], h[:, 1],
+                  h[:, 2]]
+        out.update(zip(_names_of(geo), values, strict=True))
+    return out
+
+
+def _per_sample(f, t: np.ndarray, shape: tuple) -> np.ndarray:
+    v = np.broadcast_to(np.asarray(f(t), dtype=float), (t.size, *shape))
+    if not np.all(np.isfinite(v)):
+        raise ValueError("input history has non-finite values")
+    return np.ascontiguousarray(v)
+
+
+def simulate(params: dict, duration: float | None = None, dt: float | None = None, illumination=None, sun=None,
+             torque=None) -> dict[str, np.ndarray]:
+    """Run a validated 3-axis parameter set; one array per output column, sampled at t_k = k dt.
+
+    Parameters
+    ----------
+    params : dict
+        Validated parameters (:func:`thermal_attitude.model.spacecraft.config.validate`).
+    duration, dt : float, optional
+        Horizon and step, s (defaults ``sim.duration``, ``sim.dt``).
+    illumination : callable, optional
+        ν(t) for an array of times (default: the ``sun.mode`` history, as a fraction of S0).
+    sun : callable, optional
+        Unit sun vectors (len(t), 3) in ``sun.frame`` (default: ``sun.direction`` throughout).
+    torque : callable, optional
+        Control torques (len(t), 3), N m, in B (default zero).
+
+    Returns
+    -------
+    dict
+        The columns of :func:`columns`.
+    """
+    duration = params["sim.duration"] if duration is None else float(duration)
+    dt = params["sim.dt"] if dt is None else float(dt)
+    if not (np.isfinite(duration) and duration > 0 and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"duration and dt must be finite and > 0, got {duration}, {dt}")
+    model = build_model(params)
+    K = int(round(duration / dt))
+    t = np.arange(K + 1) * dt
+    nu_of_t = flux_history({**params, "thermal.S0": 1.0}) if illumination is None else illumination
+    nu = _per_sample(nu_of_t, t, ())
+    s = np.asarray(params["sun.direction"], dtype=float)
+    sun_k = _per_sample(lambda _t: s, t[:1], (3,)) if sun is None else _per_sample(sun, t, (3,))
+    u = np.zeros((1, 3)) if torque is None else _per_sample(torque, t, (3,))
+    stepper = Stepper(model, dt, params["sun.S0"], params["sun.frame"] == "body")
+    z = model.initial_state(params["initial.omega"])
+    q = np.array(params["initial.quaternion"], dtype=float)
+    rec = (np.empty((K + 1, model.n_state)), np.empty((K + 1, 4)), np.empty((K + 1, model.n_input)),
+           np.empty((K + 1, len(model.appendages))))
+    stepper.advance(z, q, K, nu, sun_k, u, rec)
+    return columns(model, t, *rec)
