@@ -53,8 +53,7 @@ def run(args) -> int:
         raise ValueError("give --out and/or --mcap")
     if args.topics and not args.mcap:
         raise ValueError("--topics needs --mcap")
-    p = load_config(args.config, args.set)
-    out = simulate(p, duration=args.duration, dt=args.dt, method=args.method)
+    p, out = _simulate(args)
     if args.out:
         write_table(out, args.out)
         print(f"wrote {len(out['t'])} rows x {len(out)} columns to {args.out}")
@@ -64,3 +63,16 @@ def run(args) -> int:
         rec = log_simulation(out, args.mcap, p, topics=args.topics, compression=p["log.compression"])
         print(f"wrote {rec['messages']} messages ({rec['bytes']} bytes) to {args.mcap}")
     return 0
+
+
+def _simulate(args) -> tuple[dict, dict]:
+    """(parameters, columns) from the engine the config selects: an appendage list picks the 3-axis one."""
+    from ..model import spacecraft
+
+    if not spacecraft.is_spacecraft(P.read_yaml(args.config)[1]):  # reads the config only (no numba import)
+        p = load_config(args.config, args.set)
+        return p, simulate(p, duration=args.duration, dt=args.dt, method=args.method)
+    if args.method != "exact" or args.mcap:
+        raise ValueError("a 3-axis config runs with --method exact and without --mcap")
+    p = spacecraft.validate(dict(P.parse_override(o) for o in args.set), base=spacecraft.load_yaml(args.config)[1])
+    return p, spacecraft.simulate(p, duration=args.duration, dt=args.dt)

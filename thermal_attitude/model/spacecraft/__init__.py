@@ -2,17 +2,31 @@
 
 Owns: appendage geometry and coupling coefficients (:mod:`.geometry`), the assembled model and its outputs
 (:mod:`.dynamics`), sun incidence and the thermal targets per bending direction (:mod:`.incidence`), the
-compiled split step (:mod:`.kernel`), the stepping plant (:mod:`.plant`), the batch run (:mod:`.simulate`) and
+compiled split step (:mod:`.kernel`), the stepping plant (:mod:`.plant`), the batch run (:mod:`.batch`) and
 the parameter schema with its appendage list (:mod:`.config`).  The paper's planar model is its special case.
 
 May import: numpy, scipy, numba (the compiled step), yaml, and the planar core (beam, coupled, thermal,
 presets, params, flux); never rclpy, ROS messages, rerun, mcap, dask or matplotlib.
+
+The names below load their module on first use, so that reading a config (:mod:`.config`) does not import
+numba.
 """
 
-from .config import is_spacecraft, load_yaml, validate
-from .dynamics import SpacecraftModel
-from .plant import SpacecraftPlant, build_model
-from .simulate import STATE_COLUMNS, appendage_columns, columns, simulate
+from __future__ import annotations
 
-__all__ = ["STATE_COLUMNS", "SpacecraftModel", "SpacecraftPlant", "appendage_columns", "build_model", "columns",
-           "is_spacecraft", "load_yaml", "simulate", "validate"]
+import importlib
+
+_EXPORTS = {
+    "is_spacecraft": "config", "load_yaml": "config", "validate": "config",
+    "SpacecraftModel": "dynamics",
+    "SpacecraftPlant": "plant", "build_model": "plant",
+    "STATE_COLUMNS": "batch", "appendage_columns": "batch", "columns": "batch", "simulate": "batch",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

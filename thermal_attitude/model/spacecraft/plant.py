@@ -73,7 +73,7 @@ class SpacecraftPlant:
     """
 
     def __init__(self, params: dict, dt: float | None = None):
-        from .simulate import columns
+        from .batch import columns
 
         self.params = dict(params)
         self.model = build_model(self.params)
@@ -154,7 +154,7 @@ class SpacecraftPlant:
         return rec
 
     def outputs(self) -> dict[str, float]:
-        """The output columns (see :func:`.simulate.columns`) at the current time, as floats."""
+        """The output columns (see :func:`.batch.columns`) at the current time, as floats."""
         Z, Q, W, S = self._record()
         cols = self._columns(self.model, np.array([self.t]), Z, Q, W, S)
         return {k: float(v[0]) for k, v in cols.items()}
