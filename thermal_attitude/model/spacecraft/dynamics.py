@@ -268,8 +268,13 @@ class SpacecraftModel:
 
     def appendage_momentum(self, z: np.ndarray, w: np.ndarray, i: int) -> np.ndarray:
         """h_k = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d of appendage i about the hub centre (B, N m s)."""
-        lay = self.layout
         V, M_T_dot = self.velocities(z, w)
+        H_V, H_M = self._momentum_rows(i)
+        return V @ H_V.T + M_T_dot @ H_M.T
+
+    def _momentum_rows(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(H_V, H_M) with h_k = H_V V + H_M Ṁ_T."""
+        lay = self.layout
         H_V = np.zeros((3, lay.n_v))
         H_V[:, :3] = self.appendages[i].inertia()
         H_M = np.zeros((3, lay.n_dir))
@@ -277,7 +282,25 @@ class SpacecraftModel:
             rows = slice(3 + lay.modes[d].start, 3 + lay.modes[d].stop)
             H_V[:, rows] = self.M[:3, rows]
             H_M[:, d] = -self.G[:3, d]
-        return V @ H_V.T + M_T_dot @ H_M.T
+        return H_V, H_M
+
+    @cached_property
+    def sample_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Y_z, Y_w) stacking every output that is linear in (z, w), for one product per run.
+
+        Rows: ω (3), the linear part of ω̇ (3), then per appendage its tip deflection (3) and its
+        angular momentum h_k (3) (:meth:`appendage_momentum`, :meth:`deflection`).
+        """
+        V_z, V_w = self.output_maps["V"]
+        Vd_z, Vd_w = self.output_maps["V_dot"]
+        MT_z, MT_w = self.output_maps["M_T_dot"]
+        rows_z, rows_w = [V_z[:3], Vd_z[:3]], [V_w[:3], Vd_w[:3]]
+        for i, geo in enumerate(self.appendages):
+            tip = self.deflection_map(i, [geo.app.L])[0]
+            H_V, H_M = self._momentum_rows(i)
+            rows_z += [tip, H_V @ V_z + H_M @ MT_z]
+            rows_w += [np.zeros((3, self.n_input)), H_V @ V_w + H_M @ MT_w]
+        return np.ascontiguousarray(np.vstack(rows_z).T), np.ascontiguousarray(np.vstack(rows_w).T)
 
     def deflection_map(self, i: int, x) -> np.ndarray:
         """Y (len(x), 3, n_state) with the deflection Σ_d w_d(x) b_d of appendage i = Y @ z (m, B).

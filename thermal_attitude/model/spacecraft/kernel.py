@@ -31,45 +31,29 @@ ROTATION_ITERATIONS = 30
 
 
 @njit(cache=True)
-def _cross(a, b, out):
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True)
-def _cayley(g, H0, H1):
-    """H1 = cay(g) H0 = H0 + 2(−g × H0 + g × (g × H0))/(1 + |g|²), the solution of H1 − H0 = −g × (H0 + H1)."""
-    gxh = np.empty(3)
-    ggxh = np.empty(3)
-    _cross(g, H0, gxh)
-    _cross(g, gxh, ggxh)
-    f = 2.0 / (1.0 + g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
-    for i in range(3):
-        H1[i] = H0[i] + f * (ggxh[i] - gxh[i])
-
-
-@njit(cache=True)
 def rotate_momentum(z, h, c, A_wH):
-    """Rotation sub-flow over h: H (z[:3]) ← cay(h ω̄/2) H with ω̄ = A_ωH H̄ + c at the midpoint H̄ = (H + H⁺)/2."""
-    H0 = z[:3].copy()
-    H1 = H0.copy()
-    g = np.zeros(3)
+    """Rotation sub-flow over h: H (z[:3]) ← cay(g) H, g = h ω̄/2, ω̄ = A_ωH H̄ + c at the midpoint H̄ = (H + H⁺)/2.
+
+    cay(g) H = H + 2(−g × H + g × (g × H))/(1 + |g|²) solves H⁺ − H = −g × (H + H⁺) (the implicit midpoint rule).
+    """
+    h0, h1, h2 = z[0], z[1], z[2]
+    n0, n1, n2 = h0, h1, h2
+    g0 = g1 = g2 = 0.0
     for _ in range(ROTATION_ITERATIONS):
-        change = 0.0
-        scale = 0.0
-        for i in range(3):
-            w = c[i]
-            for j in range(3):
-                w += A_wH[i, j] * 0.5 * (H0[j] + H1[j])
-            gi = 0.5 * h * w
-            change = max(change, abs(gi - g[i]))
-            scale = max(scale, abs(gi))
-            g[i] = gi
-        _cayley(g, H0, H1)
+        m0, m1, m2 = 0.5 * (h0 + n0), 0.5 * (h1 + n1), 0.5 * (h2 + n2)
+        k0 = 0.5 * h * (c[0] + A_wH[0, 0] * m0 + A_wH[0, 1] * m1 + A_wH[0, 2] * m2)
+        k1 = 0.5 * h * (c[1] + A_wH[1, 0] * m0 + A_wH[1, 1] * m1 + A_wH[1, 2] * m2)
+        k2 = 0.5 * h * (c[2] + A_wH[2, 0] * m0 + A_wH[2, 1] * m1 + A_wH[2, 2] * m2)
+        change = max(abs(k0 - g0), abs(k1 - g1), abs(k2 - g2))
+        scale = max(abs(k0), abs(k1), abs(k2))
+        g0, g1, g2 = k0, k1, k2
+        x0, x1, x2 = g1 * h2 - g2 * h1, g2 * h0 - g0 * h2, g0 * h1 - g1 * h0  # g × H
+        y0, y1, y2 = g1 * x2 - g2 * x1, g2 * x0 - g0 * x2, g0 * x1 - g1 * x0  # g × (g × H)
+        f = 2.0 / (1.0 + g0 * g0 + g1 * g1 + g2 * g2)
+        n0, n1, n2 = h0 + f * (y0 - x0), h1 + f * (y1 - x1), h2 + f * (y2 - x2)
         if change <= 1e-16 * scale:
             break
-    z[0], z[1], z[2] = H1[0], H1[1], H1[2]
+    z[0], z[1], z[2] = n0, n1, n2
 
 
 @njit(cache=True)
@@ -114,9 +98,8 @@ def _sun_body(q, s, body_frame, out):
 
 
 @njit(cache=True)
-def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S):
+def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S, s_B):
     """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k)."""
-    s_B = np.empty(3)
     ks = k if sun.shape[0] > 1 else 0
     _sun_body(q, sun[ks], body_frame, s_B)
     kind, dir0, axis, dirs, code, lin, hc = table
@@ -147,9 +130,10 @@ def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kap
     c = np.empty(3)
     z_new = np.empty(n)
     phi = np.empty(3)
+    s_B = np.empty(3)
     record = Z.shape[0] > 0
     for k in range(n_steps):
-        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k)
+        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k, s_B)
         if record:
             Z[k] = z
             Q[k] = q
@@ -176,7 +160,7 @@ def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kap
         _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c)
         rotate_momentum(z, 0.5 * dt, c, A_wH)
     if record:
-        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k)
+        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k, s_B)
         Z[n_steps] = z
         Q[n_steps] = q
         W[n_steps] = w
