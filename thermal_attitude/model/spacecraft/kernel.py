@@ -26,6 +26,8 @@ from numba import njit
 
 from .incidence import incidence
 
+FASTMATH = {"reassoc", "contract"}
+"""LLVM flags of the step's matrix-vector products: reassociated (vectorised) sums and fused multiply-adds."""
 ROTATION_ITERATIONS = 30
 """Cap on the fixed-point iterations of the implicit midpoint rule (it converges in 3–5 at h|ω| ~ 1e-4)."""
 
@@ -51,7 +53,7 @@ def rotate_momentum(z, h, c, A_wH):
         y0, y1, y2 = g1 * x2 - g2 * x1, g2 * x0 - g0 * x2, g0 * x1 - g1 * x0  # g × (g × H)
         f = 2.0 / (1.0 + g0 * g0 + g1 * g1 + g2 * g2)
         n0, n1, n2 = h0 + f * (y0 - x0), h1 + f * (y1 - x1), h2 + f * (y2 - x2)
-        if change <= 1e-16 * scale:
+        if change <= 1e-15 * scale:  # a few ulp: the iteration contracts by ~h|ω| per pass
             break
     z[0], z[1], z[2] = n0, n1, n2
 
@@ -108,7 +110,7 @@ def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S, s_B):
     w[n_dir], w[n_dir + 1], w[n_dir + 2] = u[ku, 0], u[ku, 1], u[ku, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kappa, n_q, n_dir,
             Z, Q, W, S):
     """Advance (z, q) in place by n_steps; record the samples 0 … n_steps into Z, Q, W, S if Z has rows.
