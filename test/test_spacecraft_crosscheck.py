@@ -150,8 +150,9 @@ def _integrate(ref, y, t0, t1, target, t_eval=None):
     return sol
 
 
-def _compare(out, ref, Y, idx, tol):
-    """Max differences of the quaternion, body rate and tip deflections, relative to each quantity's scale."""
+def _compare(out, ref, Y, idx, tol, target=None):
+    """Max differences of the quaternion, body rate, tip deflections and (given the targets) the disturbance
+    torque, each relative to its quantity's scale."""
     errs = {}
     quat = np.column_stack([out[c][idx] for c in ("qw", "qx", "qy", "qz")])
     quat_ref = Y[:, -4:]
@@ -162,8 +163,13 @@ def _compare(out, ref, Y, idx, tol):
         tip = np.column_stack([out[f"{name}.tip_{c}"][idx] for c in "xyz"])
         tip_ref = np.array([ref.tip(y, k) for y in Y])
         errs[name] = np.max(np.abs(tip - tip_ref)) / np.max(np.abs(tip_ref))
+    if target is not None:  # T = J_sc ω̇ + ω × J_sc ω (u = 0), with ω̇ from the reference's equations
+        T = np.column_stack([out[c][idx] for c in ("Tx", "Ty", "Tz")])
+        T_ref = np.array([ref.J @ ref.rhs(0.0, y, target)[:3] + np.cross(y[:3], ref.J @ y[:3]) for y in Y])
+        errs["T"] = np.max(np.abs(T - T_ref)) / np.max(np.abs(T_ref))
     for key, err in errs.items():
-        assert err < tol, f"{key}: {err:.3g} (all: {errs})"
+        # ω̇ carries the higher modes' accelerations, which weigh the split step's error by their ω_n²
+        assert err < (30.0 * tol if key == "T" else tol), f"{key}: {err:.3g} (all: {errs})"
     return errs
 
 
@@ -183,7 +189,7 @@ def test_tumbling_two_wing_sun_fixed_in_body():
     errs = {}
     for dt in (0.01, 0.005):
         out = simulate(p, duration=T, dt=dt)
-        errs[dt] = _compare(out, ref, sol.y.T, slice(None, None, int(round(1.0 / dt))), tol=1e-6)
+        errs[dt] = _compare(out, ref, sol.y.T, slice(None, None, int(round(1.0 / dt))), tol=1e-6, target=target)
     for key, err in errs[0.01].items():
         assert 3.0 < err / errs[0.005][key] < 5.0, (key, errs)
     assert np.max(np.abs(out["wing_pos.dT"])) > 1.0 and np.max(np.abs(out["wing_pos.tip_z"])) > 0.1
