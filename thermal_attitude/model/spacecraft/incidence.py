@@ -92,9 +92,11 @@ class ThermalTable:
                    np.array([g.axis for g in geometries]), np.vstack([g.directions for g in geometries]),
                    np.array(code, dtype=np.int64), np.array(lin), np.array(hc))
 
-    def arrays(self) -> tuple:
-        """The arrays in the kernel's argument order."""
-        return self.kind, self.dir0, self.axis, self.dirs, self.code, self.lin, self.hc
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The kernel's packed form: itab (K, 3) = (kind, dir0, code), ftab (K, 8) = (axis, lin, hc), dirs."""
+        itab = np.ascontiguousarray(np.column_stack((self.kind, self.dir0, self.code)), dtype=np.int64)
+        ftab = np.ascontiguousarray(np.column_stack((self.axis, self.lin, self.hc)))
+        return itab, ftab, np.ascontiguousarray(self.dirs)
 
     def targets(self, s_B: np.ndarray, nu: float, S0: float) -> tuple[np.ndarray, np.ndarray]:
         """(ΔT_target per direction, S per appendage) for a body-frame sun s_B and illumination ν."""
@@ -125,30 +127,30 @@ def dT_honeycomb(S, absorptivity, eu, el, cond):
 
 
 @njit(cache=True)
-def _dT_steady(i, S, code, lin, hc):
-    if code[i] == 1:
-        return dT_honeycomb(S, hc[i, 0], hc[i, 1], hc[i, 2], hc[i, 3])
-    return lin[i] * S
+def _dT_steady(i, S, itab, ftab):
+    if itab[i, 2] == HONEYCOMB:
+        return dT_honeycomb(S, ftab[i, 4], ftab[i, 5], ftab[i, 6], ftab[i, 7])
+    return ftab[i, 3] * S
 
 
 @njit(cache=True)
-def incidence(s_B, nu, S0, kind, dir0, axis, dirs, code, lin, hc, target, S_out):
+def incidence(s_B, nu, S0, itab, ftab, dirs, target, S_out):
     """Fill target (per direction) and S_out (per appendage) for the body-frame sun s_B (see module docstring)."""
-    for i in range(kind.size):
-        d = dir0[i]
-        if kind[i] == 0:
+    for i in range(itab.shape[0]):
+        d = itab[i, 1]
+        if itab[i, 0] == PANEL:
             c = dirs[d, 0] * s_B[0] + dirs[d, 1] * s_B[1] + dirs[d, 2] * s_B[2]
             S = nu * S0 * abs(c)
-            dT = _dT_steady(i, S, code, lin, hc)
+            dT = _dT_steady(i, S, itab, ftab)
             target[d] = dT if c > 0.0 else (-dT if c < 0.0 else 0.0)
         else:
-            ca = axis[i, 0] * s_B[0] + axis[i, 1] * s_B[1] + axis[i, 2] * s_B[2]
-            p0 = s_B[0] - ca * axis[i, 0]
-            p1 = s_B[1] - ca * axis[i, 1]
-            p2 = s_B[2] - ca * axis[i, 2]
+            ca = ftab[i, 0] * s_B[0] + ftab[i, 1] * s_B[1] + ftab[i, 2] * s_B[2]
+            p0 = s_B[0] - ca * ftab[i, 0]
+            p1 = s_B[1] - ca * ftab[i, 1]
+            p2 = s_B[2] - ca * ftab[i, 2]
             m = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
             S = nu * S0 * m
-            dT = _dT_steady(i, S, code, lin, hc)
+            dT = _dT_steady(i, S, itab, ftab)
             for j in range(2):
                 if m > 0.0:
                     target[d + j] = dT * (p0 * dirs[d + j, 0] + p1 * dirs[d + j, 1] + p2 * dirs[d + j, 2]) / m

@@ -33,9 +33,10 @@ ROTATION_ITERATIONS = 30
 
 
 @njit(cache=True)
-def rotate_momentum(z, h, c, A_wH):
+def rotate_momentum(z, h, c, R):
     """Rotation sub-flow over h: H (z[:3]) ← cay(g) H, g = h ω̄/2, ω̄ = A_ωH H̄ + c at the midpoint H̄ = (H + H⁺)/2.
 
+    A_ωH = R[:, :3].
     cay(g) H = H + 2(−g × H + g × (g × H))/(1 + |g|²) solves H⁺ − H = −g × (H + H⁺) (the implicit midpoint rule).
     """
     h0, h1, h2 = z[0], z[1], z[2]
@@ -43,9 +44,9 @@ def rotate_momentum(z, h, c, A_wH):
     g0 = g1 = g2 = 0.0
     for _ in range(ROTATION_ITERATIONS):
         m0, m1, m2 = 0.5 * (h0 + n0), 0.5 * (h1 + n1), 0.5 * (h2 + n2)
-        k0 = 0.5 * h * (c[0] + A_wH[0, 0] * m0 + A_wH[0, 1] * m1 + A_wH[0, 2] * m2)
-        k1 = 0.5 * h * (c[1] + A_wH[1, 0] * m0 + A_wH[1, 1] * m1 + A_wH[1, 2] * m2)
-        k2 = 0.5 * h * (c[2] + A_wH[2, 0] * m0 + A_wH[2, 1] * m1 + A_wH[2, 2] * m2)
+        k0 = 0.5 * h * (c[0] + R[0, 0] * m0 + R[0, 1] * m1 + R[0, 2] * m2)
+        k1 = 0.5 * h * (c[1] + R[1, 0] * m0 + R[1, 1] * m1 + R[1, 2] * m2)
+        k2 = 0.5 * h * (c[2] + R[2, 0] * m0 + R[2, 1] * m1 + R[2, 2] * m2)
         change = max(abs(k0 - g0), abs(k1 - g1), abs(k2 - g2))
         scale = max(abs(k0), abs(k1), abs(k2))
         g0, g1, g2 = k0, k1, k2
@@ -59,14 +60,15 @@ def rotate_momentum(z, h, c, A_wH):
 
 
 @njit(cache=True)
-def _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c):
-    """c = A_ωP P_q + A_ωT Ṁ_T, the part of ω that the rotation sub-flow holds fixed."""
+def _rate_offset(z, w, n_q, n_dir, R, c):
+    """c = A_ωP P_q + A_ωT κ (ΔT_target − ΔT), the part of ω that the rotation sub-flow holds fixed."""
+    n_v = 3 + n_q
     for i in range(3):
         s = 0.0
         for j in range(n_q):
-            s += A_wP[i, j] * z[3 + j]
+            s += R[i, 3 + j] * z[3 + j]
         for d in range(n_dir):
-            s += A_wT[i, d] * kappa[d] * (w[d] - z[n_v + n_q + d])
+            s += R[i, n_v + d] * (w[d] - z[n_v + n_q + d])
         c[i] = s
 
 
@@ -100,69 +102,59 @@ def _sun_body(q, s, body_frame, out):
 
 
 @njit(cache=True)
-def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S, s_B):
+def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, w, S, s_B):
     """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k)."""
-    ks = k if sun.shape[0] > 1 else 0
-    _sun_body(q, sun[ks], body_frame, s_B)
-    kind, dir0, axis, dirs, code, lin, hc = table
-    incidence(s_B, nu[k if nu.shape[0] > 1 else 0], S0, kind, dir0, axis, dirs, code, lin, hc, w[:n_dir], S)
+    _sun_body(q, sun[k if sun.shape[0] > 1 else 0], body_frame, s_B)
+    incidence(s_B, nu[k if nu.shape[0] > 1 else 0], S0, itab, ftab, dirs, w[:n_dir], S)
     ku = k if u.shape[0] > 1 else 0
     w[n_dir], w[n_dir + 1], w[n_dir + 2] = u[ku, 0], u[ku, 1], u[ku, 2]
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kappa, n_q, n_dir,
-            Z, Q, W, S):
+def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, nu, sun, u, Z, Q, W, S):
     """Advance (z, q) in place by n_steps; record the samples 0 … n_steps into Z, Q, W, S if Z has rows.
 
     Parameters
     ----------
-    z, q : state (n_state,) and quaternion (4,), updated in place.
-    nu, sun, u : illumination (n,), sun vector (n, 3) in N or B, torque (n, 3) per step; n = 1 holds one value.
-    body_frame : the sun vector is in B (fixed in B) instead of N.
-    table : the :class:`.ThermalTable` arrays; flow : (Φ, Γ, Φ_φ, Γ_φ); rot : (A_ωH, A_ωP, A_ωT).
+    z, q : state (n,) and quaternion (4,), updated in place.
+    dt, S0, body_frame : step (s), full-sun flux (W/m²), whether the sun vector is in B rather than N.
+    n_q, n_dir : numbers of modal coordinates and of bending directions.
+    F : (n+3, n+m) the linear sub-flow's step [[Φ, Γ], [Φ_φ, Γ_φ]] on (z, w), m = n_dir + 3 inputs.
+    R : (3, 3 + n_q + n_dir) the rotation terms [A_ωH | A_ωP | A_ωT κ].
+    itab, ftab, dirs : the :class:`.ThermalTable` arrays.
+    nu, sun, u : illumination (k,), sun vector (k, 3), torque (k, 3) per step; k = 1 holds one value.
     Z, Q, W, S : (n_steps+1, ·) records of z, q, the held w and the incident S; zero rows to record nothing.
     """
-    Phi, Gamma, Phi_phi, Gamma_phi = flow
-    A_wH, A_wP, A_wT = rot
-    n_v = 3 + n_q
     n = z.shape[0]
-    w = np.empty(n_dir + 3)
-    S_k = np.empty(table[0].shape[0])
+    m = n_dir + 3
+    w = np.empty(m)
+    S_k = np.empty(itab.shape[0])
     c = np.empty(3)
-    z_new = np.empty(n)
-    phi = np.empty(3)
+    z_new = np.empty(n + 3)
     s_B = np.empty(3)
     record = Z.shape[0] > 0
     for k in range(n_steps):
-        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k, s_B)
+        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, w, S_k, s_B)
         if record:
             Z[k] = z
             Q[k] = q
             W[k] = w
             S[k] = S_k
-        _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c)
-        rotate_momentum(z, 0.5 * dt, c, A_wH)
-        for i in range(n):
+        _rate_offset(z, w, n_q, n_dir, R, c)
+        rotate_momentum(z, 0.5 * dt, c, R)
+        for i in range(n + 3):
             s = 0.0
             for j in range(n):
-                s += Phi[i, j] * z[j]
-            for j in range(n_dir + 3):
-                s += Gamma[i, j] * w[j]
+                s += F[i, j] * z[j]
+            for j in range(m):
+                s += F[i, n + j] * w[j]
             z_new[i] = s
-        for i in range(3):
-            s = 0.0
-            for j in range(n):
-                s += Phi_phi[i, j] * z[j]
-            for j in range(n_dir + 3):
-                s += Gamma_phi[i, j] * w[j]
-            phi[i] = s
-        z[:] = z_new
-        _quat_step(q, phi)
-        _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c)
-        rotate_momentum(z, 0.5 * dt, c, A_wH)
+        z[:] = z_new[:n]
+        _quat_step(q, z_new[n:])
+        _rate_offset(z, w, n_q, n_dir, R, c)
+        rotate_momentum(z, 0.5 * dt, c, R)
     if record:
-        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k, s_B)
+        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, w, S_k, s_B)
         Z[n_steps] = z
         Q[n_steps] = q
         W[n_steps] = w

@@ -40,8 +40,10 @@ class Stepper:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
         self.model, self.dt, self.S0, self.body_frame = model, float(dt), float(S0), bool(body_frame)
-        self.flow = model.discretise(self.dt)
-        self.rot = model.rotation_terms()
+        Phi, Gamma, Phi_phi, Gamma_phi = model.discretise(self.dt)
+        self.F = np.ascontiguousarray(np.block([[Phi, Gamma], [Phi_phi, Gamma_phi]]))
+        A_wH, A_wP, A_wT = model.rotation_terms()
+        self.R = np.ascontiguousarray(np.hstack((A_wH, A_wP, A_wT * model.kappa)))
         self.table = model.table.arrays()
         self._no_record = (np.empty((0, model.n_state)), np.empty((0, 4)), np.empty((0, model.n_input)),
                            np.empty((0, len(model.appendages))))
@@ -50,8 +52,8 @@ class Stepper:
         """Step (z, q) in place; ``nu`` (n,), ``sun`` (n, 3), ``u`` (n, 3) per step or n = 1; records (Z, Q, W, S)."""
         lay = self.model.layout
         Z, Q, W, S = self._no_record if record is None else record
-        advance(z, q, int(n_steps), self.dt, nu, sun, u, self.body_frame, self.S0, self.table, self.flow, self.rot,
-                self.model.kappa, lay.n_q, lay.n_dir, Z, Q, W, S)
+        advance(z, q, int(n_steps), self.dt, self.S0, self.body_frame, lay.n_q, lay.n_dir, self.F, self.R,
+                *self.table, nu, sun, u, Z, Q, W, S)
 
 
 def _vector3(name: str, v) -> np.ndarray:
