@@ -16,7 +16,8 @@ recorders at every step, the same slew.  Both free responses are measured for th
 ω_1 after the slew) and compared with our eigenvalue.
 
 Also: the one-off cost of compiling the step (numba, empty cache, fresh process), the first run in a fresh
-process with the cache warm, and the live plant's cost per ``step()`` call.
+process with the cache warm, the live plant's cost per ``step()`` call, and the split step alone, compiled
+against the same source run as plain Python (why the step is compiled).
 """
 
 from __future__ import annotations
@@ -114,6 +115,32 @@ def time_cold_and_first(duration: float) -> dict:
     return {"cold": cold, "warm": warm}
 
 
+STEP_CODE = """
+import time, numpy as np
+from thermal_attitude.model.spacecraft import config, build_model
+from thermal_attitude.model.spacecraft.plant import Stepper
+p = config.load_yaml('config/two_wing.yaml')[1]
+model = build_model(p)
+stepper = Stepper(model, {dt}, p['sun.S0'], False)
+K = {steps}
+rec = (np.empty((K + 1, model.n_state)), np.empty((K + 1, 4)), np.empty((K + 1, model.n_input)), np.empty((K + 1, 2)))
+args = (np.ones(1), np.array([p['sun.direction']]), np.zeros((1, 3)))
+stepper.advance(model.initial_state(), np.array([1.0, 0, 0, 0]), 1, *args)
+best = 1e9
+for _ in range({repeats}):
+    t0 = time.perf_counter()
+    stepper.advance(model.initial_state(), np.array([1.0, 0, 0, 0]), K, *args, rec)
+    best = min(best, time.perf_counter() - t0)
+print(best / K * 1e6)
+"""
+
+
+def time_step_alone(steps: int, repeats: int, jit: bool) -> float:
+    """µs per step of the split step alone (recording every sample), compiled or as plain Python (numba off)."""
+    env = dict(os.environ, PYTHONPATH=str(HERE.parent), NUMBA_DISABLE_JIT="0" if jit else "1")
+    return fresh_process(STEP_CODE.format(dt=DT, steps=steps, repeats=repeats), env)
+
+
 def time_live_step(p: dict, n: int = 20000) -> float:
     """Mean wall time of one SpacecraftPlant.step() call (the live node's per-step cost), µs."""
     plant = SpacecraftPlant(p)
@@ -203,6 +230,10 @@ def rows_for(ours: dict, bsk: dict, f_eig: float, resp: dict, extra: dict, K: in
             ratio=extra["cold"] / extra["warm"], note="paid once per installation; ratio = cold / warm"),
         row("live plant: one SpacecraftPlant.step() call", extra["step_us"], "us/step",
             baseline="1 kHz real-time budget", baseline_value=1000.0, ratio=1000.0 / extra["step_us"]),
+        row("split step alone, compiled (two-wing preset, every sample recorded)", extra["kernel_us"], "us/step",
+            baseline="the same step as plain Python (NUMBA_DISABLE_JIT=1)", baseline_value=extra["python_us"],
+            ratio=extra["python_us"] / extra["kernel_us"],
+            note=f"Basilisk's ExecuteSimulation per step: {extra['bsk_us']:.3g} us" if extra["bsk_us"] else None),
     ]
     return rows
 
@@ -217,9 +248,12 @@ def run(quick: bool) -> dict:
     extra = time_cold_and_first(cfg["duration"])
     ours = time_ours(p, preset, cfg["repeats"])
     extra["step_us"] = time_live_step(preset)
-    bsk = run_basilisk(p, f_eig, cfg["duration"], cfg["repeats"])
-    resp = our_free_response(ours["peer"]["value"])
     K = int(round(cfg["duration"] / DT))
+    extra["kernel_us"] = time_step_alone(K, cfg["repeats"], jit=True)
+    extra["python_us"] = time_step_alone(200 if quick else 1000, 1, jit=False)
+    bsk = run_basilisk(p, f_eig, cfg["duration"], cfg["repeats"])
+    extra["bsk_us"] = None if "error" in bsk else min(bsk["execute_s"]) / K * 1e6
+    resp = our_free_response(ours["peer"]["value"])
     return {"name": "spacecraft",
             "scenario": f"two-wing spacecraft (2 x honeycomb panel, 5 modes each), {cfg['duration']:g} s at dt = "
                         f"{DT} s, output every step; slew {SLEW_TORQUE} N m about B1 for {SLEW_TIME} s",
