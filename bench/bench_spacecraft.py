@@ -118,7 +118,7 @@ def time_cold_and_first(duration: float) -> dict:
 STEP_CODE = """
 import time, numpy as np
 from thermal_attitude.model.spacecraft import config, build_model
-from thermal_attitude.model.spacecraft.plant import Stepper
+from thermal_attitude.model.spacecraft.stepper import Stepper
 p = config.load_yaml('config/two_wing.yaml')[1]
 model = build_model(p)
 stepper = Stepper(model, {dt}, p['sun.S0'], False)

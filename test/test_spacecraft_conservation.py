@@ -8,7 +8,7 @@ H_N = C(q) H_B and E = ½ Vᵀ𝕄V + ½ qᵀKq are evaluated from the recorded 
 import numpy as np
 
 from thermal_attitude.model.spacecraft import build_model, columns, config
-from thermal_attitude.model.spacecraft.plant import Stepper
+from thermal_attitude.model.spacecraft.stepper import Stepper
 
 
 def test_torque_free_tumble_conserves_momentum_and_energy():

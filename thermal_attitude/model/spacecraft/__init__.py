@@ -2,8 +2,9 @@
 
 Owns: appendage geometry and coupling coefficients (:mod:`.geometry`), the assembled model and its outputs
 (:mod:`.dynamics`), sun incidence and the thermal targets per bending direction (:mod:`.incidence`), the
-compiled split step (:mod:`.kernel`), the stepping plant (:mod:`.plant`), the batch run (:mod:`.batch`) and
-the parameter schema with its appendage list (:mod:`.config`).  The paper's planar model is its special case.
+compiled split step (:mod:`.kernel`) and its binding to a model (:mod:`.stepper`), the stepping plant
+(:mod:`.plant`), the batch run (:mod:`.batch`) and the parameter schema with its appendage list
+(:mod:`.config`).  The paper's planar model is its special case.
 
 May import: numpy, scipy, numba (the compiled step), yaml, and the planar core (beam, coupled, thermal,
 presets, params, flux); never rclpy, ROS messages, rerun, mcap, dask or matplotlib.
@@ -19,7 +20,7 @@ import importlib
 _EXPORTS = {
     "is_spacecraft": "config", "load_yaml": "config", "validate": "config",
     "SpacecraftModel": "dynamics",
-    "SpacecraftPlant": "plant", "build_model": "plant",
+    "SpacecraftPlant": "plant", "build_model": "stepper",
     "STATE_COLUMNS": "batch", "appendage_columns": "batch", "columns": "batch", "simulate": "batch",
 }
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..presets import flux_history
 from .dynamics import SpacecraftModel
-from .plant import Stepper, build_model
+from .stepper import Stepper, build_model
 
 STATE_COLUMNS = ("t", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "Tx", "Ty", "Tz", "ux", "uy", "uz",
                  "Hx", "Hy", "Hz")
@@ -49,37 +49,17 @@ def columns(model: SpacecraftModel, t: np.ndarray, Z: np.ndarray, Q: np.ndarray,
         then :func:`appendage_columns`.
     """
     lay = model.layout
-    Y_z, Y_w = model.sample_map
-    Y = Z @ Y_z + W @ Y_w
-    omega, H, u = Y[:, 0:3], Z[:, :3], W[:, lay.n_dir:]
-    omega_dot = Y[:, 3:6] - _cross(omega, H) @ model.M_inv[:3, :3].T
-    T = omega_dot @ model.J_sc.T + _cross(omega, omega @ model.J_sc.T) - u
-    H_N = _rotate(Q, H)
+    y = model.sample(Z, Q, W)
+    omega, T, H_N, u = y["omega"], y["T"], y["H_N"], W[:, lay.n_dir:]
     out = {"t": t, "qw": Q[:, 0], "qx": Q[:, 1], "qy": Q[:, 2], "qz": Q[:, 3],
            "wx": omega[:, 0], "wy": omega[:, 1], "wz": omega[:, 2], "Tx": T[:, 0], "Ty": T[:, 1], "Tz": T[:, 2],
            "ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2], "Hx": H_N[:, 0], "Hy": H_N[:, 1], "Hz": H_N[:, 2]}
     for i, geo in enumerate(model.appendages):
-        tip, h = Y[:, 6 + 6 * i: 9 + 6 * i], Y[:, 9 + 6 * i: 12 + 6 * i]
+        tip, h = y["tip"][:, i], y["h"][:, i]
         values = [tip[:, 0], tip[:, 1], tip[:, 2], *Z[:, lay.dT][:, lay.dirs[i]].T, S[:, i], h[:, 0], h[:, 1],
                   h[:, 2]]
         out.update(zip(_names_of(geo), values, strict=True))
     return out
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b for (K, 3) arrays."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _rotate(Q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """C(q) v row-wise: v + 2 q_w (q_v × v) + 2 q_v × (q_v × v)."""
-    qv = Q[:, 1:]
-    c = _cross(qv, v)
-    return v + 2.0 * Q[:, :1] * c + 2.0 * _cross(qv, c)
 
 
 def _per_sample(f, t: np.ndarray, shape: tuple) -> np.ndarray:

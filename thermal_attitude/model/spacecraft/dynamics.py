@@ -39,7 +39,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .geometry import AppendageGeometry
-from .incidence import ThermalTable, dcm
+from .incidence import ThermalTable
 
 
 @dataclass(frozen=True)
@@ -231,7 +231,7 @@ class SpacecraftModel:
         """Linear maps (Y_z, Y_w) with y = z Y_zᵀ + w Y_wᵀ for V, Ṁ_T and the linear part of V̇.
 
         V̇ = 𝕄⁻¹(Ṗ + 𝔾 M̈_T) with M̈_T = −Ṁ_T/τ between flux jumps; its one nonlinear term,
-        −𝕄⁻¹ (ω × H, 0), is added by :meth:`accelerations`.
+        −𝕄⁻¹ (ω × H, 0), is added by :meth:`sample`.
         """
         lay = self.layout
         n, nv, nd = lay.n_state, lay.n_v, lay.n_dir
@@ -255,23 +255,6 @@ class SpacecraftModel:
         """(V, Ṁ_T) for states z (..., n_state) and held inputs w (..., n_input)."""
         return self._apply("V", z, w), self._apply("M_T_dot", z, w)
 
-    def accelerations(self, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """V̇ = 𝕄⁻¹ (Ṗ + 𝔾 M̈_T) between flux jumps (M̈_T = −Ṁ_T/τ), for states z and inputs w."""
-        omega = self._apply("V", z, w)[..., :3]
-        return self._apply("V_dot", z, w) - np.cross(omega, z[..., :3]) @ self.M_inv[:, :3].T
-
-    def disturbance_torque(self, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """T = J_sc ω̇ + ω × J_sc ω − u (B, N m): the flexible motion's torque on the spacecraft seen as rigid."""
-        omega = self._apply("V", z, w)[..., :3]
-        omega_dot = self.accelerations(z, w)[..., :3]
-        return omega_dot @ self.J_sc.T + np.cross(omega, omega @ self.J_sc.T) - w[..., self.layout.n_dir:]
-
-    def appendage_momentum(self, z: np.ndarray, w: np.ndarray, i: int) -> np.ndarray:
-        """h_k = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d of appendage i about the hub centre (B, N m s)."""
-        V, M_T_dot = self.velocities(z, w)
-        H_V, H_M = self._momentum_rows(i)
-        return V @ H_V.T + M_T_dot @ H_M.T
-
     def _momentum_rows(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """(H_V, H_M) with h_k = H_V V + H_M Ṁ_T."""
         lay = self.layout
@@ -288,8 +271,8 @@ class SpacecraftModel:
     def sample_map(self) -> tuple[np.ndarray, np.ndarray]:
         """(Y_z, Y_w) stacking every output that is linear in (z, w), for one product per run.
 
-        Rows: ω (3), the linear part of ω̇ (3), then per appendage its tip deflection (3) and its
-        angular momentum h_k (3) (:meth:`appendage_momentum`, :meth:`deflection`).
+        Rows: ω (3), the linear part of ω̇ (3), then per appendage its tip deflection (3, :meth:`deflection`)
+        and its angular momentum about the hub centre h_k = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d (3).
         """
         V_z, V_w = self.output_maps["V"]
         Vd_z, Vd_w = self.output_maps["V_dot"]
@@ -301,6 +284,25 @@ class SpacecraftModel:
             rows_z += [tip, H_V @ V_z + H_M @ MT_z]
             rows_w += [np.zeros((3, self.n_input)), H_V @ V_w + H_M @ MT_w]
         return np.ascontiguousarray(np.vstack(rows_z).T), np.ascontiguousarray(np.vstack(rows_w).T)
+
+    def sample(self, Z: np.ndarray, Q: np.ndarray, W: np.ndarray) -> dict[str, np.ndarray]:
+        """Physical outputs of recorded samples: states Z (K, n), quaternions Q (K, 4), held inputs W (K, m).
+
+        Returns
+        -------
+        dict
+            ``omega`` and ``omega_dot`` (K, 3) in B; ``T`` (K, 3) = J_sc ω̇ + ω × J_sc ω − u, N m, B (the
+            finite part between flux jumps); ``H_N`` (K, 3) = C(q) H, N m s; ``tip`` and ``h`` (K, n_app, 3), the
+            tip deflections (m) and angular momenta about the hub centre (N m s) of the appendages, in B.
+        """
+        Y_z, Y_w = self.sample_map
+        Y = Z @ Y_z + W @ Y_w
+        omega, H, u = Y[:, 0:3], Z[:, :3], W[:, self.layout.n_dir:]
+        omega_dot = Y[:, 3:6] - _cross(omega, H) @ self.M_inv[:3, :3].T
+        per_app = Y[:, 6:].reshape(len(Z), len(self.appendages), 2, 3)
+        return {"omega": omega, "omega_dot": omega_dot,
+                "T": omega_dot @ self.J_sc.T + _cross(omega, omega @ self.J_sc.T) - u,
+                "H_N": _rotate(Q, H), "tip": per_app[:, :, 0], "h": per_app[:, :, 1]}
 
     def deflection_map(self, i: int, x) -> np.ndarray:
         """Y (len(x), 3, n_state) with the deflection Σ_d w_d(x) b_d of appendage i = Y @ z (m, B).
@@ -329,12 +331,24 @@ class SpacecraftModel:
         q = z[..., self.layout.q]
         return 0.5 * np.einsum("...i,ij,...j", V, self.M, V) + 0.5 * np.einsum("...i,ij,...j", q, self.K[3:, 3:], q)
 
-    def inertial_momentum(self, z: np.ndarray, quat: np.ndarray) -> np.ndarray:
-        """H_N = C(q) H (N m s)."""
-        return np.einsum("...ij,...j", dcm(quat), z[..., :3])
-
     @property
     def system_frequencies(self) -> np.ndarray:
         """Coupled (free-free) frequencies of the linearised structure at rest, Hz (the three rigid zeros dropped)."""
         lam = np.sort(np.linalg.eigvals(np.linalg.solve(self.M, self.K)).real)[3:]
         return np.sqrt(np.maximum(lam, 0.0)) / (2.0 * np.pi)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b for (K, 3) arrays."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _rotate(Q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """C(q) v row-wise: v + 2 q_w (q_v × v) + 2 q_v × (q_v × v)."""
+    qv = Q[:, 1:]
+    c = _cross(qv, v)
+    return v + 2.0 * Q[:, :1] * c + 2.0 * _cross(qv, c)

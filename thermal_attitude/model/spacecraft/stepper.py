@@ -1,0 +1,54 @@
+"""The compiled step bound to one model and step size, and the model of a parameter set.
+
+:class:`Stepper` holds the exact zero-order-hold matrices of the linear sub-flow (:meth:`.SpacecraftModel.discretise`)
+and the rotation terms in the packed form of :func:`.kernel.advance`; the stepping plant and the batch run both
+step through it, so they follow the same trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..coupled import Appendage
+from ..presets import thermal_model
+from .config import appendage_params, hub_inertia
+from .dynamics import SpacecraftModel
+from .geometry import AppendageGeometry
+from .kernel import advance
+
+
+def build_model(p: dict) -> SpacecraftModel:
+    """The :class:`SpacecraftModel` of a validated 3-axis parameter set (:func:`.config.validate`)."""
+    geos, thermals = [], []
+    for name in p["appendages.names"]:
+        a = appendage_params(p, name)
+        app = Appendage(L=a["appendage.L"], rhoA=a["appendage.rhoA"], EI=a["appendage.EI"],
+                        m_tip=a["appendage.m_tip"], zeta=a["appendage.zeta"], N=a["appendage.N_modes"])
+        geos.append(AppendageGeometry.place(name, a["kind"], app, a["root"], a["axis"], a["normal"]))
+        thermals.append(thermal_model(a))
+    return SpacecraftModel.build(hub_inertia(p), geos, thermals)
+
+
+class Stepper:
+    """The compiled step of one model and step size: exact linear sub-flow matrices plus the rotation terms."""
+
+    def __init__(self, model: SpacecraftModel, dt: float, S0: float, body_frame: bool):
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
+        self.model, self.dt, self.S0, self.body_frame = model, float(dt), float(S0), bool(body_frame)
+        Phi, Gamma, Phi_phi, Gamma_phi = model.discretise(self.dt)
+        self.F = np.ascontiguousarray(np.block([[Phi, Gamma], [Phi_phi, Gamma_phi]]))
+        A_wH, A_wP, A_wT = model.rotation_terms()
+        self.R = np.ascontiguousarray(np.hstack((A_wH, A_wP, A_wT * model.kappa)))
+        self.table = model.table.arrays()
+        self._no_record = (np.empty((0, model.n_state)), np.empty((0, 4)), np.empty((0, model.n_input)),
+                           np.empty((0, len(model.appendages))))
+
+    def advance(self, z, q, n_steps, nu, sun, u, record=None) -> None:
+        """Step (z, q) in place; ``nu`` (n,), ``sun`` (n, 3), ``u`` (n, 3) per step or n = 1; records (Z, Q, W, S)."""
+        lay = self.model.layout
+        Z, Q, W, S = self._no_record if record is None else record
+        advance(z, q, int(n_steps), self.dt, self.S0, self.body_frame, lay.n_q, lay.n_dir, self.F, self.R,
+                *self.table, nu, sun, u, Z, Q, W, S)
