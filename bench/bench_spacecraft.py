@@ -93,6 +93,15 @@ def time_ours(p: dict, preset: dict, repeats: int) -> dict:
     return {"peer": peer, "preset": shipped, "setup": setup}
 
 
+def merge_timings(a: dict, b: dict) -> dict:
+    """Pool two time_ours() results: min and median over all their runs (the machine's load drifts)."""
+    out = {}
+    for key in a:
+        runs = a[key]["runs"] + b[key]["runs"]
+        out[key] = {"min": min(runs), "median": float(np.median(runs)), "runs": runs, "value": b[key]["value"]}
+    return out
+
+
 def fresh_process(code: str, env: dict) -> float:
     """Wall time of ``python -c code`` in a new process (its own measurement, printed last)."""
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1800,
@@ -246,12 +255,13 @@ def run(quick: bool) -> dict:
     preset = config.validate({"sim.duration": cfg["duration"]}, base=preset)
     f_eig = coupled_frequency(p)
     extra = time_cold_and_first(cfg["duration"])
-    ours = time_ours(p, preset, cfg["repeats"])
+    before = time_ours(p, preset, cfg["repeats"])
     extra["step_us"] = time_live_step(preset)
     K = int(round(cfg["duration"] / DT))
     extra["kernel_us"] = time_step_alone(K, cfg["repeats"], jit=True)
     extra["python_us"] = time_step_alone(200 if quick else 1000, 1, jit=False)
     bsk = run_basilisk(p, f_eig, cfg["duration"], cfg["repeats"])
+    ours = merge_timings(before, time_ours(p, preset, cfg["repeats"]))  # before and after the peer: shared load
     extra["bsk_us"] = None if "error" in bsk else min(bsk["execute_s"]) / K * 1e6
     resp = our_free_response(ours["peer"]["value"])
     return {"name": "spacecraft",
