@@ -40,6 +40,7 @@ from scipy.linalg import expm
 
 from .geometry import AppendageGeometry
 from .incidence import ThermalTable
+from .kernel import rigid_terms
 
 
 @dataclass(frozen=True)
@@ -297,12 +298,17 @@ class SpacecraftModel:
         """
         Y_z, Y_w = self.sample_map
         Y = Z @ Y_z + W @ Y_w
-        omega, H, u = Y[:, 0:3], Z[:, :3], W[:, self.layout.n_dir:]
-        omega_dot = Y[:, 3:6] - _cross(omega, H) @ self.M_inv[:3, :3].T
+        omega_dot, T, H_N = np.empty((len(Z), 3)), np.empty((len(Z), 3)), np.empty((len(Z), 3))
+        rigid_terms(Y, Z, Q, np.ascontiguousarray(W[:, self.layout.n_dir:]), self.M_inv_HH, self.J_sc, omega_dot, T,
+                    H_N)
         per_app = Y[:, 6:].reshape(len(Z), len(self.appendages), 2, 3)
-        return {"omega": omega, "omega_dot": omega_dot,
-                "T": omega_dot @ self.J_sc.T + _cross(omega, omega @ self.J_sc.T) - u,
-                "H_N": _rotate(Q, H), "tip": per_app[:, :, 0], "h": per_app[:, :, 1]}
+        return {"omega": Y[:, 0:3], "omega_dot": omega_dot, "T": T, "H_N": H_N, "tip": per_app[:, :, 0],
+                "h": per_app[:, :, 1]}
+
+    @cached_property
+    def M_inv_HH(self) -> np.ndarray:
+        """The ω rows and H columns of 𝕄⁻¹ (ω = 𝕄⁻¹_ωH H + …), contiguous."""
+        return np.ascontiguousarray(self.M_inv[:3, :3])
 
     def deflection_map(self, i: int, x) -> np.ndarray:
         """Y (len(x), 3, n_state) with the deflection Σ_d w_d(x) b_d of appendage i = Y @ z (m, B).
@@ -337,18 +343,3 @@ class SpacecraftModel:
         lam = np.sort(np.linalg.eigvals(np.linalg.solve(self.M, self.K)).real)[3:]
         return np.sqrt(np.maximum(lam, 0.0)) / (2.0 * np.pi)
 
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b for (K, 3) arrays."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _rotate(Q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """C(q) v row-wise: v + 2 q_w (q_v × v) + 2 q_v × (q_v × v)."""
-    qv = Q[:, 1:]
-    c = _cross(qv, v)
-    return v + 2.0 * Q[:, :1] * c + 2.0 * _cross(qv, c)

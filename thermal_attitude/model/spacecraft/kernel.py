@@ -159,3 +159,31 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
         Q[n_steps] = q
         W[n_steps] = w
         S[n_steps] = S_k
+
+
+@njit(cache=True)
+def rigid_terms(Y, Z, Q, u, Minv_HH, J_sc, omega_dot, T, H_N):
+    """Per sample: ω̇ = Y[:, 3:6] − 𝕄⁻¹_ωH (ω × H), T = J_sc ω̇ + ω × J_sc ω − u and H_N = C(q) H.
+
+    Y holds ω in its first three columns and the linear part of ω̇ in the next three; H is Z[:, :3].
+    """
+    for k in range(Y.shape[0]):
+        w0, w1, w2 = Y[k, 0], Y[k, 1], Y[k, 2]
+        h0, h1, h2 = Z[k, 0], Z[k, 1], Z[k, 2]
+        c0, c1, c2 = w1 * h2 - w2 * h1, w2 * h0 - w0 * h2, w0 * h1 - w1 * h0
+        for i in range(3):
+            omega_dot[k, i] = Y[k, 3 + i] - (Minv_HH[i, 0] * c0 + Minv_HH[i, 1] * c1 + Minv_HH[i, 2] * c2)
+        j0 = J_sc[0, 0] * w0 + J_sc[0, 1] * w1 + J_sc[0, 2] * w2
+        j1 = J_sc[1, 0] * w0 + J_sc[1, 1] * w1 + J_sc[1, 2] * w2
+        j2 = J_sc[2, 0] * w0 + J_sc[2, 1] * w1 + J_sc[2, 2] * w2
+        g0, g1, g2 = w1 * j2 - w2 * j1, w2 * j0 - w0 * j2, w0 * j1 - w1 * j0
+        d0, d1, d2 = omega_dot[k, 0], omega_dot[k, 1], omega_dot[k, 2]
+        T[k, 0] = J_sc[0, 0] * d0 + J_sc[0, 1] * d1 + J_sc[0, 2] * d2 + g0 - u[k, 0]
+        T[k, 1] = J_sc[1, 0] * d0 + J_sc[1, 1] * d1 + J_sc[1, 2] * d2 + g1 - u[k, 1]
+        T[k, 2] = J_sc[2, 0] * d0 + J_sc[2, 1] * d1 + J_sc[2, 2] * d2 + g2 - u[k, 2]
+        qw, qx, qy, qz = Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3]
+        a0, a1, a2 = qy * h2 - qz * h1, qz * h0 - qx * h2, qx * h1 - qy * h0  # q_v × H
+        b0, b1, b2 = qy * a2 - qz * a1, qz * a0 - qx * a2, qx * a1 - qy * a0  # q_v × (q_v × H)
+        H_N[k, 0] = h0 + 2.0 * (qw * a0 + b0)
+        H_N[k, 1] = h1 + 2.0 * (qw * a1 + b1)
+        H_N[k, 2] = h2 + 2.0 * (qw * a2 + b2)
