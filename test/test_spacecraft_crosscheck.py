@@ -1,9 +1,11 @@
-"""Check 2: an independent solve_ivp (DOP853, rtol 1e-12) on the full nonlinear equations of a tumbling two-wing case.
+"""Check 2: an independent solve_ivp (DOP853, rtol 1e-12) on the full nonlinear equations of tumbling spacecraft.
 
-The reference is written here from the kinetic energy of mass points: each wing is sampled at Gauss–Legendre
-nodes x_i (masses m_i = ρA w_i at ρ_i = r + x_i a, deflecting along n by w(x) = Σ φ_n(x) q_n − M_T x²/(2EI)), so
-its inertia, coupling vectors and modal masses are point sums, not the engine's closed forms.  The stiffness is
-ω_n² times the modal mass (the cantilever eigenproblem).  The equations are in acceleration form, with the
+The reference is written here from the kinetic energy of mass points: each appendage is sampled at
+Gauss–Legendre nodes x_i (masses m_i = ρA w_i at ρ_i = r + x_i a, plus the tip mass at x = L), deflecting along
+each of its bending directions b (a panel's normal; a boom's n and a × n) by w(x) = Σ φ_n(x) q_n − M_T x²/(2EI),
+so its inertia, coupling vectors and modal masses are point sums, not the engine's closed forms.  The stiffness
+is ω_n² times the modal mass (the cantilever eigenproblem, whose modes are orthogonal in the mass with the tip).
+The sun's incidence is recomputed here from its definition.  The equations are in acceleration form, with the
 velocities (ω, q̇) as states and the flux-step impulse applied as a velocity jump:
 
     [J_sc D; Dᵀ M_qq] (ω̇, q̈) = (−ω × H + G M̈_T,  −C q̇ − K q + p M̈_T + d Ṁ_T),  H = J_sc ω + D q̇ − G Ṁ_T,
@@ -23,82 +25,95 @@ from thermal_attitude.model.spacecraft.incidence import dcm
 OMEGA0 = [0.01, 0.02, 0.005]
 
 
-def tumbling_params(frame: str, direction) -> dict:
-    """two_wing.yaml tumbling, with three modes per wing (the reference's cost grows with the top frequency)."""
-    _, p = config.load_yaml("config/two_wing.yaml")
+def tumbling_params(frame: str, direction, path="config/two_wing.yaml", modes=None) -> dict:
+    """A preset tumbling at ω0, with few modes per appendage (the reference's cost grows with the top frequency)."""
+    _, p = config.load_yaml(path)
+    modes = modes or {name: 3 for name in p["appendages.names"]}
     values = {"initial.omega": OMEGA0, "sun.frame": frame, "sun.direction": direction,
-              **{f"appendages.{w}.N_modes": 3 for w in ("wing_pos", "wing_neg")}}
+              **{f"appendages.{name}.N_modes": n for name, n in modes.items()}}
     return config.validate(values, base=p)
 
 
 class PointMassReference:
-    """The two-wing spacecraft as mass points; see the module docstring."""
+    """The spacecraft as mass points; see the module docstring.  One block per bending direction."""
 
     def __init__(self, p):
         self.p = p
-        self.wings = []
+        self.dirs, self.apps = [], []
         nq = 0
         J = np.array(p["hub.J_hub"], dtype=float).reshape(3, 3)
         for name in p["appendages.names"]:
             g = f"appendages.{name}."
             L, rhoA, EI, m_tip = p[g + "L"], p[g + "rhoA"], p[g + "EI"], p[g + "m_tip"]
-            assert m_tip == 0.0  # the panels carry no tip mass
-            modes = CantileverModes.solve(L, rhoA, EI, 0.0, p[g + "N_modes"])
+            modes = CantileverModes.solve(L, rhoA, EI, m_tip, p[g + "N_modes"])
             xg, wg = np.polynomial.legendre.leggauss(200)
             x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
+            x_all, m_all = np.append(x, L), np.append(rhoA * w, m_tip)  # the tip mass is the last point
             r, a, n = (np.array(p[g + k]) for k in ("root", "axis", "normal"))
-            rho = r + np.outer(x, a)
-            m = rhoA * w
-            phi = modes.phi(x)
-            arm = np.cross(rho, n)  # ρ_i × n
-            J = J + np.einsum("i,ijk->jk", m, np.einsum("ij,ij->i", rho, rho)[:, None, None] * np.eye(3)
+            rho = r + np.outer(x_all, a)
+            J = J + np.einsum("i,ijk->jk", m_all, np.einsum("ij,ij->i", rho, rho)[:, None, None] * np.eye(3)
                               - np.einsum("ij,ik->ijk", rho, rho))
             th = thermal_model(config.appendage_params(p, name))
-            mass_qq = np.einsum("i,ni,mi->nm", m, phi, phi)
+            phi_all, phi = modes.phi(x_all), modes.phi(x)
+            mass_qq = np.einsum("i,ni,mi->nm", m_all, phi_all, phi_all)
             c_n = 2.0 * p[g + "zeta"] * modes.omega * rhoA
-            self.wings.append(dict(
-                sl=slice(nq, nq + modes.N), n=n, D=np.einsum("i,ni,ij->jn", m, phi, arm),
-                G=np.einsum("i,i,ij->j", m, x**2 / (2 * EI), arm), M=mass_qq,
-                K=np.diag(modes.omega**2 * np.diag(mass_qq)),
-                C=np.diag(c_n * np.einsum("i,ni,ni->n", w, phi, phi)),
-                p=np.einsum("i,ni,i->n", m, phi, x**2 / (2 * EI)),
-                d=c_n * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI)),
-                tau=th.tau, c_M=th.c_M, th=th, tip=modes.phi([L])[:, 0], L=L, EI=EI))
-            nq += modes.N
-        self.nq, self.J = nq, J
+            kind = p[g + "kind"]
+            bs = [n] if kind == "panel" else [n, np.cross(a, n)]
+            self.apps.append(dict(kind=kind, axis=a, dirs=list(range(len(self.dirs), len(self.dirs) + len(bs))),
+                                  th=th))
+            for b in bs:
+                arm = np.cross(rho, b)  # ρ_i × b
+                self.dirs.append(dict(
+                    sl=slice(nq, nq + modes.N), b=b, D=np.einsum("i,ni,ij->jn", m_all, phi_all, arm),
+                    G=np.einsum("i,i,ij->j", m_all, x_all**2 / (2 * EI), arm), M=mass_qq,
+                    K=np.diag(modes.omega**2 * np.diag(mass_qq)),
+                    C=np.diag(c_n * np.einsum("i,ni,ni->n", w, phi, phi)),
+                    p=np.einsum("i,ni,i->n", m_all, phi_all, x_all**2 / (2 * EI)),
+                    d=c_n * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI)),
+                    tau=th.tau, c_M=th.c_M, tip=modes.phi([L])[:, 0], L=L, EI=EI))
+                nq += modes.N
+        self.nq, self.nd, self.J = nq, len(self.dirs), J
         nv = 3 + nq
         self.Mbig = np.zeros((nv, nv))
         self.Mbig[:3, :3] = J
-        for wg_ in self.wings:
-            rows = slice(3 + wg_["sl"].start, 3 + wg_["sl"].stop)
-            self.Mbig[:3, rows] = wg_["D"]
-            self.Mbig[rows, :3] = wg_["D"].T
-            self.Mbig[rows, rows] = wg_["M"]
+        for blk in self.dirs:
+            rows = slice(3 + blk["sl"].start, 3 + blk["sl"].stop)
+            self.Mbig[:3, rows] = blk["D"]
+            self.Mbig[rows, :3] = blk["D"].T
+            self.Mbig[rows, rows] = blk["M"]
         self.Minv = np.linalg.inv(self.Mbig)
         self.Gb, self.Db = self.forcing_vectors()
-        self.c_M = np.array([w["c_M"] for w in self.wings])
-        self.tau = np.array([w["tau"] for w in self.wings])
+        self.c_M = np.array([blk["c_M"] for blk in self.dirs])
+        self.tau = np.array([blk["tau"] for blk in self.dirs])
 
     def targets(self, quat):
-        """ΔT_ss(S0 |n·s_B|) sign(n·s_B) per wing, from the planar thermal model (brentq)."""
+        """Per direction: a panel's sign(n·s_B) ΔT_ss(S0 |n·s_B|); a boom's ΔT_ss(S0 |s⊥|) (s⊥·b)/|s⊥|."""
         s = np.array(self.p["sun.direction"])
         s_B = s if self.p["sun.frame"] == "body" else dcm(quat).T @ s
-        out = []
-        for wg_ in self.wings:
-            c = float(wg_["n"] @ s_B)
-            out.append(np.sign(c) * wg_["th"].dT_steady(self.p["sun.S0"] * abs(c)))
-        return np.array(out)
+        out = np.zeros(self.nd)
+        S0 = self.p["sun.S0"]
+        for app in self.apps:
+            if app["kind"] == "panel":
+                (d,) = app["dirs"]
+                c = float(self.dirs[d]["b"] @ s_B)
+                out[d] = np.sign(c) * app["th"].dT_steady(S0 * abs(c))
+            else:
+                perp = s_B - (app["axis"] @ s_B) * app["axis"]
+                size = np.linalg.norm(perp)
+                for d in app["dirs"]:
+                    out[d] = app["th"].dT_steady(S0 * size) * float(perp @ self.dirs[d]["b"]) / size
+        return out
 
     def unpack(self, y):
-        nq = self.nq
-        return y[:3], y[3:3 + nq], y[3 + nq:3 + 2 * nq], y[3 + 2 * nq:3 + 2 * nq + 2], y[3 + 2 * nq + 2:]
+        nq, nd = self.nq, self.nd
+        return y[:3], y[3:3 + nq], y[3 + nq:3 + 2 * nq], y[3 + 2 * nq:3 + 2 * nq + nd], y[3 + 2 * nq + nd:]
 
     def forcing_vectors(self):
         nv = 3 + self.nq
-        Gb, Db = np.zeros((nv, 2)), np.zeros((nv, 2))
-        for k, wg_ in enumerate(self.wings):
-            rows = slice(3 + wg_["sl"].start, 3 + wg_["sl"].stop)
-            Gb[:3, k], Gb[rows, k], Db[rows, k] = wg_["G"], wg_["p"], wg_["d"]
+        Gb, Db = np.zeros((nv, self.nd)), np.zeros((nv, self.nd))
+        for k, blk in enumerate(self.dirs):
+            rows = slice(3 + blk["sl"].start, 3 + blk["sl"].stop)
+            Gb[:3, k], Gb[rows, k], Db[rows, k] = blk["G"], blk["p"], blk["d"]
         return Gb, Db
 
     def rhs(self, t, y, target):
@@ -111,9 +126,9 @@ class PointMassReference:
         H = self.Mbig[:3] @ V - Gb[:3] @ MT_dot
         rhs = Gb @ MT_ddot + Db @ MT_dot
         rhs[:3] -= np.cross(omega, H)
-        for wg_ in self.wings:
-            rows = slice(3 + wg_["sl"].start, 3 + wg_["sl"].stop)
-            rhs[rows] -= wg_["C"] @ qd[wg_["sl"]] + wg_["K"] @ q[wg_["sl"]]
+        for blk in self.dirs:
+            rows = slice(3 + blk["sl"].start, 3 + blk["sl"].stop)
+            rhs[rows] -= blk["C"] @ qd[blk["sl"]] + blk["K"] @ q[blk["sl"]]
         acc = self.Minv @ rhs
         w0, w1, w2 = omega
         a0, a1, a2, a3 = quat
@@ -123,25 +138,26 @@ class PointMassReference:
 
     def jump(self, y, d_target):
         """Velocity jump of a jump in the held targets: 𝕄 ΔV = 𝔾 ΔṀ_T (the impulse of M̈_T)."""
-        c_M = np.array([w["c_M"] for w in self.wings])
-        tau = np.array([w["tau"] for w in self.wings])
-        Gb, _ = self.forcing_vectors()
-        dV = np.linalg.solve(self.Mbig, Gb @ (c_M * d_target / tau))
+        dV = np.linalg.solve(self.Mbig, self.Gb @ (self.c_M * d_target / self.tau))
         y = y.copy()
         y[:3] += dV[:3]
         y[3 + self.nq:3 + 2 * self.nq] += dV[3:]
         return y
 
     def initial(self):
-        y = np.zeros(3 + 2 * self.nq + 2 + 4)
+        y = np.zeros(3 + 2 * self.nq + self.nd + 4)
         y[:3] = self.p["initial.omega"]
         y[-4:] = self.p["initial.quaternion"]
         return y
 
     def tip(self, y, k):
+        """Tip deflection of appendage k: Σ over its directions of (Σ q_n φ_n(L) − M_T L²/(2EI)) b."""
         _, q, _, dT, _ = self.unpack(y)
-        wg_ = self.wings[k]
-        return (wg_["tip"] @ q[wg_["sl"]] - wg_["c_M"] * dT[k] * wg_["L"] ** 2 / (2 * wg_["EI"])) * wg_["n"]
+        out = np.zeros(3)
+        for d in self.apps[k]["dirs"]:
+            blk = self.dirs[d]
+            out += (blk["tip"] @ q[blk["sl"]] - blk["c_M"] * dT[d] * blk["L"] ** 2 / (2 * blk["EI"])) * blk["b"]
+        return out
 
 
 def _integrate(ref, y, t0, t1, target, t_eval=None):
@@ -159,7 +175,7 @@ def _compare(out, ref, Y, idx, tol, target=None):
     errs["quaternion"] = np.max(np.abs(quat - np.sign(np.sum(quat * quat_ref, 1))[:, None] * quat_ref))
     omega = np.column_stack([out[c][idx] for c in ("wx", "wy", "wz")])
     errs["omega"] = np.max(np.abs(omega - Y[:, :3])) / np.max(np.abs(Y[:, :3]))
-    for k, name in enumerate(("wing_pos", "wing_neg")):
+    for k, name in enumerate(ref.p["appendages.names"]):
         tip = np.column_stack([out[f"{name}.tip_{c}"][idx] for c in "xyz"])
         tip_ref = np.array([ref.tip(y, k) for y in Y])
         errs[name] = np.max(np.abs(tip - tip_ref)) / np.max(np.abs(tip_ref))
@@ -196,6 +212,22 @@ def test_tumbling_two_wing_sun_fixed_in_body():
     assert np.max(2.0 * np.arccos(np.clip(np.abs(out["qw"]), 0.0, 1.0))) > 0.5  # tumbled through 0.7 rad
 
 
+def test_tumbling_wings_and_boom_sun_fixed_in_body():
+    """20 s of tumbling of two wings and the magnetometer boom (two directions, tip mass), sun fixed in B."""
+    p = tumbling_params("body", [0.48, 0.6, 0.64], path="config/wings_and_boom.yaml",
+                        modes={"wing_pos": 2, "wing_neg": 2, "mag_boom": 2})
+    T = 20.0
+    ref = PointMassReference(p)
+    y0 = ref.initial()
+    target = ref.targets(y0[-4:])
+    assert np.all(np.abs(target) > 0.0)  # every direction heated, both of the boom's
+    y0 = ref.jump(y0, target)
+    sol = _integrate(ref, y0, 0.0, T, target, t_eval=np.arange(0.0, T + 0.5, 1.0))
+    out = simulate(p, duration=T, dt=0.01)
+    _compare(out, ref, sol.y.T, slice(None, None, 100), tol=1e-6, target=target)
+    assert np.max(np.abs(out["mag_boom.dT_1"])) > 0.0 and np.max(np.abs(out["mag_boom.dT_2"])) > 0.0
+
+
 def test_tumbling_two_wing_sun_fixed_in_inertial_frame():
     """20 s of the same tumble with the sun fixed in N: the reference holds each step's target, as the engine does."""
     p = tumbling_params("inertial", [0.6, 0.0, 0.8])
@@ -203,7 +235,7 @@ def test_tumbling_two_wing_sun_fixed_in_inertial_frame():
     out = simulate(p, duration=T, dt=dt)
     ref = PointMassReference(p)
     y = ref.initial()
-    held = np.zeros(2)
+    held = np.zeros(ref.nd)
     Y = [y]
     for k in range(int(round(T / dt))):
         target = ref.targets(y[-4:])
@@ -221,7 +253,7 @@ def _compare_states(out, ref, Y, idx):
     errs = {}
     quat = np.column_stack([out[c][idx] for c in ("qw", "qx", "qy", "qz")])
     errs["quaternion"] = np.max(np.abs(quat - Y[:, -4:]))
-    for k, name in enumerate(("wing_pos", "wing_neg")):
+    for k, name in enumerate(ref.p["appendages.names"]):
         tip = np.column_stack([out[f"{name}.tip_{c}"][idx] for c in "xyz"])
         tip_ref = np.array([ref.tip(y, k) for y in Y])
         errs[name] = np.max(np.abs(tip - tip_ref)) / np.max(np.abs(tip_ref))
