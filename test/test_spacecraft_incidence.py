@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
-from thermal_attitude.model.spacecraft import SpacecraftPlant, config, simulate
+from thermal_attitude.model.spacecraft import SpacecraftPlant, build_model, config, simulate
 
 S60, C60 = math.sin(math.radians(60.0)), math.cos(math.radians(60.0))
 
@@ -117,3 +117,32 @@ def test_symmetric_wings_cancel(direction):
     for c in ("wing_pos.hy", "wing_pos.hz", "wing_neg.hy", "wing_neg.hz"):
         assert np.max(np.abs(out[c])) == 0.0, c
     assert np.max(np.abs(out["qx"])) <= 1e-14 and np.max(np.abs(out["wx"])) <= 1e-15
+
+
+def test_compiled_panel_equations_match_the_planar_root_finder():
+    """Newton's method on Eq 26–27 (the stepping kernel's) against the planar model's brentq, 0 to 2 S0."""
+    from thermal_attitude.model.spacecraft.incidence import dT_honeycomb
+    from thermal_attitude.model.thermal import SIGMA_SB
+
+    th = planar_thermal("panel")
+    for S in np.concatenate(([0.0, 1e-6], np.geomspace(1e-3, 2734.0, 40))):
+        ours = dT_honeycomb(S, th.absorptivity, SIGMA_SB * th.emissivity, SIGMA_SB * th.emissivity_lower,
+                            th.k / th.t_core)
+        # the planar value is T_upper − T_lower: its rounding is a few ulp of T_upper, large at low flux
+        rounding = 4.0 * np.finfo(float).eps * th.face_temperatures(S)[0]
+        assert ours == pytest.approx(th.dT_steady(S), rel=1e-12, abs=rounding), S
+
+
+def test_sun_along_a_boom_or_edge_on_to_a_panel_heats_neither():
+    """The degenerate incidences: no perpendicular component (boom) and grazing sun (panel) give S = 0, ΔT = 0."""
+    panel = {f"appendages.panel.{k}": v for k, v in SOLAR_PANEL.items() if k.startswith("thermal.")}
+    model = build_model(config.validate({
+        "appendages.names": ["boom", "panel"], "appendages.panel.kind": "panel",
+        "appendages.panel.root": [0.0, 1.0, 0.0], "appendages.panel.axis": [0.0, 1.0, 0.0],
+        "appendages.panel.normal": [0.0, 0.0, 1.0], **panel}))  # the boom keeps the defaults: the paper's boom
+    target, S = model.table.targets(np.array([1.0, 0.0, 0.0]), 1.0, 1367.0)  # along the boom, in the panel plane
+    assert np.array_equal(target, np.zeros(3)) and np.array_equal(S, np.zeros(2))
+    target, S = model.table.targets(np.array([0.0, 0.0, -1.0]), 0.5, 1367.0)  # behind the panel, across the boom
+    assert target[2] == pytest.approx(-planar_thermal("panel").dT_steady(0.5 * 1367.0), rel=1e-12)
+    assert target[0] == 0.0 and target[1] == pytest.approx(-planar_thermal("boom").dT_steady(0.5 * 1367.0))
+    assert S == pytest.approx([0.5 * 1367.0, 0.5 * 1367.0])
