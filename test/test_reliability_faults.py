@@ -40,6 +40,8 @@ from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import rerun_view as rv
 
+pytestmark = pytest.mark.ros
+
 pytest_plugins = ["ros_util"]
 
 RATE, DT = 10.0, 0.01
@@ -216,7 +218,6 @@ from sensor_msgs.msg import Imu
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
 
-pytestmark = pytest.mark.ros
 rclpy.init()
 node = rclpy.create_node("doomed_subscriber")
 count = [0]
