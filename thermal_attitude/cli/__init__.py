@@ -17,6 +17,8 @@ SUBCOMMANDS = {
     "info": "thermal_attitude.io.info",
     "view": "thermal_attitude.viz.rerun_view",
     "sweep": "thermal_attitude.studies.sweep",
+    "linearize": "thermal_attitude.cli.linearize",
+    "bode": "thermal_attitude.cli.bode",
 }
 
 
