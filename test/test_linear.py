@@ -1,6 +1,8 @@
 """The linear export: step response, poles, low-frequency limit, zeros, the panel's slope, the discrete pair."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -224,3 +226,24 @@ def test_names_units_and_operating_point():
 def test_bad_operating_flux_is_rejected(bad):
     with pytest.raises(ValueError, match="S_OP"):
         linearize(params("boom"), S_op=bad)
+
+
+def test_core_needs_no_python_control(tmp_path):
+    """With python-control absent, the export, the scipy system and the files work; only to_control needs it."""
+    code = """
+import sys
+sys.modules["control"] = None  # import control now raises ImportError
+from thermal_attitude.model import params as P
+from thermal_attitude.model.linear import linearize, save, to_control, to_scipy
+lin = linearize(P.validate({}))
+to_scipy(lin)
+save(lin, sys.argv[1])
+try:
+    to_control(lin)
+except ImportError:
+    print("no control")
+"""
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "p.npz")], capture_output=True, text=True,
+                       check=False)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "no control" and (tmp_path / "p.npz").stat().st_size > 0
