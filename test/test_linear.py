@@ -59,7 +59,7 @@ def test_panel_sunrise_is_the_step_response_scaled_by_the_secant_over_the_slope(
     lin = linearize(p)
     S0 = p["thermal.S0"]
     out = simulate(p)
-    scale = thermal_model(p).dT_steady(S0) / (lin.dT_ss_slope * S0)
+    scale = thermal_model(p).dT_steady(S0) / (lin.dT_target_slope[0] * S0)
     assert abs(scale - 1.0) > 1e-3  # the nonlinearity is visible at full sun
     y = lti_sunrise(lin, out["t"], S0) * scale
     for i, name in enumerate(lin.outputs):
@@ -214,7 +214,7 @@ def test_names_units_and_operating_point():
         assert name in lin.outputs
     assert dict(zip(lin.outputs, lin.output_units, strict=True))["T_TID"] == "N m"
     dT_op = thermal_model(p).dT_steady(800.0)
-    x_dot = lin.A @ lin.x_op + lin.B[:, 0] / lin.dT_ss_slope * dT_op  # B's flux column is ∂ż/∂ΔT_target × slope
+    x_dot = lin.A @ lin.x_op + lin.B[:, 0] / lin.dT_target_slope[0] * dT_op  # B's flux column is ∂ż/∂ΔT_target × slope
     assert_allclose(x_dot, 0.0, atol=1e-15)  # an equilibrium with S_OP held
     y = dict(zip(lin.outputs, lin.y_op, strict=True))
     assert y["dT"] == dT_op and y["M_T"] == pytest.approx(thermal_model(p).c_M * dT_op, rel=1e-15)

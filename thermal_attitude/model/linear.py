@@ -57,7 +57,9 @@ class LinearPlant:
 
     Names and units of the states, inputs and outputs come with the matrices;
     ``x_op``, ``u_op``, ``y_op`` are the operating point in absolute values,
-    ``f_system`` the coupled and ``f_fixed_base`` the cantilever frequencies (Hz).
+    ``dT_target_slope`` ∂ΔT_target/∂S per bending direction (K per W/m²), ``inertia``
+    the composite inertia (planar: [[I_sc]], Eq 9; 3-axis: J_sc, kg m²), ``f_system``
+    the coupled and ``f_fixed_base`` the cantilever frequencies (Hz).
     """
 
     A: np.ndarray
@@ -76,10 +78,15 @@ class LinearPlant:
     x_op: np.ndarray
     u_op: np.ndarray
     y_op: np.ndarray
-    dT_ss_slope: float
-    I_sc: float
+    dT_target_slope: np.ndarray
+    inertia: np.ndarray
     f_system: np.ndarray
     f_fixed_base: np.ndarray
+
+    @property
+    def I_sc(self) -> float:
+        """Composite inertia about B3, the axis of the planar θ (Eq 9), kg m²."""
+        return float(self.inertia[-1, -1])
 
     def channel(self, inp: str, out: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D) of the single-input single-output channel ``inp`` → ``out``.
@@ -219,8 +226,8 @@ def linearize(params: dict, S_op: float | None = None, dt: float | None = None) 
         A=A, B=Bw @ to_w, C=Y[:, :n].copy(), D=Y[:, n:] @ to_w, Ad=prop.Phi.copy(), Bd=prop.Gamma @ to_w, dt=dt,
         states=states, state_units=state_units, inputs=INPUTS, input_units=INPUT_UNITS,
         outputs=SCALAR_OUTPUTS, output_units=tuple(OUTPUT_UNITS[o] for o in SCALAR_OUTPUTS),
-        x_op=x_op, u_op=np.array([S_op, 0.0]), y_op=Y @ np.concatenate((x_op, w_op)), dT_ss_slope=slope,
-        I_sc=model.I_sc, f_system=model.system_frequencies, f_fixed_base=model.modes.omega / (2.0 * math.pi),
+        x_op=x_op, u_op=np.array([S_op, 0.0]), y_op=Y @ np.concatenate((x_op, w_op)),
+        dT_target_slope=np.array([slope]), inertia=np.array([[model.I_sc]]), f_system=model.system_frequencies, f_fixed_base=model.modes.omega / (2.0 * math.pi),
     )
 
 
