@@ -227,7 +227,8 @@ def linearize(params: dict, S_op: float | None = None, dt: float | None = None) 
         states=states, state_units=state_units, inputs=INPUTS, input_units=INPUT_UNITS,
         outputs=SCALAR_OUTPUTS, output_units=tuple(OUTPUT_UNITS[o] for o in SCALAR_OUTPUTS),
         x_op=x_op, u_op=np.array([S_op, 0.0]), y_op=Y @ np.concatenate((x_op, w_op)),
-        dT_target_slope=np.array([slope]), inertia=np.array([[model.I_sc]]), f_system=model.system_frequencies, f_fixed_base=model.modes.omega / (2.0 * math.pi),
+        dT_target_slope=np.array([slope]), inertia=np.array([[model.I_sc]]), f_system=model.system_frequencies,
+        f_fixed_base=model.modes.omega / (2.0 * math.pi),
     )
 
 
