@@ -30,6 +30,13 @@ plant:
       L_char: 0.01
       dT_ss: 10.0
       M_Tss: 1.0
+      rho_face: 2700.0
+      c_face: 896.0
+      emissivity_inner: 0.0
+      fd_cells: 0
+      fd_dt: 0.0
+      fd_initial: uniform
+      fd_T0: 200.0
     sun:
       mode: sunrise
       sunrise_time: 0.0

@@ -112,7 +112,8 @@ SCHEMA: dict[str, Param] = {
     "appendage.zeta": _p(0.001, "", "modal damping ratio (c_damp = 2 zeta omega_n rhoA)", 0.0, 1.0),
     "appendage.N_modes": _p(5, "", "number of fixed-base modes N", 1, 100),
     # thermal
-    "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic")),
+    "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic",
+                                                                    "honeycomb_panel_fd", "boom_tube_fd")),
     "thermal.tau_model": _p("eq2", "", "boom time constant: Eq 2 or Eq 24", choices=("eq2", "tube")),
     "thermal.S0": _p(1367.0, "W/m^2", "solar flux at full sun", 0.0, 1e5, True),
     "thermal.alpha_cte": _p(1.69e-5, "1/K", "coefficient of thermal expansion", 0.0, 1e-2, True),
@@ -129,6 +130,16 @@ SCHEMA: dict[str, Param] = {
     "thermal.L_char": _p(0.01, "m", "generic model: characteristic length of Eq 2", 0.0, 10.0, True),
     "thermal.dT_ss": _p(10.0, "K", "generic model: steady dT at S0", 0.0, 1e4, True),
     "thermal.M_Tss": _p(1.0, "N m", "generic model: steady M_T at S0", 0.0, 1e7, True),
+    # finite-difference thermal models (honeycomb_panel_fd, boom_tube_fd)
+    "thermal.rho_face": _p(2700.0, "kg/m^3", "FD panel: facesheet density (6061-T6)", 0.0, 1e5),
+    "thermal.c_face": _p(896.0, "J/(kg K)", "FD panel: facesheet specific heat (6061-T6)", 0.0, 1e5),
+    "thermal.emissivity_inner": _p(0.0, "", "FD boom: inner-wall emissivity (0 = adiabatic inside)", 0.0, 1.0),
+    "thermal.fd_cells": _p(0, "", "FD: core cells (panel) or cells around the tube (boom); 0 = 16 / 96", 0, 4096),
+    "thermal.fd_dt": _p(0.0, "s", "FD: thermal step, a whole multiple of sim.dt (0 = tau/40 rounded down)",
+                        0.0, 1e4),
+    "thermal.fd_initial": _p("uniform", "", "FD: initial temperatures: uniform fd_T0, or the periodic state of"
+                             " the sun.* orbit", choices=("uniform", "periodic_orbit")),
+    "thermal.fd_T0": _p(200.0, "K", "FD: uniform initial temperature", 0.0, 1e4, True),
     # sun-flux history (batch runs; the node takes flux from its topics)
     "sun.mode": _p("sunrise", "", "flux history", choices=("sunrise", "eclipses", "orbit", "dark")),
     "sun.sunrise_time": _p(0.0, "s", "sunrise mode: time of the step 0 -> S0", -1e9, 1e9),

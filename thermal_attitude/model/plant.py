@@ -4,6 +4,15 @@ This is what the ROS node, the batch runner and the tests all step.  Inputs
 are the sun flux S (W/m²) and the external torque u on the hub (N m); both are
 held over each physics step.  Time advances in whole steps of ``dt``, so sim
 time is exactly ``k dt``.
+
+With a finite-difference thermal model the plant steps it with the physics:
+at every thermal boundary (each m physics steps, see
+:func:`~thermal_attitude.model.presets.fd_start`) it takes one implicit
+thermal step with the flux held then, and drives the structure with ΔT linear
+over the next m steps through the first-order-hold propagator, exactly as
+:func:`~thermal_attitude.model.simulate.simulate` does for a whole history.
+A flux set on a boundary is used for the thermal step that starts there; one
+set between boundaries from the next boundary on.
 """
 
 from __future__ import annotations
@@ -13,12 +22,23 @@ import math
 import numpy as np
 
 from .coupled import SCALAR_OUTPUTS
-from .presets import coupled_model, thermal_model
+from .presets import coupled_model, fd_start, thermal_model
 from .propagate import ExactPropagator
+from .simulate import lag_target, ramp_output_column
+from .thermal import _check_flux
+from .thermal_fd import FDThermal
 
 
 class Plant:
-    """Coupled hub + appendage plant for a validated parameter set (see :mod:`thermal_attitude.model.params`)."""
+    """Coupled hub + appendage plant for a validated parameter set (see :mod:`thermal_attitude.model.params`).
+
+    Parameters
+    ----------
+    params : dict
+        A validated parameter set.
+    dt : float, optional
+        Physics step, s (``sim.dt`` by default).
+    """
 
     def __init__(self, params: dict, dt: float | None = None):
         self.params = dict(params)
@@ -26,23 +46,44 @@ class Plant:
         self.model = coupled_model(self.params, self.thermal)
         self.dt = float(self.params["sim.dt"] if dt is None else dt)
         self.propagator = ExactPropagator(self.model, self.dt)
+        self.fd = isinstance(self.thermal, FDThermal)
+        if self.fd:
+            self.fd_steps, self._T0 = fd_start(self.params, self.thermal, self.dt)
+            self._Psi_ramp = self.propagator.Psi_ramp
+            self._ramp_column = ramp_output_column(self.model)
         self.reset()
 
     def reset(self) -> None:
-        """Back to rest, ΔT = 0, no flux, no torque, t = 0."""
+        """Back to rest, no flux, no torque, t = 0; ΔT = 0, or the FD model's initial temperatures."""
         self.k = 0
         self.z = self.propagator.initial_state()
         self.S = 0.0
         self.u = 0.0
         self._w = np.zeros(2)
+        self._w_dot = 0.0
+        if self.fd:
+            self._stepper = self.thermal.stepper(self.fd_steps * self.dt, self._T0)
+            self.z[-1] = self.thermal.delta_T(self._T0)
+            self._plan_thermal_step()
 
     @property
     def t(self) -> float:
         """Sim time, s."""
         return self.k * self.dt
 
+    @property
+    def temperatures(self) -> np.ndarray | None:
+        """FD node temperatures at the last thermal boundary, K (None for a lag model)."""
+        return self._at_boundary[0] if self.fd else None
+
     def set_flux(self, S: float) -> None:
-        """Hold sun flux S (W/m², finite, ≥ 0) from the next step on."""
+        """Hold sun flux S (W/m², finite, ≥ 0) from the next step on (FD: from the next thermal step)."""
+        if self.fd:
+            self.S = _check_flux(S)
+            if self.k % self.fd_steps == 0:  # redo the thermal step that starts now
+                self._stepper.restore(self._at_boundary)
+                self._plan_thermal_step()
+            return
         target = self.thermal.dT_steady(S)  # validates S
         self.S = float(S)
         self._w[0] = target
@@ -57,13 +98,39 @@ class Plant:
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps with the held inputs."""
+        if not self.fd:
+            for _ in range(n):
+                self.z = self.propagator.step(self.z, self._w)
+            self.k += n
+            return
+        n_state = self.z.size
         for _ in range(n):
-            self.z = self.propagator.step(self.z, self._w)
-        self.k += n
+            zr = self._Psi_ramp @ np.concatenate((self.z, self._w, (self._w_dot, 0.0)))
+            self.z, self._w = zr[:n_state], zr[n_state : n_state + 2]
+            self.k += 1
+            if self.k % self.fd_steps == 0:
+                self._plan_thermal_step()
+
+    def _plan_thermal_step(self) -> None:
+        """At a thermal boundary: one FD step with the held flux, and the lag target's ramp over it."""
+        st = self._stepper
+        self._at_boundary = st.snapshot()
+        dT_j = float(self.thermal.delta_T(st.T))
+        slope = (float(self.thermal.delta_T(st.step(self.S))) - dT_j) / st.dt
+        self._w[0], self._w_dot = lag_target(dT_j, slope, self.model.tau, 0.0), slope
 
     def outputs(self) -> dict[str, float]:
-        """Scalar outputs at the current time (see :meth:`CoupledModel.outputs`), plus t and S."""
+        """Scalar outputs at the current time (see :meth:`CoupledModel.outputs`), plus t and S.
+
+        Returns
+        -------
+        dict[str, float]
+            The :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS` and ``t`` (s), ``S`` (W/m²),
+            ``u`` (N m).
+        """
         y = self.model.output_map @ np.concatenate((self.z, self._w))
+        if self.fd:
+            y = y + self._ramp_column * self._w_dot
         out = dict(zip(SCALAR_OUTPUTS, y.tolist(), strict=True))
         out["t"] = self.t
         out["S"] = self.S

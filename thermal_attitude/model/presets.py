@@ -13,6 +13,9 @@ import numpy as np
 from .coupled import Appendage, CoupledModel, Hub
 from .flux import FluxSchedule, OrbitSun
 from .thermal import BoomTubeThermal, GenericThermal, HoneycombPanelThermal
+from .thermal_fd import FDThermal
+from .thermal_fd_boom import N_CELLS_DEFAULT, BoomTubeFD
+from .thermal_fd_panel import N_CORE_DEFAULT, HoneycombPanelFD
 
 BOOM = {
     "hub.I_hub": 1250.0,
@@ -62,9 +65,36 @@ PRESETS = {"boom": BOOM, "solar_panel": SOLAR_PANEL}
 
 
 def thermal_model(p: dict):
-    """The thermal model selected by ``thermal.model``."""
+    """The thermal model selected by ``thermal.model``.
+
+    Parameters
+    ----------
+    p : dict
+        A validated parameter set (:func:`thermal_attitude.model.params.validate`).
+
+    Returns
+    -------
+    GenericThermal | BoomTubeThermal | HoneycombPanelThermal | BoomTubeFD | HoneycombPanelFD
+        The lag models (Eq 1–4, 23–28) or the finite-difference models; all have ``tau``, ``c_M`` and
+        ``dT_steady(S)``.
+    """
     kind = p["thermal.model"]
     common = dict(rho=p["thermal.rho"], k=p["thermal.k"], c=p["thermal.c"], S0=p["thermal.S0"])
+    if kind == "boom_tube_fd":
+        return BoomTubeFD(
+            R_tube=p["thermal.R_tube"], h_wall=p["thermal.h_wall"], absorptivity=p["thermal.absorptivity"],
+            emissivity=p["thermal.emissivity"], alpha_cte=p["thermal.alpha_cte"], EI=p["appendage.EI"],
+            emissivity_inner=p["thermal.emissivity_inner"], tau_model=p["thermal.tau_model"],
+            n_cells=p["thermal.fd_cells"] or N_CELLS_DEFAULT, T_init=p["thermal.fd_T0"], **common,
+        )
+    if kind == "honeycomb_panel_fd":
+        return HoneycombPanelFD(
+            t_core=p["thermal.t_core"], t_face=p["thermal.t_face"], absorptivity=p["thermal.absorptivity"],
+            emissivity=p["thermal.emissivity"], emissivity_lower=p["thermal.emissivity_lower"],
+            alpha_cte=p["thermal.alpha_cte"], EI=p["appendage.EI"], rho_face=p["thermal.rho_face"],
+            c_face=p["thermal.c_face"], n_core=p["thermal.fd_cells"] or N_CORE_DEFAULT, T_init=p["thermal.fd_T0"],
+            **common,
+        )
     if kind == "boom_tube":
         return BoomTubeThermal(
             R_tube=p["thermal.R_tube"], h_wall=p["thermal.h_wall"], absorptivity=p["thermal.absorptivity"],
@@ -78,6 +108,35 @@ def thermal_model(p: dict):
             alpha_cte=p["thermal.alpha_cte"], EI=p["appendage.EI"], **common,
         )
     return GenericThermal(dT_ss=p["thermal.dT_ss"], M_Tss=p["thermal.M_Tss"], L_char=p["thermal.L_char"], **common)
+
+
+def fd_start(p: dict, thermal: FDThermal, dt: float) -> tuple[int, np.ndarray]:
+    """Physics steps per thermal step and the initial node temperatures of a finite-difference model.
+
+    Parameters
+    ----------
+    p : dict
+        A validated parameter set (``thermal.fd_dt``, ``thermal.fd_initial``, the ``sun.*`` orbit).
+    thermal : FDThermal
+        The model from :func:`thermal_model`.
+    dt : float
+        Physics step, s.
+
+    Returns
+    -------
+    tuple[int, numpy.ndarray]
+        m, with thermal step m dt (``thermal.fd_dt``, or :meth:`FDThermal.auto_dt` for 0), and the
+        temperatures at t = 0 (uniform ``thermal.fd_T0``, or the periodic state of the ``sun.*`` orbit
+        at its start phase), K.
+    """
+    fd_dt = p["thermal.fd_dt"] or thermal.auto_dt(dt)
+    m = round(fd_dt / dt)
+    if m < 1 or abs(m * dt - fd_dt) > 1e-9 * fd_dt:
+        raise ValueError(f"parameter 'thermal.fd_dt': {fd_dt:g} s is not a whole multiple of sim.dt = {dt:g} s")
+    if p["thermal.fd_initial"] == "uniform":
+        return m, thermal.uniform()
+    orbit = OrbitSun(p["sun.altitude"], p["sun.beta_deg"], p["thermal.S0"], p["sun.start_phase_deg"], p["sun.shadow"])
+    return m, thermal.periodic_state(lambda t: _vectorise(orbit.flux, t), orbit.period, m * dt)
 
 
 def coupled_model(p: dict, thermal=None) -> CoupledModel:

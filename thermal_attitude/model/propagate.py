@@ -8,6 +8,14 @@ grid is integrated without error.  :meth:`ExactPropagator.run` propagates
 whole input histories; runs of constant input are evaluated as blocks of
 precomputed matrix powers, which is what makes the batch path fast.
 
+First-order hold: for inputs w(t) = w_k + ẇ_k (t − t_k), linear over each
+step, the same construction on the input and its slope as extra states,
+[Φ Γ Γ₁; 0 I dt I; 0 0 I] = expm([A Bw 0; 0 0 I; 0 0 0] dt), is exact
+(:meth:`ExactPropagator.step_ramp`, :meth:`ExactPropagator.run_ramps`).  That
+is how a ΔT(t) computed elsewhere (the finite-difference thermal models),
+piecewise linear between its samples, drives the structure: the lag state
+follows ΔT exactly when the held target is ΔT + τ dΔT/dt.
+
 :class:`CentralDifference` is the paper's reference integrator (Applications
 section) applied to Eq 20, with the M̈_T impulse at flux jumps applied as a
 velocity jump.  It is conditionally stable (dt < 2/ω_max).
@@ -26,8 +34,61 @@ BLOCK_ENTRIES = 120_000
 """Size budget (matrix entries) of the precomputed powers used by :meth:`ExactPropagator.run`."""
 
 
+class _BlockPowers:
+    """Runs of ẑ_{j+1} = Ψ ẑ_j for an augmented state ẑ whose first n entries are the model state."""
+
+    def __init__(self, Psi: np.ndarray, n: int):
+        self.Psi, self.n = Psi, n
+        self._powers: np.ndarray | None = None
+
+    def powers_T(self) -> np.ndarray:
+        """[Ψ¹ᵀ Ψ²ᵀ … Ψᵇᵀ] as one (size, b·size) matrix; b from BLOCK_ENTRIES, 16 … 512."""
+        if self._powers is None:
+            size = self.Psi.shape[0]
+            b = int(np.clip(BLOCK_ENTRIES // size**2, 16, 512))
+            P = np.empty((b, size, size))
+            P[0] = self.Psi
+            m = 1
+            while m < b:  # doubling: Ψ^(m+j) = Ψ^j Ψ^m for j = 1 … m
+                k = min(m, b - m)
+                P[m : m + k] = P[:k] @ P[m - 1]
+                m += k
+            self._powers = np.ascontiguousarray(P.transpose(2, 0, 1).reshape(size, b * size))
+        return self._powers
+
+    def fill(self, Z: np.ndarray, k0: int, k1: int, start: np.ndarray) -> None:
+        """Fill Z[k0+1 … k1] (model states) from the augmented state ``start`` at k0.
+
+        ẑ_{k0+ib+j} = Ψʲ ẑ_{k0+ib}: the block starts are stepped by Ψᵇ, then every state of every block
+        comes from one product with the stacked powers.
+        """
+        n, size = self.n, start.size
+        powers_T = self.powers_T()
+        b = powers_T.shape[1] // size
+        count = k1 - k0
+        if count <= b:  # one block: only the powers needed
+            Z[k0 + 1 : k1 + 1] = (start @ powers_T[:, : count * size]).reshape(count, size)[:, :n]
+            return
+        n_blocks = -(-count // b)
+        starts = np.empty((n_blocks, size))
+        starts[0] = start
+        step_b_T = powers_T[:, (b - 1) * size :]  # (Ψᵇ)ᵀ
+        for i in range(1, n_blocks):
+            starts[i] = starts[i - 1] @ step_b_T
+        states = (starts @ powers_T).reshape(n_blocks * b, size)
+        Z[k0 + 1 : k1 + 1] = states[:count, :n]
+
+
 class ExactPropagator:
-    """Zero-order-hold exact discretisation of a :class:`CoupledModel`."""
+    """Exact discretisation of a :class:`CoupledModel`: zero-order hold, and first-order hold on request.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The coupled model (Eq 18–20 in state-space form).
+    dt : float
+        Step, s (finite, > 0).
+    """
 
     def __init__(self, model: CoupledModel, dt: float):
         if not (np.isfinite(dt) and dt > 0.0):
@@ -42,7 +103,8 @@ class ExactPropagator:
         self.Psi[n:, :n] = 0.0
         self.Psi[n:, n:] = np.eye(m)
         self.Phi, self.Gamma = self.Psi[:n, :n], self.Psi[:n, n:]
-        self._powers: np.ndarray | None = None
+        self._zoh = _BlockPowers(self.Psi, n)
+        self._foh: _BlockPowers | None = None
 
     @property
     def n_state(self) -> int:
@@ -57,21 +119,6 @@ class ExactPropagator:
         """One step with inputs w = (ΔT_target, u) held over it."""
         return self.Phi @ z + self.Gamma @ w
 
-    def _block_powers(self) -> np.ndarray:
-        """[Ψ¹ᵀ Ψ²ᵀ … Ψᵇᵀ] as one (n+2, b·(n+2)) matrix; b from BLOCK_ENTRIES, 16 … 512."""
-        if self._powers is None:
-            size = self.Psi.shape[0]
-            b = int(np.clip(BLOCK_ENTRIES // size**2, 16, 512))
-            P = np.empty((b, size, size))
-            P[0] = self.Psi
-            m = 1
-            while m < b:  # doubling: Ψ^(m+j) = Ψ^j Ψ^m for j = 1 … m
-                k = min(m, b - m)
-                P[m : m + k] = P[:k] @ P[m - 1]
-                m += k
-            self._powers = np.ascontiguousarray(P.transpose(2, 0, 1).reshape(size, b * size))
-        return self._powers
-
     def run(self, z0: np.ndarray, W: np.ndarray) -> np.ndarray:
         """States z_0 … z_K for held inputs W (K, 2); returns (K+1, n_state)."""
         W = np.asarray(W, dtype=float)
@@ -81,27 +128,80 @@ class ExactPropagator:
         changes = np.flatnonzero(np.any(W[1:] != W[:-1], axis=1)) + 1
         bounds = np.concatenate(([0], changes, [K]))
         for k0, k1 in itertools.pairwise(bounds):
-            self._run_constant(Z, k0, k1, W[k0])
+            self._zoh.fill(Z, k0, k1, np.concatenate((Z[k0], W[k0])))
         return Z
 
-    def _run_constant(self, Z: np.ndarray, k0: int, k1: int, w: np.ndarray) -> None:
-        """Fill Z[k0+1 … k1] from Z[k0] with input w held.
+    @property
+    def Psi_ramp(self) -> np.ndarray:
+        """The first-order-hold step of the augmented state (z, w, ẇ): expm([A Bw 0; 0 0 I; 0 0 0] dt)."""
+        return self._ramp().Psi
 
-        With ẑ = (z, w) and the constant input as extra states, ẑ_{k0+ib+j} = Ψʲ ẑ_{k0+ib}: the block starts
-        are stepped by Ψᵇ, then every state of every block comes from one product with the stacked powers.
+    def _ramp(self) -> _BlockPowers:
+        """The block powers of :attr:`Psi_ramp`, built on first use."""
+        if self._foh is None:
+            A, Bw = self.model.state_space()
+            n, m = A.shape[0], Bw.shape[1]
+            aug = np.zeros((n + 2 * m, n + 2 * m))
+            aug[:n, :n], aug[:n, n : n + m] = A, Bw
+            aug[n : n + m, n + m :] = np.eye(m)
+            Psi = expm(aug * self.dt)
+            Psi[n:, :n] = 0.0  # the input block is exactly [I dt I; 0 I]
+            Psi[n:, n:] = np.block([[np.eye(m), self.dt * np.eye(m)], [np.zeros((m, m)), np.eye(m)]])
+            self._foh = _BlockPowers(Psi, n)
+        return self._foh
+
+    def step_ramp(self, zr: np.ndarray) -> np.ndarray:
+        """One step of the augmented state zr = (z, w, ẇ): the input w rises by ẇ dt over the step."""
+        return self.Psi_ramp @ zr
+
+    def run_ramps(self, z0: np.ndarray, knots: np.ndarray, W: np.ndarray, W_dot: np.ndarray, K: int) -> np.ndarray:
+        """States z_0 … z_K for inputs linear between knots (first-order hold); returns (K+1, n_state).
+
+        Parameters
+        ----------
+        z0 : numpy.ndarray
+            State at step 0.
+        knots : numpy.ndarray
+            Increasing step indices, the first 0, at which the input's line changes.
+        W, W_dot : numpy.ndarray
+            (len(knots), 2): from step ``knots[i]`` to the next knot (or K) the input is
+            w(t) = W[i] + W_dot[i] (t − t_knot).
+        K : int
+            Number of steps.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K+1, n_state) states.  The states at the knots are stepped one after the other by Ψᵐ;
+            the states between come from one product with the stacked powers.
         """
+        foh = self._ramp()
         n = self.n_state
-        powers_T = self._block_powers()
-        size = n + w.size
-        b = powers_T.shape[1] // size
-        n_blocks = -(-(k1 - k0) // b)
-        starts = np.empty((n_blocks, size))
-        starts[0, :n], starts[0, n:] = Z[k0], w
-        step_b_T = powers_T[:, (b - 1) * size :]  # (Ψᵇ)ᵀ
-        for i in range(1, n_blocks):
-            starts[i] = starts[i - 1] @ step_b_T
-        states = (starts @ powers_T).reshape(n_blocks * b, size)
-        Z[k0 + 1 : k1 + 1] = states[: k1 - k0, :n]
+        Z = np.empty((K + 1, n))
+        Z[0] = z0
+        bounds = np.append(np.asarray(knots, dtype=int), K)
+        lengths = np.diff(bounds)
+        powers_T = foh.powers_T()
+        size = powers_T.shape[0]
+        if lengths.max() > powers_T.shape[1] // size:  # segments longer than one block
+            for i, (k0, k1) in enumerate(itertools.pairwise(bounds)):
+                foh.fill(Z, k0, k1, np.concatenate((Z[k0], W[i], W_dot[i])))
+            return Z
+        L = int(lengths.max())
+        reduced = powers_T.reshape(size, -1, size)[:, :L, :n]  # Ψʲᵀ, model-state columns only, j ≤ L
+        to_next = {int(m): np.ascontiguousarray(reduced[:, m - 1]) for m in np.unique(lengths)}
+        starts = np.empty((lengths.size, size))
+        starts[:, n : n + 2], starts[:, n + 2 :] = W, W_dot
+        z = np.asarray(z0, dtype=float)
+        for i, length in enumerate(lengths.tolist()):
+            starts[i, :n] = z
+            z = starts[i] @ to_next[length]
+        states = (starts @ reduced.reshape(size, L * n)).reshape(lengths.size, L, n)
+        if np.all(lengths[:-1] == L):  # equal segments (a shorter last one): the states are contiguous
+            Z[1:] = states.reshape(-1, n)[:K]
+        else:
+            Z[1:] = states[np.arange(L) < lengths[:, None]]
+        return Z
 
 
 class CentralDifference:

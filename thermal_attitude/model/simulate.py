@@ -4,15 +4,28 @@
 the flux at S(t_k) and the torque at u(t_k) over step k, exactly as
 :class:`~thermal_attitude.model.plant.Plant` does when both are set before
 the step.
+
+With a finite-difference thermal model (``honeycomb_panel_fd``,
+``boom_tube_fd``) the coupling is one way: ΔT(t) is solved first for the
+whole flux history, on the thermal grid t_j = j m dt with the flux S(t_j)
+held over each thermal step (:func:`~thermal_attitude.model.presets.fd_start`
+gives m); then ΔT, linear between the t_j, drives the structure through the
+exact first-order-hold propagator.  The lag state of the coupled model is made
+to follow it exactly: over thermal step j the held target is
+ΔT_j + s_j (τ + t − t_j), with s_j the step's slope, so τ dΔT/dt = target − ΔT
+holds with ΔT linear.  M_T = c_M ΔT is then piecewise linear, Ṁ_T piecewise
+constant and M̈_T zero between the t_j (its impulses there are carried by the
+continuous momentum P).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .coupled import SCALAR_OUTPUTS
-from .presets import coupled_model, flux_history, thermal_model
+from .coupled import SCALAR_OUTPUTS, CoupledModel
+from .presets import coupled_model, fd_start, flux_history, thermal_model
 from .propagate import CentralDifference, ExactPropagator
+from .thermal_fd import FDThermal
 
 SHAPE_FRACTIONS = (0.25, 0.5, 0.75)
 """Stations x/L at which the deflected shape v(x, t) is reported (the tip is ``tip``)."""
@@ -22,9 +35,23 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
              method: str = "exact") -> dict[str, np.ndarray]:
     """Run a validated parameter set; returns one array per output, sampled at t_k = k dt.
 
-    ``flux`` and ``torque`` are callables of t (arrays); by default the flux is
-    the configured ``sun.*`` history and the torque is zero.  ``method`` is
-    ``"exact"`` (matrix exponential) or ``"central_difference"`` (the paper's).
+    Parameters
+    ----------
+    params : dict
+        A validated parameter set (:func:`thermal_attitude.model.params.validate`).
+    duration, dt : float, optional
+        Run length and physics step, s; ``sim.duration`` and ``sim.dt`` by default.
+    flux, torque : callable, optional
+        S(t) (W/m²) and u(t) (N m) of an array of times; by default the configured ``sun.*`` history
+        and zero torque.
+    method : str
+        ``"exact"`` (matrix exponential) or ``"central_difference"`` (the paper's; lag models only).
+
+    Returns
+    -------
+    dict[str, numpy.ndarray]
+        ``t``, ``S``, ``u``, the :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS` and the deflection
+        at the :data:`SHAPE_FRACTIONS` stations (``v_0.25L`` …), each of length K + 1.
     """
     duration = params["sim.duration"] if duration is None else float(duration)
     dt = params["sim.dt"] if dt is None else float(dt)
@@ -36,19 +63,77 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     t = np.arange(K + 1) * dt
     S = np.asarray((flux_history(params) if flux is None else flux)(t), dtype=float)
     u = np.zeros_like(t) if torque is None else np.asarray(torque(t), dtype=float)
-    W = np.column_stack((_held_targets(thermal, S), u))
-    if method == "exact":
-        prop = ExactPropagator(model, dt)
-        Z = prop.run(prop.initial_state(), W[:-1])
-    elif method == "central_difference":
-        Z = CentralDifference(model, dt).run(W[:-1])
+    W_dot = None
+    if isinstance(thermal, FDThermal):
+        if method != "exact":
+            raise ValueError(f"the finite-difference thermal models need method 'exact', got {method!r}")
+        m, T0 = fd_start(params, thermal, dt)
+        Z, W, W_dot = _fd_run(thermal, ExactPropagator(model, dt), S, u, m, T0)
     else:
-        raise ValueError(f"method must be 'exact' or 'central_difference', got {method!r}")
+        W = np.column_stack((_held_targets(thermal, S), u))
+        if method == "exact":
+            prop = ExactPropagator(model, dt)
+            Z = prop.run(prop.initial_state(), W[:-1])
+        elif method == "central_difference":
+            Z = CentralDifference(model, dt).run(W[:-1])
+        else:
+            raise ValueError(f"method must be 'exact' or 'central_difference', got {method!r}")
     rows = np.vstack((model.output_map, _station_rows(model)))
     n = model.n_state
     values = rows[:, :n] @ Z.T + rows[:, n:] @ W.T
+    if W_dot is not None:
+        values += np.outer(np.append(ramp_output_column(model), np.zeros(len(SHAPE_FRACTIONS))), W_dot)
     names = SCALAR_OUTPUTS + tuple(f"v_{frac:g}L" for frac in SHAPE_FRACTIONS)
     return {"t": t, "S": S, "u": u, **dict(zip(names, values, strict=True))}
+
+
+def ramp_output_column(model: CoupledModel) -> np.ndarray:
+    """Change of the :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS` per unit slope of the held ΔT target.
+
+    :attr:`CoupledModel.output_map` assumes a target held constant, M̈_T = −Ṁ_T/τ; a target rising at
+    ẇ adds c_M ẇ/τ to M̈_T, which enters T_TID (Eq 10) through Ẍ = M⁻¹(G M̈_T + …) and nothing else.
+    """
+    col = np.zeros(len(SCALAR_OUTPUTS))
+    col[SCALAR_OUTPUTS.index("T_TID")] = model.I_sc * (model.M_inv @ model.G)[0] * model.c_M / model.tau
+    return col
+
+
+def lag_target(dT_j, slope, tau: float, offset):
+    """The lag target that makes ΔT follow ΔT_j + slope (t − t_j), at ``offset`` = t − t_j, K.
+
+    Parameters
+    ----------
+    dT_j, slope : float or numpy.ndarray
+        ΔT at the thermal step's start (K) and its slope over the step (K/s).
+    tau : float
+        The coupled model's lag time constant, s.
+    offset : float or numpy.ndarray
+        Time since the thermal step's start, s.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ΔT_j + slope (τ + offset), K: τ dΔT/dt = target − ΔT then holds with ΔT linear.
+    """
+    return dT_j + slope * (tau + offset)
+
+
+def _fd_run(thermal: FDThermal, prop: ExactPropagator, S: np.ndarray, u: np.ndarray, m: int,
+            T0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """States (K+1, n) and the inputs w, ẇ of every sample (K+1, 2), (K+1,) for an FD thermal model."""
+    K, dt, tau = S.size - 1, prop.dt, prop.model.tau
+    J = K // m + 1  # thermal steps that start at or before t_K: a sample on a boundary takes the next one
+    dT = thermal.delta_T(thermal.solve(S[: J * m : m], m * dt, T0))
+    slope = np.diff(dT) / (m * dt)
+    k = np.arange(K + 1)
+    j = k // m
+    W = np.column_stack((lag_target(dT[j], slope[j], tau, (k - j * m) * dt), u))
+    W_dot = slope[j]
+    knots = np.flatnonzero((k[:-1] % m == 0) | np.concatenate(([True], u[1:-1] != u[:-2])))
+    z0 = prop.initial_state()
+    z0[-1] = dT[0]
+    Z = prop.run_ramps(z0, knots, W[knots], np.column_stack((W_dot[knots], np.zeros(knots.size))), K)
+    return Z, W, W_dot
 
 
 def _held_targets(thermal, S: np.ndarray) -> np.ndarray:

@@ -1,0 +1,252 @@
+"""Transient conduction–radiation models of the section: the semi-discrete system and its implicit integrator.
+
+The paper replaces the section's heat transfer by a first-order lag (Eq 1) with τ from Eq 2 or Eq 24 and
+says that a finite-element analysis gives a better τ.  The models here are that analysis, by finite
+volumes: the section is cut into n cells (nodes), and energy conservation per node reads
+
+    C dT/dt = a(S) − K T − e(T)
+
+with C the nodes' heat capacities, K the conduction matrix (symmetric, rows summing to zero, so
+conduction moves energy without creating it), a the absorbed solar power (linear in the flux S) and e
+the emitted power (σT⁴ terms, nonlinear).  Per unit area for the panel, per unit length for the boom.
+
+Time stepping is BDF2 (the first step backward Euler), the implicit equations solved by Newton's
+method.  The Newton matrix J = (γ/Δt) C + K + ∂e/∂T is tridiagonal for the panel and cyclic
+tridiagonal for the boom's ring (dense with the boom's inner radiation).  As in stiff ODE codes, J is
+kept between steps (modified Newton) and refreshed at the current temperatures whenever the iteration
+contracts by less than :data:`REFRESH_CONTRACTION` per iteration; at these steps ∂e/∂T is 10⁻⁴ of the
+conduction and capacity terms, so J changes little, and its inverse, applied as one matrix product,
+is the cheapest solve for n ≲ 100 nodes in Python.  BDF2 is L-stable, so the stiff conduction modes of
+fine cells are damped at any step.  The flux is held over each step at its value at the step's start, as
+the structural propagators hold it.
+
+The output is the temperature difference that bends the section, ΔT = wᵀ T (linear in T), and the
+thermal moment M_T = c_M ΔT with the same c_M as the lag models (Eq 25, Eq 28).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .thermal import SIGMA_SB, _check_flux
+
+NEWTON_TOL = 1e-8
+"""Newton stops when the estimated error of the temperatures left is below this, K."""
+
+REFRESH_CONTRACTION = 0.05
+"""Refresh the Newton matrix when an iteration shrinks the update by less than this factor."""
+
+NEWTON_MAX_ITER = 30
+"""Newton iterations before a step is declared failed."""
+
+STEPS_PER_TAU = 40
+"""The automatic step: the largest multiple of the physics step not above τ / STEPS_PER_TAU."""
+
+
+class FDThermal:
+    """Semi-discrete section C dT/dt = a(S) − K T − e(T) with a BDF2–Newton integrator.
+
+    Subclasses set ``capacity`` (n,), the conduction matrix ``K`` (n, n; tridiagonal, plus the corners
+    K[0, n−1] = K[n−1, 0] for a ring), ``absorbed_per_flux`` (n,) with a = S × absorbed_per_flux,
+    ``emission`` (n,) with the nodes' σT⁴ coefficients (e = emission σ T⁴), ``weights`` (n,) with
+    ΔT = weights · T, and the constants ``c_M`` (N m/K), ``tau`` (s, the lag model's nominal time
+    constant) and ``S0`` (W/m²).
+    """
+
+    capacity: np.ndarray
+    K: np.ndarray
+    absorbed_per_flux: np.ndarray
+    emission: np.ndarray
+    weights: np.ndarray
+    c_M: float
+    tau: float
+    S0: float
+    T_init: float
+
+    def _finish(self) -> None:
+        """Precompute constants (call at the end of a subclass's __init__)."""
+        self._e_coef = SIGMA_SB * self.emission
+        self._steady_cache: dict[float, np.ndarray] = {}
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of nodes n."""
+        return self.capacity.size
+
+    # --- physics of one state ------------------------------------------------------------------------
+
+    def absorbed(self, S: float) -> np.ndarray:
+        """Absorbed solar power per node for flux S, W (per m² of panel or m of boom)."""
+        return S * self.absorbed_per_flux
+
+    def emitted(self, T: np.ndarray) -> np.ndarray:
+        """Emitted power per node, W (per m² or m)."""
+        T = np.asarray(T, dtype=float)
+        return self._emission_terms(T)
+
+    def stored(self, T: np.ndarray) -> np.ndarray:
+        """Stored energy Σ C_i T_i relative to 0 K for temperatures T (..., n), J (per m² or m)."""
+        return np.asarray(T) @ self.capacity
+
+    def delta_T(self, T: np.ndarray) -> np.ndarray:
+        """ΔT = weights · T for temperatures T (..., n), K."""
+        return np.asarray(T) @ self.weights
+
+    def uniform(self, T: float | None = None) -> np.ndarray:
+        """Uniform temperatures (default ``T_init``), K."""
+        return np.full(self.n_nodes, self.T_init if T is None else float(T))
+
+    def _emission_terms(self, T: np.ndarray) -> np.ndarray:
+        """e(T), W."""
+        T2 = T * T
+        return self._e_coef * (T2 * T2)
+
+    def jacobian(self, T: np.ndarray, g: float) -> np.ndarray:
+        """J = g C + K + ∂e/∂T at temperatures T (dense n × n), W/K."""
+        return self.K + np.diag(g * self.capacity + 4.0 * self._e_coef * T**3)
+
+    def _implicit(self, T: np.ndarray, g: float, source: np.ndarray, newton: NewtonState) -> np.ndarray:
+        """Solve g C T + K T + e(T) = source for T by modified Newton from the guess T."""
+        if newton.g != g:
+            newton.refresh(self, T, g)
+        theta, last = newton.theta, None  # the contraction seen last time estimates the first one
+        for _ in range(NEWTON_MAX_ITER):
+            delta = newton.J_inv @ (source - newton.A @ T - self._emission_terms(T))
+            T = T + delta
+            size = float(np.abs(delta).max())
+            if last is not None:
+                theta = size / last
+                if theta > REFRESH_CONTRACTION:
+                    newton.refresh(self, T, g)
+            if theta < 1.0 and theta / (1.0 - theta) * size < NEWTON_TOL or size < 1e-3 * NEWTON_TOL:
+                newton.theta = theta
+                return T
+            last = size
+        raise ArithmeticError("thermal Newton iteration did not converge")
+
+    # --- steady state --------------------------------------------------------------------------------
+
+    def steady_state(self, S: float) -> np.ndarray:
+        """Node temperatures in equilibrium with flux S held (K T + e(T) = a(S)), K; zero for S = 0."""
+        S = _check_flux(S)
+        if S not in self._steady_cache:
+            if S == 0.0:
+                T = np.zeros(self.n_nodes)
+            elif not np.any(self.emission > 0.0):
+                raise ValueError("no steady state with radiation switched off (every emissivity is 0)")
+            else:  # start from the uniform temperature that emits what is absorbed: Newton then converges fast
+                T_eq = (np.sum(self.absorbed(S)) / (SIGMA_SB * np.sum(self.emission))) ** 0.25
+                T = self._implicit(np.full(self.n_nodes, T_eq), 0.0, self.absorbed(S), NewtonState())
+            if len(self._steady_cache) > 4096:
+                self._steady_cache.clear()
+            self._steady_cache[S] = T
+        return self._steady_cache[S]
+
+    def dT_steady(self, S: float) -> float:
+        """Steady ΔT for flux S held, K."""
+        return float(self.delta_T(self.steady_state(S)))
+
+    # --- time stepping -------------------------------------------------------------------------------
+
+    def auto_dt(self, dt_physics: float) -> float:
+        """The FD step: the largest whole multiple of ``dt_physics`` not above τ / STEPS_PER_TAU, s."""
+        return dt_physics * max(1, math.floor(self.tau / (STEPS_PER_TAU * dt_physics) + 1e-9))
+
+    def stepper(self, dt: float, T0: np.ndarray | None = None) -> FDStepper:
+        """A stateful integrator at step ``dt`` from temperatures T0 (default uniform ``T_init``)."""
+        return FDStepper(self, dt, self.uniform() if T0 is None else T0)
+
+    def solve(self, S: np.ndarray, dt: float, T0: np.ndarray | None = None) -> np.ndarray:
+        """Temperatures T_0 … T_J at t_j = j dt for fluxes S_j held over step j (J = len(S)); (J+1, n), K."""
+        S = np.asarray(S, dtype=float)
+        if not np.all(np.isfinite(S)) or np.any(S < 0.0):
+            raise ValueError("sun flux S must be finite and >= 0 W/m^2")
+        step = self.stepper(dt, T0)
+        out = np.empty((S.size + 1, self.n_nodes))
+        out[0] = step.T
+        for j, a in enumerate(np.outer(S, self.absorbed_per_flux)):
+            out[j + 1] = step.step_absorbed(a)
+        return out
+
+    def periodic_state(self, flux: Callable[[np.ndarray], np.ndarray], period: float, dt: float,
+                       T0: np.ndarray | None = None, tol: float = 1e-6, max_orbits: int = 400) -> np.ndarray:
+        """Temperatures at t = 0 of the orbit-periodic solution for the flux history ``flux`` of period ``period``.
+
+        Found by iterating orbits (each from the previous orbit's end state, BDF2 restarted) until the
+        state repeats to ``tol`` K; ArithmeticError if it does not within ``max_orbits``.
+        """
+        steps = max(1, int(round(period / dt)))
+        S = np.asarray(flux(np.arange(steps) * (period / steps)), dtype=float)
+        T = self.uniform() if T0 is None else np.asarray(T0, dtype=float)
+        for _ in range(max_orbits):
+            T_end = self.solve(S, period / steps, T)[-1]
+            change = float(np.max(np.abs(T_end - T)))
+            T = T_end
+            if change < tol:
+                return T
+        raise ArithmeticError(f"no periodic orbit state within {max_orbits} orbits (last change {change:.3g} K)")
+
+
+class NewtonState:
+    """The kept Newton matrix of one solve sequence: g, A = g C + K, J⁻¹ and the last contraction θ."""
+
+    def __init__(self):
+        self.g: float | None = None
+        self.A: np.ndarray | None = None
+        self.J_inv: np.ndarray | None = None
+        self.theta = 1.0
+
+    def refresh(self, model: FDThermal, T: np.ndarray, g: float) -> None:
+        """The Newton matrix of ``model`` at temperatures T and capacity factor g."""
+        self.g, self.A = g, model.K + np.diag(g * model.capacity)
+        self.J_inv = np.linalg.inv(model.jacobian(T, g))
+        self.theta = 1.0
+
+    def copy(self) -> NewtonState:
+        """An independent copy (the arrays are never changed in place, so they are shared)."""
+        new = NewtonState()
+        new.g, new.A, new.J_inv, new.theta = self.g, self.A, self.J_inv, self.theta
+        return new
+
+
+class FDStepper:
+    """BDF2 (first step backward Euler) with Newton for one :class:`FDThermal` at a fixed step ``dt``."""
+
+    def __init__(self, model: FDThermal, dt: float, T0: np.ndarray):
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"thermal FD step must be finite and > 0 s, got {dt!r}")
+        T0 = np.array(T0, dtype=float)
+        if T0.shape != (model.n_nodes,) or not np.all(np.isfinite(T0)) or np.any(T0 < 0.0):
+            raise ValueError(f"initial temperatures must be {model.n_nodes} finite values >= 0 K")
+        self.model, self.dt = model, float(dt)
+        self.T, self.T_prev, self.T_prev2 = T0, None, None
+        self.newton = NewtonState()
+        self._C_bdf = (2.0 * model.capacity / self.dt, 0.5 * model.capacity / self.dt)
+
+    def snapshot(self) -> tuple:
+        """The whole integrator state, for :meth:`restore`."""
+        return self.T, self.T_prev, self.T_prev2, self.newton.copy()
+
+    def restore(self, state: tuple) -> None:
+        """Return to a :meth:`snapshot` (the steps from there are then repeated exactly)."""
+        self.T, self.T_prev, self.T_prev2, newton = state
+        self.newton = newton.copy()
+
+    def step(self, S: float) -> np.ndarray:
+        """Advance one step with flux S held; returns the new temperatures, K."""
+        return self.step_absorbed(self.model.absorbed(_check_flux(S)))
+
+    def step_absorbed(self, a: np.ndarray) -> np.ndarray:
+        """Advance one step with the absorbed power per node a (W) held; returns the new temperatures, K."""
+        T, T1, T2 = self.T, self.T_prev, self.T_prev2
+        if T1 is None:  # backward Euler: C (T − T_n)/dt = f(T)
+            g, source, guess = 1.0 / self.dt, a + self.model.capacity * T / self.dt, T
+        else:  # BDF2: C (3T − 4T_n + T_{n−1})/(2 dt) = f(T); guess extrapolated through the last states
+            g, source = 1.5 / self.dt, a + self._C_bdf[0] * T - self._C_bdf[1] * T1
+            guess = 2.0 * T - T1 if T2 is None else 3.0 * (T - T1) + T2
+        T_new = self.model._implicit(guess, g, source, self.newton)
+        self.T_prev2, self.T_prev, self.T = T1, T, T_new
+        return T_new
