@@ -10,15 +10,17 @@ with C the nodes' heat capacities, K the conduction matrix (symmetric, rows summ
 conduction moves energy without creating it), a the absorbed solar power (linear in the flux S) and e
 the emitted power (σT⁴ terms, nonlinear).  Per unit area for the panel, per unit length for the boom.
 
-Time stepping is BDF2 (the first step backward Euler), the implicit equations solved by Newton's
-method.  The Newton matrix J = (γ/Δt) C + K + ∂e/∂T is tridiagonal for the panel and cyclic
-tridiagonal for the boom's ring (dense with the boom's inner radiation).  As in stiff ODE codes, J is
-kept between steps (modified Newton) and refreshed at the current temperatures whenever the iteration
-contracts by less than :data:`REFRESH_CONTRACTION` per iteration; at these steps ∂e/∂T is 10⁻⁴ of the
-conduction and capacity terms, so J changes little, and its inverse, applied as one matrix product,
-is the cheapest solve for n ≲ 100 nodes in Python.  BDF2 is L-stable, so the stiff conduction modes of
-fine cells are damped at any step.  The flux is held over each step at its value at the step's start, as
-the structural propagators hold it.
+Time stepping is BDF2, the implicit equations solved by Newton's method.  The first step, and the step
+after each jump of the flux (sunrise, sunset), is backward Euler: across the kink a jump makes in T(t)
+BDF2 is only first-order accurate, backward Euler is second-order locally.  The Newton matrix
+J = (γ/Δt) C + K + ∂e/∂T is tridiagonal for the panel and cyclic tridiagonal for the boom's ring (dense
+with the boom's inner radiation).  As in stiff ODE codes, J is kept between steps (modified Newton) and
+refreshed at the current temperatures whenever the iteration contracts by less than
+:data:`REFRESH_CONTRACTION` per iteration; at these steps ∂e/∂T is 10⁻⁴ of the conduction and capacity
+terms, so J changes little, and its inverse, applied as one matrix product, is the cheapest solve for
+n ≲ 100 nodes in Python.  BDF2 is L-stable, so the stiff conduction modes of fine cells are damped at any
+step.  The flux is held over each step at its value at the step's start, as the structural propagators
+hold it.  The steady state is solved by full Newton.
 
 The output is the temperature difference that bends the section, ΔT = wᵀ T (linear in T), and the
 thermal moment M_T = c_M ΔT with the same c_M as the lag models (Eq 25, Eq 28).
@@ -41,6 +43,10 @@ REFRESH_CONTRACTION = 0.05
 
 NEWTON_MAX_ITER = 30
 """Newton iterations before a step is declared failed."""
+
+RESTART_JUMP = 0.05
+"""A change of the absorbed power by more than this fraction between steps restarts BDF2 with a backward
+Euler step: the temperatures' slope jumps there, and BDF2 across the kink would commit an O(Δt) error."""
 
 STEPS_PER_TAU = 40
 """The automatic step: the largest multiple of the physics step not above τ / STEPS_PER_TAU."""
@@ -137,13 +143,22 @@ class FDThermal:
                 T = np.zeros(self.n_nodes)
             elif not np.any(self.emission > 0.0):
                 raise ValueError("no steady state with radiation switched off (every emissivity is 0)")
-            else:  # start from the uniform temperature that emits what is absorbed: Newton then converges fast
-                T_eq = (np.sum(self.absorbed(S)) / (SIGMA_SB * np.sum(self.emission))) ** 0.25
-                T = self._implicit(np.full(self.n_nodes, T_eq), 0.0, self.absorbed(S), NewtonState())
+            else:
+                T = self._steady_newton(S)
             if len(self._steady_cache) > 4096:
                 self._steady_cache.clear()
             self._steady_cache[S] = T
         return self._steady_cache[S]
+
+    def _steady_newton(self, S: float) -> np.ndarray:
+        """Full Newton on K T + e(T) = a(S) from the uniform temperature that emits what is absorbed."""
+        T = np.full(self.n_nodes, (np.sum(self.absorbed(S)) / (SIGMA_SB * np.sum(self.emission))) ** 0.25)
+        for _ in range(NEWTON_MAX_ITER):
+            delta = np.linalg.solve(self.jacobian(T, 0.0), self.absorbed(S) - self.K @ T - self._emission_terms(T))
+            T = T + delta
+            if np.abs(delta).max() < 1e-9 * np.abs(T).max():  # converging quadratically: the error left is ~1e-18
+                return T
+        raise ArithmeticError(f"no steady thermal state found for S = {S:g} W/m^2")
 
     def dT_steady(self, S: float) -> float:
         """Steady ΔT for flux S held, K."""
@@ -224,15 +239,16 @@ class FDStepper:
         self.model, self.dt = model, float(dt)
         self.T, self.T_prev, self.T_prev2 = T0, None, None
         self.newton = NewtonState()
+        self.a_prev: np.ndarray | None = None
         self._C_bdf = (2.0 * model.capacity / self.dt, 0.5 * model.capacity / self.dt)
 
     def snapshot(self) -> tuple:
         """The whole integrator state, for :meth:`restore`."""
-        return self.T, self.T_prev, self.T_prev2, self.newton.copy()
+        return self.T, self.T_prev, self.T_prev2, self.a_prev, self.newton.copy()
 
     def restore(self, state: tuple) -> None:
         """Return to a :meth:`snapshot` (the steps from there are then repeated exactly)."""
-        self.T, self.T_prev, self.T_prev2, newton = state
+        self.T, self.T_prev, self.T_prev2, self.a_prev, newton = state
         self.newton = newton.copy()
 
     def step(self, S: float) -> np.ndarray:
@@ -242,6 +258,10 @@ class FDStepper:
     def step_absorbed(self, a: np.ndarray) -> np.ndarray:
         """Advance one step with the absorbed power per node a (W) held; returns the new temperatures, K."""
         T, T1, T2 = self.T, self.T_prev, self.T_prev2
+        if self.a_prev is not None and np.abs(a - self.a_prev).max() > RESTART_JUMP * max(
+                np.abs(a).max(), np.abs(self.a_prev).max()):
+            T1 = T2 = None  # the flux jumped: restart
+        self.a_prev = a
         if T1 is None:  # backward Euler: C (T − T_n)/dt = f(T)
             g, source, guess = 1.0 / self.dt, a + self.model.capacity * T / self.dt, T
         else:  # BDF2: C (3T − 4T_n + T_{n−1})/(2 dt) = f(T); guess extrapolated through the last states
