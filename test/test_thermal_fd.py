@@ -58,7 +58,7 @@ def test_preset_fd_models_and_their_time_constants():
     assert_allclose(boom.tau, 9.53e-3**2 * 8026.0 * 502.0 / 16.6, rtol=1e-13)
     assert_allclose(boom.c_M, 84.0 * 1.69e-5 / (2 * 9.53e-3), rtol=1e-12)  # ½πE α h R² with E = EI/(πR³h)
     assert_allclose(panel.c_M, 817.0 * 2.3e-5 / (9.525e-3 + 2.54e-4), rtol=1e-13)  # Eq 28
-    assert fd_start(fd_params("boom"), boom, 0.01)[0] * 0.01 <= boom.tau / 40
+    assert fd_start(fd_params("boom"), boom, 0.01)[0] * 0.01 == pytest.approx(0.73)  # tau/30 in whole dt
 
 
 def test_panel_without_radiation_matches_the_slab_series():
@@ -148,14 +148,11 @@ def panel_rhs():
 
 
 def boom_rhs(n, eps_inner=0.0):
-    """The boom's ring written out again: cell integrals of max(0, cos) by quadrature, view factors by
-    double quadrature of the 2-D kernel dF = ¼ sin(|φ − φ'|/2) dφ'."""
+    """The boom's ring written out again: the fourth-order stencil, the flux sampled at the nodes, the view
+    factors by double quadrature of the 2-D kernel dF = ¼ sin(|φ − φ'|/2) dφ' over the nodes' arcs."""
     R, h, rho, k, c = BOOM["R_tube"], BOOM["h_wall"], BOOM["rho"], BOOM["k"], BOOM["c"]
     dphi = 2 * math.pi / n
     phi = np.arange(n) * dphi
-    lit = np.array([quad(lambda x: max(0.0, math.cos(x)), p - dphi / 2, p + dphi / 2, points=[-math.pi / 2,
-                                                                                               math.pi / 2])[0]
-                    for p in phi])
     C = rho * c * h * R * dphi
     G = k * h / (R * dphi)
     Q = None
@@ -172,8 +169,8 @@ def boom_rhs(n, eps_inner=0.0):
         Q = (np.eye(n) - F) @ np.linalg.inv(np.eye(n) - (1 - eps_inner) * F) * eps_inner
 
     def f(t, T):
-        cond = G * (np.roll(T, 1) - 2 * T + np.roll(T, -1))
-        net = cond + 0.30 * S0 * R * lit - 0.13 * SIGMA * T**4 * R * dphi
+        cond = G / 12 * (-np.roll(T, 2) + 16 * np.roll(T, 1) - 30 * T + 16 * np.roll(T, -1) - np.roll(T, -2))
+        net = cond + 0.30 * S0 * R * dphi * np.maximum(0.0, np.cos(phi)) - 0.13 * SIGMA * T**4 * R * dphi
         if Q is not None:
             net -= R * dphi * Q @ (SIGMA * T**4)
         return net / C
@@ -194,7 +191,7 @@ def test_independent_radau_solution_agrees(case):
     ref = solve_ivp(f, (0.0, t[-1]), np.full(n, 200.0), method="Radau", t_eval=t, rtol=1e-10, atol=1e-10)
     ref_dT = np.array([out(T) for T in ref.y.T])
     assert np.max(np.abs(dT - ref_dT)) < 1e-3 * np.max(ref_dT)
-    t2, dT2 = sunrise(model, dt / 4, 4 * model.tau)  # BDF2: the gap shrinks 16×
+    dT2 = model.delta_T(model.solve(np.full(4 * (t.size - 1), S0), dt / 4))  # BDF2: the gap shrinks 16×
     assert np.max(np.abs(dT2[::4] - ref_dT)) < 1e-4 * np.max(ref_dT)
 
 

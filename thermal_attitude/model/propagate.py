@@ -34,6 +34,18 @@ BLOCK_ENTRIES = 120_000
 """Size budget (matrix entries) of the precomputed powers used by :meth:`ExactPropagator.run`."""
 
 
+def matrix_powers(Psi: np.ndarray, b: int) -> np.ndarray:
+    """Ψ¹ … Ψᵇ as a (b, size, size) array, by doubling: Ψ^(m+j) = Ψ^j Ψ^m for j = 1 … m."""
+    P = np.empty((b, *Psi.shape))
+    P[0] = Psi
+    m = 1
+    while m < b:
+        k = min(m, b - m)
+        P[m : m + k] = P[:k] @ P[m - 1]
+        m += k
+    return P
+
+
 class _BlockPowers:
     """Runs of ẑ_{j+1} = Ψ ẑ_j for an augmented state ẑ whose first n entries are the model state."""
 
@@ -45,15 +57,8 @@ class _BlockPowers:
         """[Ψ¹ᵀ Ψ²ᵀ … Ψᵇᵀ] as one (size, b·size) matrix; b from BLOCK_ENTRIES, 16 … 512."""
         if self._powers is None:
             size = self.Psi.shape[0]
-            b = int(np.clip(BLOCK_ENTRIES // size**2, 16, 512))
-            P = np.empty((b, size, size))
-            P[0] = self.Psi
-            m = 1
-            while m < b:  # doubling: Ψ^(m+j) = Ψ^j Ψ^m for j = 1 … m
-                k = min(m, b - m)
-                P[m : m + k] = P[:k] @ P[m - 1]
-                m += k
-            self._powers = np.ascontiguousarray(P.transpose(2, 0, 1).reshape(size, b * size))
+            P = matrix_powers(self.Psi, int(np.clip(BLOCK_ENTRIES // size**2, 16, 512)))
+            self._powers = np.ascontiguousarray(P.transpose(2, 0, 1).reshape(size, -1))
         return self._powers
 
     def fill(self, Z: np.ndarray, k0: int, k1: int, start: np.ndarray) -> None:
@@ -176,27 +181,25 @@ class ExactPropagator:
             the states between come from one product with the stacked powers.
         """
         foh = self._ramp()
-        n = self.n_state
+        n, size = self.n_state, foh.Psi.shape[0]
         Z = np.empty((K + 1, n))
         Z[0] = z0
         bounds = np.append(np.asarray(knots, dtype=int), K)
         lengths = np.diff(bounds)
-        powers_T = foh.powers_T()
-        size = powers_T.shape[0]
-        if lengths.max() > powers_T.shape[1] // size:  # segments longer than one block
+        L = int(lengths.max())
+        if L > 4096:  # long segments: block by block
             for i, (k0, k1) in enumerate(itertools.pairwise(bounds)):
                 foh.fill(Z, k0, k1, np.concatenate((Z[k0], W[i], W_dot[i])))
             return Z
-        L = int(lengths.max())
-        reduced = powers_T.reshape(size, -1, size)[:, :L, :n]  # Ψʲᵀ, model-state columns only, j ≤ L
-        to_next = {int(m): np.ascontiguousarray(reduced[:, m - 1]) for m in np.unique(lengths)}
+        rows = matrix_powers(foh.Psi, L)[:, :n, :]  # Ψʲ, model-state rows only, j = 1 … L
+        to_next = {int(m): rows[m - 1].T.copy() for m in np.unique(lengths)}
         starts = np.empty((lengths.size, size))
         starts[:, n : n + 2], starts[:, n + 2 :] = W, W_dot
         z = np.asarray(z0, dtype=float)
         for i, length in enumerate(lengths.tolist()):
             starts[i, :n] = z
             z = starts[i] @ to_next[length]
-        states = (starts @ reduced.reshape(size, L * n)).reshape(lengths.size, L, n)
+        states = (starts @ rows.reshape(L * n, size).T).reshape(lengths.size, L, n)
         if np.all(lengths[:-1] == L):  # equal segments (a shorter last one): the states are contiguous
             Z[1:] = states.reshape(-1, n)[:K]
         else:

@@ -48,7 +48,7 @@ RESTART_JUMP = 0.05
 """A change of the absorbed power by more than this fraction between steps restarts BDF2 with a backward
 Euler step: the temperatures' slope jumps there, and BDF2 across the kink would commit an O(Δt) error."""
 
-STEPS_PER_TAU = 40
+STEPS_PER_TAU = 30
 """The automatic step: the largest multiple of the physics step not above τ / STEPS_PER_TAU."""
 
 
@@ -182,8 +182,10 @@ class FDThermal:
         step = self.stepper(dt, T0)
         out = np.empty((S.size + 1, self.n_nodes))
         out[0] = step.T
-        for j, a in enumerate(np.outer(S, self.absorbed_per_flux)):
-            out[j + 1] = step.step_absorbed(a)
+        jumps = np.abs(np.diff(S)) > RESTART_JUMP * np.maximum(S[1:], S[:-1])
+        for j, (a, jump) in enumerate(zip(np.outer(S, self.absorbed_per_flux), np.append(False, jumps),
+                                          strict=True)):
+            out[j + 1] = step.step_absorbed(a, restart=bool(jump))
         return out
 
     def periodic_state(self, flux: Callable[[np.ndarray], np.ndarray], period: float, dt: float,
@@ -255,18 +257,23 @@ class FDStepper:
         """Advance one step with flux S held; returns the new temperatures, K."""
         return self.step_absorbed(self.model.absorbed(_check_flux(S)))
 
-    def step_absorbed(self, a: np.ndarray) -> np.ndarray:
-        """Advance one step with the absorbed power per node a (W) held; returns the new temperatures, K."""
+    def step_absorbed(self, a: np.ndarray, restart: bool | None = None) -> np.ndarray:
+        """Advance one step with the absorbed power per node a (W) held; returns the new temperatures, K.
+
+        ``restart`` says whether the absorbed power jumped (by more than RESTART_JUMP) since the last
+        step; None compares a with the last step's.
+        """
         T, T1, T2 = self.T, self.T_prev, self.T_prev2
-        if self.a_prev is not None and np.abs(a - self.a_prev).max() > RESTART_JUMP * max(
-                np.abs(a).max(), np.abs(self.a_prev).max()):
+        if restart is None and self.a_prev is not None:
+            change = np.abs(a - self.a_prev).max()
+            restart = change > RESTART_JUMP * max(np.abs(a).max(), np.abs(self.a_prev).max())
+        if restart:
             T1 = T2 = None  # the flux jumped: restart
-        self.a_prev = a
         if T1 is None:  # backward Euler: C (T − T_n)/dt = f(T)
             g, source, guess = 1.0 / self.dt, a + self.model.capacity * T / self.dt, T
         else:  # BDF2: C (3T − 4T_n + T_{n−1})/(2 dt) = f(T); guess extrapolated through the last states
             g, source = 1.5 / self.dt, a + self._C_bdf[0] * T - self._C_bdf[1] * T1
             guess = 2.0 * T - T1 if T2 is None else 3.0 * (T - T1) + T2
         T_new = self.model._implicit(guess, g, source, self.newton)
-        self.T_prev2, self.T_prev, self.T = T1, T, T_new
+        self.T_prev2, self.T_prev, self.T, self.a_prev = T1, T, T_new, a
         return T_new

@@ -1,20 +1,23 @@
-"""Thin-walled boom tube around the circumference: finite volumes, σT⁴ outside (``boom_tube_fd``).
+"""Thin-walled boom tube around the circumference: finite differences, σT⁴ outside (``boom_tube_fd``).
 
 The section of Fig 2: a circular wall of radius R and thickness h ≪ R, conducting around the
 circumference only (the paper's thermal model of the boom).  Sunlight arrives from the angle φ_s (φ is
-measured from the upper side facing the sun, φ_s = 0 in the planar model).  With N equal cells of
-Δφ = 2π/N centred at φ_j, per unit length of boom:
+measured from the upper side facing the sun, φ_s = 0 in the planar model).  With N nodes at φ_j = j Δφ,
+Δφ = 2π/N, each standing for an arc RΔφ of wall, per unit length of boom:
 
-    ρch RΔφ dT_j/dt = (kh/(RΔφ)) (T_{j−1} − 2T_j + T_{j+1}) + αS R ∫_cell max(0, cos(φ − φ_s)) dφ
-                      − εσT_j⁴ RΔφ − RΔφ q_in,j
+    ρch RΔφ dT_j/dt = (kh/(RΔφ)) (−T_{j−2} + 16T_{j−1} − 30T_j + 16T_{j+1} − T_{j+2})/12
+                      + αS max(0, cos(φ_j − φ_s)) RΔφ − εσT_j⁴ RΔφ − RΔφ q_in,j
 
-The absorbed term integrates the projected flux over the cell exactly.  The inner surface is adiabatic
-(q_in = 0) by default; with an inner emissivity ε_i > 0 it radiates to itself: for the gray diffuse
-enclosure of the tube's inside, q_in = (I − F)(I − (1 − ε_i)F)⁻¹ ε_i σT⁴, with the cell-to-cell view
-factors F from Hottel's crossed strings (exact for arcs of a circle).
+Conduction uses the fourth-order central difference: it is symmetric with rows summing to zero (so it
+conserves energy, as the second-order one does), and the first Fourier mode, which bends the boom,
+decays at (kh/R²)(1 − Δφ⁴/90 + …) instead of (1 − Δφ²/12 + …): 32 nodes do what 500 would at second
+order.  The absorbed flux is sampled at the nodes: for even N its first Fourier coefficient is then
+exactly the continuum's αS/2 (max(0, cos) has no odd harmonics above the first to alias onto it).
 
-The ring is cyclic, so the Newton matrix is cyclic tridiagonal (dense with inner radiation).  Node j
-sits at φ_j = j Δφ.
+The inner surface is adiabatic (q_in = 0) by default; with an inner emissivity ε_i > 0 it radiates to
+itself: for the gray diffuse enclosure of the tube's inside, q_in = (I − F)(I − (1 − ε_i)F)⁻¹ ε_i σT⁴,
+with the view factors F between the nodes' arcs from Hottel's crossed strings (exact for arcs of a
+circle).  The Newton matrix is cyclic pentadiagonal (dense with inner radiation).
 
 The output is the first cosine coefficient of T(φ), as the top-to-bottom difference of that mode:
 ΔT = 2 a_1 with a_1 = (2/N) Σ T_j cos φ_j (exact for a sampled cosine).  Eq 3 over the thin wall with
@@ -30,18 +33,8 @@ import numpy as np
 from .thermal import S0_DEFAULT, SIGMA_SB, BoomTubeThermal
 from .thermal_fd import FDThermal
 
-N_CELLS_DEFAULT = 96
-"""Cells around the circumference when none are given (ΔT changes by < 3e-4 when they are doubled)."""
-
-
-def lit_integral(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """∫_a^b max(0, cos φ) dφ for arrays a ≤ b (any angles, several turns allowed)."""
-    def antiderivative(x):
-        turns = np.floor((x + 0.5 * np.pi) / (2.0 * np.pi))
-        x_mod = x - 2.0 * np.pi * turns  # in [−π/2, 3π/2)
-        return 2.0 * turns + np.sin(np.minimum(x_mod, 0.5 * np.pi)) + 1.0
-
-    return antiderivative(np.asarray(b, dtype=float)) - antiderivative(np.asarray(a, dtype=float))
+N_CELLS_DEFAULT = 32
+"""Nodes around the circumference when none are given (ΔT changes by < 1e-4 when they are doubled)."""
 
 
 def inner_view_factors(n: int) -> np.ndarray:
@@ -78,7 +71,7 @@ class BoomTubeFD(FDThermal):
     tau_model : str
         Which τ the lag model would use, ``"eq2"`` or ``"tube"`` (Eq 24): the nominal τ of this model.
     n_cells : int
-        Cells around the circumference (at least 4).
+        Nodes around the circumference (even, at least 6).
     S0 : float
         Full-sun flux, W/m².
     T_init : float
@@ -89,8 +82,8 @@ class BoomTubeFD(FDThermal):
                  emissivity: float, alpha_cte: float, EI: float, emissivity_inner: float = 0.0,
                  tau_model: str = "eq2", n_cells: int = N_CELLS_DEFAULT, S0: float = S0_DEFAULT,
                  T_init: float = 200.0):
-        if int(n_cells) != n_cells or n_cells < 4:
-            raise ValueError(f"thermal.fd_cells: the boom needs at least 4 cells, got {n_cells!r}")
+        if int(n_cells) != n_cells or n_cells < 6 or n_cells % 2:
+            raise ValueError(f"thermal.fd_cells: the boom needs an even number of nodes >= 6, got {n_cells!r}")
         if not 0.0 <= emissivity_inner <= 1.0:
             raise ValueError(f"thermal.emissivity_inner must be in [0, 1], got {emissivity_inner!r}")
         self.lag = BoomTubeThermal(R_tube=R_tube, h_wall=h_wall, rho=rho, k=k, c=c, absorptivity=absorptivity,
@@ -105,7 +98,8 @@ class BoomTubeFD(FDThermal):
         self.dphi = dphi
         self.capacity = np.full(n, rho * c * h_wall * R_tube * dphi)
         G = k * h_wall / (R_tube * dphi)
-        self.K = G * (2.0 * np.eye(n) - np.roll(np.eye(n), 1, axis=1) - np.roll(np.eye(n), -1, axis=1))
+        stencil = {0: 30.0, 1: -16.0, -1: -16.0, 2: 1.0, -2: 1.0}  # −(fourth-order second difference) × 12
+        self.K = G / 12.0 * sum(w * np.roll(np.eye(n), shift, axis=1) for shift, w in stencil.items())
         self.absorbed_per_flux = self.absorption_profile(0.0)
         self.emission = np.full(n, emissivity * R_tube * dphi)
         self.weights = 4.0 / n * np.cos(self.phi)
@@ -120,8 +114,7 @@ class BoomTubeFD(FDThermal):
 
     def absorption_profile(self, phi_sun: float) -> np.ndarray:
         """Absorbed power per node per unit flux for sunlight from angle φ_s, W/(W/m²) per m of boom."""
-        half = 0.5 * self.dphi
-        return self.absorptivity * self.R_tube * lit_integral(self.phi - half - phi_sun, self.phi + half - phi_sun)
+        return self.absorptivity * self.R_tube * self.dphi * np.maximum(0.0, np.cos(self.phi - phi_sun))
 
     @property
     def tau(self) -> float:
