@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 from thermal_attitude.cli import main
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import PRESETS, thermal_model
-from thermal_attitude.studies import paper, sweep
+from thermal_attitude.studies import paper, sweep, thermal_fd_study
 
 # The paper's values, transcribed here independently of paper.py (Applications section).
 PUBLISHED = {
@@ -69,7 +69,9 @@ def cli_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def table(cli_run):
-    return cli_run[0]
+    """The table without the FD thermal rows (test_thermal_fd_study.py checks those)."""
+    fd = thermal_fd_study.FD_ROWS
+    return {app: {k: r for k, r in rows.items() if k not in fd} for app, rows in cli_run[0].items()}
 
 
 def test_paper_values_transcribed(table):

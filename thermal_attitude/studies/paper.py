@@ -47,7 +47,7 @@ import numpy as np
 from ..model import params as P
 from ..model.presets import PRESETS, coupled_model, thermal_model
 from ..model.simulate import simulate
-from . import sweep
+from . import sweep, thermal_fd_study
 
 DURATION = 600.0
 """Length of each application run, s."""
@@ -324,7 +324,8 @@ def run(args) -> int:
     table = paper_table(runs=runs)
     print(format_table(table))
     if args.json:
-        json_path.write_text(json.dumps(_json_safe(table), indent=2, allow_nan=False) + "\n")
+        fd_table = thermal_fd_study.add_paper_rows(table)  # + tau63_fd_s, dT_ss_fd_K, dT_fd_at_K (docs/thermal.md)
+        json_path.write_text(json.dumps(_json_safe(fd_table), indent=2, allow_nan=False) + "\n")
         print(f"wrote {json_path}")
     if not args.no_figures:
         for path in write_figures(args.figures, runs):
