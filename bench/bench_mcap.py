@@ -34,13 +34,8 @@ sys.path.insert(0, str(HERE.parent))
 
 from timing import best_of, row  # noqa: E402
 
-from thermal_attitude.io.mcap_writer import (  # noqa: E402
-    McapLogger,
-    flux_since,
-    log_simulation,
-    stamps_ns,
-    telemetry_rows,
-)
+from thermal_attitude.io.mcap_writer import McapLogger, log_simulation  # noqa: E402
+from thermal_attitude.io.telemetry import flux_since, stamps_ns, telemetry_rows  # noqa: E402
 from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.presets import BOOM  # noqa: E402
 from thermal_attitude.model.simulate import simulate  # noqa: E402

@@ -28,19 +28,10 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
 import procs
-from thermal_attitude.io.mcap_writer import (
-    McapLogger,
-    _fields,
-    _nested_class,
-    encoder,
-    flux_since,
-    log_simulation,
-    message_definition,
-    serialize,
-    share_prefixes,
-    stamps_ns,
-    type_hash,
-)
+from thermal_attitude.io.cdr import encoder, serialize
+from thermal_attitude.io.mcap_writer import McapLogger, log_simulation
+from thermal_attitude.io.ros_types import fields, message_definition, nested_class, share_prefixes, type_hash
+from thermal_attitude.io.telemetry import flux_since, stamps_ns, telemetry_rows
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM
 from thermal_attitude.model.simulate import simulate
@@ -76,7 +67,7 @@ def random_value(t, rng: random.Random):
     if isinstance(t, D.AbstractString):
         return "".join(rng.choice("abcxyz_/") for _ in range(rng.randrange(0, 10)))
     if isinstance(t, D.NamespacedType):
-        return random_message(_nested_class(t), rng)
+        return random_message(nested_class(t), rng)
     if isinstance(t, D.Array):
         return [random_value(t.value_type, rng) for _ in range(t.size)]
     n = rng.randrange(0, 4)
@@ -87,31 +78,39 @@ def random_value(t, rng: random.Random):
 
 def random_message(cls, rng: random.Random):
     msg = cls()
-    for name, t in _fields(cls):
+    for name, t in fields(cls):
         setattr(msg, name, random_value(t, rng))
     return msg
 
 
 def assert_same_cdr(msg) -> None:
-    """Our bytes = rclpy's, except bytes rclpy leaves unwritten (padding), which are 0 in ours and ignored."""
+    """Our bytes = rclpy's, except bytes rclpy leaves unwritten, which carry no data.
+
+    Those are the alignment padding (0 in ours) and the tail past the last member that Fast DDS adds
+    to some lengths (rounded up to 4 bytes, or its size estimate); ours ends after the last member.
+    """
     theirs, ours = serialize_message(msg), serialize(msg)
-    assert len(ours) == len(theirs), type(msg)
     assert deserialize_message(ours, type(msg)) == msg
-    for i in np.flatnonzero(np.frombuffer(ours, np.uint8) != np.frombuffer(theirs, np.uint8)):
+    assert len(ours) <= len(theirs), type(msg)
+    assert deserialize_message(theirs[:len(ours)], type(msg)) == msg  # rclpy's tail carries no data
+    for i in np.flatnonzero(np.frombuffer(ours, np.uint8) != np.frombuffer(theirs[:len(ours)], np.uint8)):
         assert ours[i] == 0, (type(msg), i)
         patched = bytearray(ours)
         patched[i] = theirs[i]
         assert deserialize_message(bytes(patched), type(msg)) == msg, (type(msg), i)  # byte i carries no data
+    return len(theirs) - len(ours)
 
 
 def test_encoder_matches_rclpy_for_every_installed_message_type():
     classes = installed_message_classes()
     assert len(classes) > 100  # common_interfaces are installed
     rng = random.Random(20240607)
+    tails = []
     for cls in classes:
-        assert_same_cdr(cls())
+        tails.append(assert_same_cdr(cls()))
         for _ in range(8):
-            assert_same_cdr(random_message(cls, rng))
+            tails.append(assert_same_cdr(random_message(cls, rng)))
+    assert 0 < max(tails) and tails.count(0) > len(tails) / 2  # most lengths agree; some of rclpy's are longer
 
 
 def test_padding_is_zero_so_payloads_are_deterministic():
@@ -160,15 +159,15 @@ def test_definitions_are_found_through_ament_prefix_path(monkeypatch, tmp_path):
     (pkg / "Point.msg").write_text("# from the prefix\nfloat64 x\nfloat64 y\nfloat64 z\n")
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
     assert share_prefixes()[0] == tmp_path
-    from thermal_attitude.io import mcap_writer as mcap_log
+    from thermal_attitude.io import ros_types
 
-    mcap_log._msg_text.cache_clear()
-    mcap_log.message_definition.cache_clear()
+    ros_types._msg_text.cache_clear()
+    ros_types.message_definition.cache_clear()
     try:
         assert message_definition("geometry_msgs/msg/Point").startswith("# from the prefix")
     finally:
-        mcap_log._msg_text.cache_clear()
-        mcap_log.message_definition.cache_clear()
+        ros_types._msg_text.cache_clear()
+        ros_types.message_definition.cache_clear()
 
 
 def sample_outputs(theta=0.01) -> dict:
@@ -264,8 +263,10 @@ def test_chunks_are_bounded_in_log_time_and_bytes(tmp_path):
             log.write("attitude", M.to_messages(sample_outputs(), k, "body")["attitude"], k)
     record = 31 + len(serialize(M.to_messages(sample_outputs(), 0, "body")["attitude"]))
     sizes = [ci.uncompressed_size for ci in chunk_indexes(small)]
-    per_chunk = -(-4096 // record)  # a chunk is closed by the message that fills it to >= 4096 bytes
-    assert max(sizes) == per_chunk * record < 4096 + record and len(sizes) == -(-1000 // per_chunk)
+    # a chunk is finished by the record that takes it over 4096 bytes (the first one also holds the
+    # Schema and Channel records)
+    assert all(4096 < size <= 4096 + record for size in sizes[:-1]) and sizes[-1] <= 4096 + record
+    assert max(sizes) == 46 * record and len(sizes) == 23
 
 
 def test_open_chunk_reaches_the_disk_within_the_flush_interval(tmp_path):
@@ -407,8 +408,6 @@ def test_simulate_cli_records_the_selected_topics(tmp_path):
 
 
 def test_vectorized_rows_equal_to_messages_on_every_sample():
-    from thermal_attitude.io.mcap_writer import telemetry_rows
-
     p = P.validate(BOOM)
     out = {k: np.asarray(v, float) for k, v in simulate(p, duration=3.0, dt=0.01).items()}
     out["t_S"] = flux_since(out["t"], out["S"])

@@ -1,15 +1,17 @@
 """Read ROS 2 MCAP files, complete or truncated, and decode them with the file's own schemas.
 
-:class:`McapReader` opens a file and checks it: a missing path, a directory,
-an empty file or one without the MCAP magic raise :class:`McapReadError` (a
-ValueError with a one-line message).  A complete file (footer and summary
-intact) is read through its indexes in log-time order with the ``mcap``
-library.  A file without a usable summary -- a recording whose process was
-killed -- is recovered: records are scanned one by one from the start and each
-chunk is decompressed and CRC-checked; the scan stops cleanly at the first
-record that is cut off or corrupt, and everything before it is returned
-(``reader.recovered``, ``reader.truncated``, ``reader.valid_bytes`` say what
-happened).
+:class:`McapReader` opens a file, or a rosbag2 directory holding one .mcap
+file, and checks it: a missing path, a directory without exactly one .mcap,
+an empty file, one without the MCAP magic or without a Header record after
+it raise :class:`McapReadError` (a ValueError with a one-line message).  A
+complete file (footer and summary intact) is read through its indexes in
+log-time order with the ``mcap`` library; a corrupt chunk met on the way is
+a McapReadError too.  A file without a usable summary -- a recording whose
+process was killed -- is recovered: mcap's StreamReader walks it record by
+record and each chunk is decompressed and CRC-checked; the walk stops cleanly
+at the first record that is cut off or corrupt, and everything before it is
+returned (``reader.recovered``, ``reader.truncated``, ``reader.valid_bytes``
+say what happened).
 
 Decoding uses the Schema records in the file (``ros2msg`` text, via
 ``mcap_ros2``), so any ROS 2 MCAP can be read, not only this project's.
@@ -19,23 +21,25 @@ from __future__ import annotations
 
 import os
 import struct
-import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
+import zstandard
+from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from rosidl_parser import definition as D
+
+from .ros_types import fields, nested_class
 
 MAGIC = b"\x89MCAP0\r\n"
-_RECORD_HEAD = struct.Struct("<BQ")
 _FOOTER_SIZE = 9 + 20  # footer record, before the closing magic
+_CORRUPT = (McapError, ValueError, struct.error, RuntimeError, zstandard.ZstdError)
+"""What mcap, zstandard and lz4 raise on damaged data (lz4 raises RuntimeError)."""
 
 
 class McapReadError(ValueError):
@@ -93,12 +97,25 @@ class _Scan:
     compressions: set[str] = field(default_factory=set)
 
 
-def _check_path(path) -> Path:
+def resolve_bag(path) -> Path:
+    """The .mcap file ``path`` names: the file itself, or the one .mcap of a rosbag2 directory.
+
+    McapReadError (one line) if the path is missing, or a directory without exactly one .mcap file.
+    """
     p = Path(path)
     if not p.exists():
         raise McapReadError(f"{p}: no such file")
-    if p.is_dir():
-        raise McapReadError(f"{p}: is a directory, expected an .mcap file")
+    if not p.is_dir():
+        return p
+    files = sorted(f for f in p.glob("*.mcap") if f.is_file())
+    if len(files) != 1:
+        found = "no .mcap file" if not files else f"{len(files)} .mcap files ({', '.join(f.name for f in files)})"
+        raise McapReadError(f"{p}: is a directory with {found}; expected a rosbag2 directory with one .mcap file")
+    return files[0]
+
+
+def _check_path(path) -> Path:
+    p = resolve_bag(path)
     if not os.access(p, os.R_OK):
         raise McapReadError(f"{p}: permission denied")
     with open(p, "rb") as f:
@@ -110,69 +127,66 @@ def _check_path(path) -> Path:
     return p
 
 
-def _parse(opcode: int, body: bytes):
-    """The mcap record class instance for a top-level or chunk record body, or None if not needed."""
-    stream = ReadDataStream(BytesIO(body))
-    if opcode == Opcode.MESSAGE:
-        return Message.read(stream, len(body))
-    if opcode == Opcode.SCHEMA:
-        return Schema.read(stream)
-    if opcode == Opcode.CHANNEL:
-        return Channel.read(stream)
-    if opcode == Opcode.HEADER:
-        return Header.read(stream)
-    if opcode == Opcode.METADATA:
-        return Metadata.read(stream)
-    if opcode == Opcode.FOOTER:
-        return Footer.read(stream)
-    return None
+class _Exact:
+    """A binary file whose short reads raise EndOfFile, so that a cut-off record is never taken as whole."""
+
+    def __init__(self, f):
+        self._f = f
+
+    def read(self, n: int) -> bytes:
+        data = self._f.read(n)
+        if len(data) < n:
+            raise EndOfFile(f"{n - len(data)} bytes missing")
+        return data
 
 
-def _chunk_records(body: bytes, result: _Scan) -> list:
-    """Schema, Channel and Message records of a Chunk body; raises on a bad CRC or a broken record."""
-    chunk = Chunk.read(ReadDataStream(BytesIO(body)))
-    if chunk.compression not in ("", "zstd", "lz4"):
-        raise McapError(f"unsupported chunk compression {chunk.compression!r}")
-    if len(chunk.data) != len(body) - (8 * 3 + 4 + 4 + len(chunk.compression) + 8):
-        raise McapError("chunk data is shorter than its record")
-    records = breakup_chunk(chunk, validate_crc=True)
-    if chunk.compression == "" and chunk.uncompressed_crc and zlib.crc32(chunk.data) != chunk.uncompressed_crc:
-        raise McapError("chunk CRC mismatch")
-    result.compressions.add(chunk.compression or "none")
-    return records
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _contents(record) -> list:
+    """The records a top-level record holds: a Chunk's Schema, Channel and Message records
+    (decompressed, CRC-checked); any other record itself."""
+    if not isinstance(record, Chunk):
+        return [record]
+    if record.compression not in ("", "zstd", "lz4"):
+        raise McapError(f"unsupported chunk compression {record.compression!r}")
+    return breakup_chunk(record, validate_crc=True)
 
 
 def iter_records(path, result: _Scan) -> Iterator[list]:
-    """Walk the data section record by record, yielding the records each top-level record holds.
+    """Walk the file with mcap's StreamReader, yielding the records each top-level record holds.
 
-    A Chunk yields its Schema, Channel and Message records (decompressed, CRC-checked); other
-    records yield themselves.  Schemas, channels, header and metadata are also collected in
-    ``result``.  The walk ends at the footer, or at the first record that is cut off or does not
-    parse: then ``result.truncated`` is set, ``result.problem`` says why, and
-    ``result.valid_bytes`` is the end of the last good record.
+    Schemas, channels, header and metadata are also collected in ``result``.  The walk ends at the
+    footer and closing magic (``result.complete``), or at the first record that is cut off or does not
+    parse or check: then ``result.truncated`` is set, ``result.problem`` says why, and
+    ``result.valid_bytes`` is the end of the last good record.  McapReadError if the first record
+    is not a Header: that is no recording at all.
     """
     with open(path, "rb") as f:
-        size = os.fstat(f.fileno()).st_size
-        f.seek(len(MAGIC))
-        pos = result.valid_bytes = len(MAGIC)
+        records = StreamReader(_Exact(f), emit_chunks=True, validate_crcs=True,
+                               record_size_limit=os.fstat(f.fileno()).st_size).records
+        result.valid_bytes = pos = len(MAGIC)
         while True:
-            head = f.read(9)
-            if len(head) < 9:
-                result.truncated = True
-                result.problem = "file ends inside a record header" if head else "file ends without a footer"
-                return
-            opcode, length = _RECORD_HEAD.unpack(head)
-            if pos + 9 + length > size:
-                result.truncated = True
-                result.problem = f"record at byte {pos} (opcode {opcode:#x}, {length} bytes) is cut off"
-                return
-            body = f.read(length)
             try:
-                items = _chunk_records(body, result) if opcode == Opcode.CHUNK else [_parse(opcode, body)]
-            except (McapError, ValueError, struct.error, UnicodeDecodeError, RuntimeError) as exc:
-                result.truncated = True
-                result.problem = f"record at byte {pos} (opcode {opcode:#x}) is corrupt: {exc}"
+                record = next(records)
+                items = _contents(record)
+            except StopIteration:
+                result.complete, result.valid_bytes = True, f.tell()
                 return
+            except _CORRUPT as exc:
+                if result.header is None:
+                    raise McapReadError(f"{path}: not an MCAP file: no valid Header record after the magic "
+                                        f"({_one_line(exc)})") from None
+                result.truncated = True
+                cut = isinstance(exc, EndOfFile)
+                result.problem = ("file ends without a footer" if cut and f.tell() == pos else
+                                  f"record at byte {pos} is cut off" if cut else
+                                  f"record at byte {pos} is corrupt: {_one_line(exc)}")
+                return
+            if result.header is None and not isinstance(record, Header):
+                raise McapReadError(f"{path}: not an MCAP file: its first record is a {type(record).__name__}, "
+                                    "not a Header")
             for rec in items:
                 if isinstance(rec, Schema):
                     result.schemas[rec.id] = rec
@@ -182,14 +196,10 @@ def iter_records(path, result: _Scan) -> Iterator[list]:
                     result.header = rec
                 elif isinstance(rec, Metadata):
                     result.metadata.append(rec)
-            pos += 9 + length
-            result.valid_bytes = pos
+            if isinstance(record, Chunk):
+                result.compressions.add(record.compression or "none")
+            result.valid_bytes = pos = f.tell()
             yield items
-            if opcode == Opcode.FOOTER:
-                result.complete = f.read(len(MAGIC)) == MAGIC
-                if result.complete:
-                    result.valid_bytes = pos + len(MAGIC)
-                return
 
 
 def scan(path) -> tuple[_Scan, dict[int, list[int]]]:
@@ -247,7 +257,7 @@ class McapReader:
             f.seek(0)
             try:
                 summary = SeekingReader(f).get_summary()
-            except (McapError, ValueError, struct.error, EOFError, UnicodeDecodeError):
+            except (*_CORRUPT, EOFError):
                 return None
         if summary is None or summary.statistics is None:
             return None
@@ -350,9 +360,8 @@ class McapReader:
                     for _, _, msg in reader.iter_messages(topics=names, starting_at=lo, ending_before=hi,
                                                           log_time_order=True):
                         yield make(msg)
-                except (McapError, ValueError, struct.error, EOFError, RuntimeError) as exc:
-                    raise McapReadError(f"{self.path}: corrupt data in an indexed chunk: "
-                                        f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+                except (*_CORRUPT, EOFError) as exc:
+                    raise McapReadError(f"{self.path}: corrupt data in an indexed chunk: {_one_line(exc)}") from None
             return
         yield from self._recovered_messages(selected, lo, hi, make)
 
@@ -415,28 +424,23 @@ def to_message(decoded, cls):
     Fields are matched by name, so a recording made with a slightly different definition of the type
     (another ROS distribution) still converts; fields the recording lacks keep their defaults.
     """
-    from rosidl_parser import definition as D
-
-    from .mcap_writer import _fields, _nested_class
-
     msg = cls()
-    for name, t in _fields(cls):
-        if not hasattr(decoded, name):
-            continue
-        setattr(msg, name, _convert(getattr(decoded, name), t, D, _nested_class))
+    for name, t in fields(cls):
+        if hasattr(decoded, name):
+            setattr(msg, name, _convert(getattr(decoded, name), t))
     return msg
 
 
-def _convert(value, t, D, nested):
+def _convert(value, t):
     if isinstance(t, D.NamespacedType):
-        return to_message(value, nested(t))
+        return to_message(value, nested_class(t))
     if isinstance(t, D.AbstractNestedType):
         vt = t.value_type
         if isinstance(vt, D.BasicType) and vt.typename == "octet":
             return [bytes([b]) if isinstance(b, int) else bytes(b) for b in value]
         if isinstance(vt, D.BasicType) and vt.typename in ("uint8", "char") and isinstance(value, (bytes, bytearray)):
             return list(value)
-        return [_convert(v, vt, D, nested) for v in value]
+        return [_convert(v, vt) for v in value]
     if isinstance(t, D.BasicType) and t.typename == "octet" and isinstance(value, int):
         return bytes([value])
     if isinstance(t, D.BasicType) and t.typename in ("float", "double"):
@@ -458,38 +462,3 @@ def offered_qos(info: TopicInfo) -> list[dict]:
     if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
         raise McapReadError(f"{info.topic}: offered_qos_profiles is not a list of profiles")
     return items
-
-
-def qos_profile(entry: dict):
-    """An rclpy QoSProfile from one offered-QoS entry, as ``ros2 bag play`` offers it (keep last >= 10)."""
-    from rclpy.duration import Duration
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
-
-    def policy(enum, key, default):
-        value = entry.get(key, default)
-        try:
-            return enum(value) if isinstance(value, int) else enum[str(value).upper()]
-        except (KeyError, ValueError):
-            return enum[default.upper()]
-
-    def duration(key):
-        d = entry.get(key) or {}
-        sec, nsec = int(d.get("sec", 0)), int(d.get("nsec", 0))
-        if (sec, nsec) in ((9223372036, 854775807), (2147483647, 4294967295), (0x7FFFFFFF, 0x7FFFFFFF)):
-            return Duration()  # infinite, as rmw reports an unset deadline/lifespan/lease: leave unset
-        return Duration(seconds=sec, nanoseconds=nsec)
-
-    reliability = policy(ReliabilityPolicy, "reliability", "reliable")
-    durability = policy(DurabilityPolicy, "durability", "volatile")
-    liveliness = policy(LivelinessPolicy, "liveliness", "automatic")
-    if reliability == ReliabilityPolicy.UNKNOWN:
-        reliability = ReliabilityPolicy.RELIABLE
-    if durability == DurabilityPolicy.UNKNOWN:
-        durability = DurabilityPolicy.VOLATILE
-    if liveliness == LivelinessPolicy.UNKNOWN:
-        liveliness = LivelinessPolicy.AUTOMATIC
-    depth = entry.get("depth", 10)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(10, int(depth) if isinstance(depth, int) else 10),
-                      reliability=reliability, durability=durability, liveliness=liveliness,
-                      deadline=duration("deadline"), lifespan=duration("lifespan"),
-                      liveliness_lease_duration=duration("liveliness_lease_duration"))

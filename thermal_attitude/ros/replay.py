@@ -17,27 +17,43 @@ installed (common_interfaces are).  When the file's ``ros2msg`` text equals
 the installed definition the recorded CDR bytes are published unchanged;
 otherwise each message is decoded with the file's own schema and converted
 field by field.  A truncated recording is recovered and replayed up to its
-last complete chunk.  Errors a user can fix (missing file, not MCAP, bad
+last complete chunk, with a warning; a corrupt chunk in a complete recording
+ends the replay there with an error.  ``FILE`` may be a rosbag2 directory
+holding one .mcap file.  SIGINT or SIGTERM stop the replay (exit status 0).
+Errors a user can fix (missing file, not MCAP, bad
 option) are one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 
-from ..io.mcap_reader import McapReader, McapReadError, TopicInfo, offered_qos, qos_profile, to_message
-from ..io.mcap_writer import message_class, message_definition
+from ..io.mcap_reader import McapReader, McapReadError, TopicInfo, offered_qos, to_message
+from ..io.ros_types import message_class, message_definition
 
 EXIT_BAD_INPUT = 2
 CLOCK_TOPIC = "/clock"
 
 
+EPILOG = """\
+Examples:
+  replay bags/boom_sunrise.mcap --clock            play in real time, with /clock for use_sim_time nodes
+  replay rosbag2_dir/ --rate 10 --topics theta     a rosbag2 directory, ten times faster, one topic
+
+Messages go out on their recorded topics and types, each with the QoS it was recorded with, at
+wall time t0 + (log_time - first log_time) / rate.  ROS arguments follow --ros-args (for example
+--ros-args -r __ns:=/sc1).  Reference: docs/mcap.md.
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Command-line options (ROS arguments after --ros-args are handled by rclpy)."""
-    ap = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
-    ap.add_argument("file", help="the .mcap recording")
+    ap = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0].strip("`").replace("``", ""),
+                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("file", help="the .mcap recording, or a rosbag2 directory holding one")
     ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     ap.add_argument("--loop", action="store_true", help="start again at the end")
     ap.add_argument("--start", type=float, default=0.0, metavar="S", help="skip the first S seconds of the recording")
@@ -93,6 +109,41 @@ class Track:
         if self.raw:
             return data
         return to_message(self._decode(data), self.cls)
+
+
+def qos_profile(entry: dict):
+    """An rclpy QoSProfile from one offered-QoS entry, as ``ros2 bag play`` offers it (keep last >= 10)."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+
+    def policy(enum, key, default):
+        value = entry.get(key, default)
+        try:
+            return enum(value) if isinstance(value, int) else enum[str(value).upper()]
+        except (KeyError, ValueError):
+            return enum[default.upper()]
+
+    def duration(key):
+        d = entry.get(key) or {}
+        sec, nsec = int(d.get("sec", 0)), int(d.get("nsec", 0))
+        if (sec, nsec) in ((9223372036, 854775807), (2147483647, 4294967295), (0x7FFFFFFF, 0x7FFFFFFF)):
+            return Duration()  # infinite, as rmw reports an unset deadline/lifespan/lease: leave unset
+        return Duration(seconds=sec, nanoseconds=nsec)
+
+    reliability = policy(ReliabilityPolicy, "reliability", "reliable")
+    durability = policy(DurabilityPolicy, "durability", "volatile")
+    liveliness = policy(LivelinessPolicy, "liveliness", "automatic")
+    if reliability == ReliabilityPolicy.UNKNOWN:
+        reliability = ReliabilityPolicy.RELIABLE
+    if durability == DurabilityPolicy.UNKNOWN:
+        durability = DurabilityPolicy.VOLATILE
+    if liveliness == LivelinessPolicy.UNKNOWN:
+        liveliness = LivelinessPolicy.AUTOMATIC
+    depth = entry.get("depth", 10)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(10, int(depth) if isinstance(depth, int) else 10),
+                      reliability=reliability, durability=durability, liveliness=liveliness,
+                      deadline=duration("deadline"), lifespan=duration("lifespan"),
+                      liveliness_lease_duration=duration("liveliness_lease_duration"))
 
 
 def _local_definition(type_name: str) -> str | None:
@@ -223,6 +274,7 @@ class Player:
 def main(argv=None) -> int:
     """Console script ``replay``; returns the exit status."""
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv if argv is None else [sys.argv[0], *argv]
@@ -236,15 +288,21 @@ def main(argv=None) -> int:
     if reader.truncated:
         print(f"replay: warning: {args.file} is truncated ({reader.problem}); replaying the "
               f"{reader.message_count} messages before the cut", file=sys.stderr)
-    rclpy.init(args=argv)
+    # SIGINT and SIGTERM interrupt the main thread (KeyboardInterrupt) while the ROS context stays valid,
+    # so the last log lines still reach /rosout and nothing is published into a shut-down context.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("replay")
+    player = None
     try:
         player = Player(node, reader, args)
         return player.run()
-    except ValueError as exc:
+    except (ValueError, McapReadError) as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
+        n = 0 if player is None else sum(tr.count for tr in player.tracks.values())
+        node.get_logger().info(f"interrupted after {n} messages")
         return 0
     finally:
         node.destroy_node()
