@@ -395,7 +395,7 @@ def test_simulate_cli_records_the_selected_topics(tmp_path):
     cmd = base + ["--topics", "theta", "tip_deflection"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=procs.ros_env())
     assert done.returncode == 0, done.stderr
-    assert "wrote 202 messages" in done.stdout
+    assert "wrote 102 messages" in done.stdout  # 1 s at node.publish_rate = 50 Hz: 51 samples per topic
     with open(path, "rb") as f:
         reader = make_reader(f)
         s = reader.get_summary()
@@ -420,3 +420,48 @@ def test_vectorized_rows_equal_to_messages_on_every_sample():
             assert payloads[k].tobytes() == serialize(expected[topic]), (topic, k)
     assert encoder(QuaternionStamped) is encoder(QuaternionStamped)  # compiled once per type
     assert WrenchStamped in {r[1] for r in rows}
+
+
+def test_simulate_cli_records_at_the_nodes_publish_rate(tmp_path):
+    """boom.yaml steps at 100 Hz and the node publishes every 2nd step (50 Hz): so does the recording,
+    with the flux's t_S taken at step resolution, as the node tracks it (the sunrise at step 33 is
+    reported at the 0.34 s sample as 0.33 s)."""
+    path = tmp_path / "rate.mcap"
+    cmd = [procs.PYTHON, "-m", "thermal_attitude.cli", "simulate", str(procs.REPO_ROOT / "config" / "boom.yaml"),
+           "--duration", "1", "--mcap", str(path), "--set", "sun.sunrise_time=0.33"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=procs.ros_env())
+    assert done.returncode == 0, done.stderr
+    p = P.validate(dict(BOOM, **{"sun.sunrise_time": 0.33}))
+    full = simulate(p, duration=1.0)  # 101 physics steps at dt = 0.01 s
+    from mcap_ros2.decoder import DecoderFactory
+
+    got: dict[str, list] = {}
+    with open(path, "rb") as f:
+        for _, ch, m, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            got.setdefault(ch.topic, []).append((m.log_time, d))
+    assert {len(v) for v in got.values()} == {51}
+    assert [t for t, _ in got["/theta"]] == [round(k * 0.02 * 1e9) for k in range(51)]
+    assert [d.data for _, d in got["/theta"]] == full["theta"][::2].tolist()
+    since = {round(t * 1e-9, 9): d.vector.y for t, d in got["/sun_flux_applied"]}
+    assert since[0.32] == 0.0 and since[0.34] == full["t"][33] == 0.33
+    bad = subprocess.run(cmd[:-1] + ["node.publish_rate=30"], capture_output=True, text=True, timeout=60,
+                         env=procs.ros_env())
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "whole number" in bad.stderr
+
+
+def test_default_qos_metadata_is_the_nodes_qos_without_rclpy():
+    from rclpy.qos import QoSProfile
+
+    from thermal_attitude.io.rosbag2 import default_qos, qos_dict
+    from thermal_attitude.ros.qos import qos
+
+    for name, (_, kind) in M.TOPICS.items():
+        assert default_qos(name) == default_qos("/" + name) == qos_dict(qos(kind)), name
+    assert default_qos(M.CLOCK_TOPIC) == qos_dict(qos(M.TELEMETRY, "reliable", 10))
+    assert default_qos(M.DIAGNOSTICS_TOPIC) == qos_dict(qos(M.COMMAND))
+    assert default_qos("/elsewhere") == qos_dict(QoSProfile(depth=10))
+    probe = ("import sys, thermal_attitude.io.mcap_writer, thermal_attitude.io.mcap_reader, thermal_attitude.io.info; "
+             "print(sorted(m for m in sys.modules if m == 'rclpy' or m.startswith(('rclpy.', 'thermal_attitude.ros'))))")
+    done = subprocess.run([procs.PYTHON, "-c", probe], capture_output=True, text=True, timeout=60, env=procs.ros_env())
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "['thermal_attitude.ros', 'thermal_attitude.ros.messages']"  # no rclpy, no node

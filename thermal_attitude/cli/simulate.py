@@ -19,8 +19,8 @@ def register(sub) -> None:
     ap.add_argument("--dt", type=float, help="physics and output step, s (default: sim.dt)")
     ap.add_argument("--method", choices=("exact", "central_difference"), default="exact")
     ap.add_argument("--out", help="output .csv or .parquet")
-    ap.add_argument("--mcap", metavar="PATH", help="also record the plant's telemetry topics to this .mcap file "
-                    "(compression: log.compression)")
+    ap.add_argument("--mcap", metavar="PATH", help="also record the plant's telemetry topics to this .mcap file, "
+                    "at node.publish_rate like the plant (compression: log.compression)")
     ap.add_argument("--topics", nargs="+", metavar="TOPIC", help="with --mcap: record only these topics")
     ap.set_defaults(func=run)
 
@@ -54,13 +54,20 @@ def run(args) -> int:
     if args.topics and not args.mcap:
         raise ValueError("--topics needs --mcap")
     p = load_config(args.config, args.set)
+    if args.mcap:
+        from ..ros.plant_node import publish_every
+
+        n_pub = publish_every(p | {"sim.dt": p["sim.dt"] if args.dt is None else args.dt})  # before the run
     out = simulate(p, duration=args.duration, dt=args.dt, method=args.method)
     if args.out:
         write_table(out, args.out)
         print(f"wrote {len(out['t'])} rows x {len(out)} columns to {args.out}")
     if args.mcap:
         from ..io.mcap_writer import log_simulation
+        from ..io.telemetry import flux_since
 
-        rec = log_simulation(out, args.mcap, p, topics=args.topics, compression=p["log.compression"])
+        out["t_S"] = flux_since(out["t"], out["S"])  # at every step, as the node tracks it
+        samples = {k: v[::n_pub] for k, v in out.items()}  # the node publishes every n_pub-th step
+        rec = log_simulation(samples, args.mcap, p, topics=args.topics, compression=p["log.compression"])
         print(f"wrote {rec['messages']} messages ({rec['bytes']} bytes) to {args.mcap}")
     return 0
