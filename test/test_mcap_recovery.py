@@ -259,3 +259,96 @@ def test_corrupt_chunk_in_a_complete_file_is_a_clear_error(complete, tmp_path):
     done = run(REPLAY + [str(bad), "--rate", "1000"])
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "replay: error: " in done.stderr and "corrupt data" in done.stderr
+
+
+def flipped_bag(tmp_path) -> tuple:
+    """The issue's repro: 16 bytes flipped at offset 1 000 000 of the shipped boom bag (inside a zstd chunk)."""
+    shipped = procs.REPO_ROOT / "bags" / "boom_sunrise.mcap"
+    data = bytearray(shipped.read_bytes())
+    for i in range(1_000_000, 1_000_016):
+        data[i] ^= 0xFF
+    with open(shipped, "rb") as f:
+        reader = make_reader(f)
+        chunks = reader.get_summary().chunk_indexes
+        messages = [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+    (bad,) = [c for c in chunks if c.chunk_start_offset <= 1_000_000 < c.chunk_start_offset + c.chunk_length]
+    assert bad.compression == "zstd"
+    before = sum(chunk_messages(c, messages) for c in chunks if c.chunk_start_offset < bad.chunk_start_offset)
+    complete = tmp_path / "flipped.mcap"
+    complete.write_bytes(bytes(data))
+    cut = tmp_path / "flipped_cut.mcap"
+    cut.write_bytes(bytes(data[:bad.chunk_start_offset + bad.chunk_length + 50_000]))
+    return complete, cut, messages[:before], bad
+
+
+def test_corrupt_zstd_chunk_in_a_cut_file_is_recovered_up_to_it_with_a_warning(tmp_path):
+    _, cut, before, bad = flipped_bag(tmp_path)
+    reader = McapReader(cut)
+    assert reader.truncated and f"record at byte {bad.chunk_start_offset} is corrupt" in reader.problem
+    assert recovered(cut) == before and len(before) > 20_000
+    done = run(CLI + ["info", "--json", str(cut)])
+    assert done.returncode == 0 and "Traceback" not in done.stderr
+    assert done.stderr.count("\n") == 1 and done.stderr.startswith("thermal-attitude info: warning:")
+    assert "corrupt" in done.stderr and json.loads(done.stdout)["messages"] == len(before)
+
+
+@pytest.mark.ros
+def test_corrupt_zstd_chunk_in_a_complete_file_is_one_line_and_exit_2(tmp_path):
+    complete, _, before, _ = flipped_bag(tmp_path)
+    reader = McapReader(complete)
+    got = []
+    with pytest.raises(McapReadError, match="corrupt data in an indexed chunk"):
+        got.extend((m.topic, m.log_time, m.sequence, m.data) for m in reader.messages())
+    assert sorted(got, key=lambda m: m[1]) == sorted(before, key=lambda m: m[1])  # read up to the corrupt chunk
+    done = run(REPLAY + [str(complete), "--rate", "1000"])
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    (line,) = [x for x in done.stderr.splitlines() if "error" in x]
+    assert line.startswith("replay: error: ") and "corrupt data" in line
+
+
+@pytest.mark.parametrize("tail", [b"", b"\x00" * 7, bytes(range(256)) * 10, b"\x01" + b"\xff" * 40])
+def test_mcap_magic_followed_by_garbage_is_an_error(tmp_path, tail):
+    path = tmp_path / "garbage.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + tail)
+    with pytest.raises(McapReadError, match="not an MCAP file: no valid Header record after the magic"):
+        McapReader(path)
+    for cmd, prog in ((CLI + ["info"], "thermal-attitude info"), (REPLAY, "replay")):
+        done = run(cmd + [str(path)])
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"{prog}: error: ")
+
+
+def rosbag2_directory(path):
+    """A rosbag2 directory (metadata.yaml + one .mcap) written by rosbags, the independent writer."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    F64 = ts.types["std_msgs/msg/Float64"]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/theta", F64.__msgtype__, typestore=ts)
+        for k in range(30):
+            w.write(conn, k * 100_000_000, ts.serialize_cdr(F64(data=0.5 * k), F64.__msgtype__))
+    return path
+
+
+def test_info_reads_a_rosbag2_directory_with_one_mcap(tmp_path):
+    bag = rosbag2_directory(tmp_path / "bag")
+    assert sorted(p.name for p in bag.iterdir()) == ["bag.mcap", "metadata.yaml"]
+    reader = McapReader(bag)
+    assert reader.path == bag / "bag.mcap" and reader.topics["/theta"].count == 30
+    done = run(CLI + ["info", str(bag)])
+    assert done.returncode == 0, done.stderr
+    assert "Topic: /theta" in done.stdout and "Count: 30" in done.stdout and "10 Hz" in done.stdout
+    (bag / "second.mcap").write_bytes((bag / "bag.mcap").read_bytes())
+    done = run(CLI + ["info", str(bag)])
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "2 .mcap files" in done.stderr
+
+
+def test_replay_help_prints_usage_and_starts_no_node(tmp_path):
+    env = dict(procs.ros_env(), ROS_LOG_DIR=str(tmp_path / "roslog"))
+    done = subprocess.run(REPLAY + ["--help"], capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0 and done.stderr == ""
+    assert done.stdout.startswith("usage: replay ") and "--clock" in done.stdout and "--rate" in done.stdout
+    assert "rosbag2 directory" in done.stdout and "Reference: docs/mcap.md" in done.stdout
+    assert not (tmp_path / "roslog").exists()  # rclpy.init was never called: no node, no log file
