@@ -167,11 +167,11 @@ def test_replay_decodes_a_foreign_recording_with_its_own_schema(probe, tmp_path)
                    effort=np.array([2.5 * k]))
             w.write(conn, 1_000_000_000 + k * 50_000_000, ts.serialize_cdr(m, JS.__msgtype__))
             sent.append(m)
-    path = tmp_path / "bag" / "bag.mcap"
-    reader = McapReader(path)
+    reader = McapReader(tmp_path / "bag" / "bag.mcap")
     assert reader.topics["/joints"].schema_text.startswith("std_msgs/Header header")  # rosbags' own text
     joints = record_timed(probe, "/joints", JointState, RELIABLE_ALL)
-    proc = start_replay(path, "--wait-for-subscribers", "1", "--delay", "2", boxes=[joints])
+    # the rosbag2 directory itself, as `ros2 bag play` takes it
+    proc = start_replay(tmp_path / "bag", "--wait-for-subscribers", "1", "--delay", "2", boxes=[joints])
     wait_until(lambda: len(joints) >= 40, TIMEOUT, "the replayed joint states", proc)
     wait_until(lambda: proc.poll() is not None, TIMEOUT, "replay to finish")
     assert proc.returncode == 0, procs.output(proc)
@@ -200,6 +200,7 @@ def test_live_plant_recording_round_trips_through_replay(probe, tmp_path):
     assert set(reader.topics) >= {"/" + t for t in M.OUTPUT_TOPICS}
     file_msgs = {t: recorded(path, "/" + t) for t in M.OUTPUT_TOPICS}
     by_stamp = {m.log_time: m.data for m in file_msgs["attitude"]}
+    assert all(m.publish_time == m.log_time for m in file_msgs["attitude"])  # publish_time is the sim-time stamp
     # what went over DDS live is what was recorded (best effort: every received sample is in the file)
     assert len(live) > 0.8 * len(file_msgs["attitude"])
     for msg in live:
@@ -220,3 +221,17 @@ def test_live_plant_recording_round_trips_through_replay(probe, tmp_path):
         assert_on_schedule([a for a, _ in boxes["imu"]], stamps, rate=1.0)
     finally:
         fresh.close()
+
+
+@pytest.mark.parametrize("while_", ["playing", "waiting"])
+def test_sigint_stops_replay_without_a_stray_rosout_line(probe, panel_recording, while_):
+    theta = record_timed(probe, "/theta", Float64, RELIABLE_ALL)
+    options = ("--rate", "0.5") if while_ == "playing" else ("--delay", "600")
+    proc = start_replay(panel_recording, "--topics", "theta", "--reliable", "--wait-for-subscribers", "1", *options,
+                        boxes=[theta])
+    if while_ == "playing":
+        wait_until(lambda: len(theta) >= 3, TIMEOUT, "replayed samples", proc)
+    assert procs.stop(proc) == 0, procs.output(proc)  # SIGINT
+    out = procs.output(proc)
+    assert "interrupted after" in out and "replayed" not in out
+    assert "Failed to publish log message to rosout" not in out and "Traceback" not in out, out
