@@ -1,4 +1,8 @@
-"""The shipped sample recordings are what their README command regenerates."""
+"""The shipped sample recordings are what their README command regenerates, byte for byte.
+
+The message payloads depend only on the model and the CDR encoder; the container bytes also on the
+pinned mcap and zstandard versions.
+"""
 
 from __future__ import annotations
 
@@ -39,4 +43,5 @@ def test_regenerated_bag_matches_the_shipped_one(tmp_path):
     assert done.returncode == 0, done.stderr
     shipped, fresh = messages(BAGS / "solar_panel_sunrise.mcap"), messages(out)
     assert len(shipped) == 30010
-    assert fresh == shipped
+    assert fresh == shipped  # same channels, schemas, QoS metadata, times, sequence numbers and payloads
+    assert out.read_bytes() == (BAGS / "solar_panel_sunrise.mcap").read_bytes()
