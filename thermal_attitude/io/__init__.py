@@ -1,6 +1,16 @@
-"""Recording I/O: rosbag2-compatible MCAP writer, recovering reader and the ``info`` command.
+"""Recording I/O: rosbag2-compatible MCAP files, written and read back.
 
 Owns: the MCAP files the plant and batch runs write, and reading them back.
-May import: ``thermal_attitude.model`` and ROS message classes (for CDR and schemas); never the nodes
-(``thermal_attitude.ros`` node modules), Rerun or the CLI.
+
+* ``mcap_writer``: :class:`~thermal_attitude.io.mcap_writer.McapLogger` on ``mcap.writer.Writer``, bounded
+  chunks, signal close, ``log_simulation`` for batch runs;
+* ``cdr``: the CDR encoder (zeroed padding, deterministic payloads) and vectorized rows;
+* ``ros_types``: type names, ``ros2msg`` definitions, type hashes, message fields;
+* ``rosbag2``: offered-QoS and BagMetadata YAML;
+* ``telemetry``: the plant's telemetry messages for whole simulation runs;
+* ``mcap_reader``: the recovering reader (mcap's SeekingReader and StreamReader);
+* ``info``: the ``info`` subcommand.
+
+May import: ``thermal_attitude.model``, ``thermal_attitude.ros.messages`` (the topic table; message classes
+only) and ROS message packages; never rclpy, the nodes, Rerun or the CLI.
 """
