@@ -1,8 +1,10 @@
 """``thermal-attitude info FILE.mcap``: what a recording holds, like ``ros2 bag info``.
 
 Topics with type, message count, rate and serialization format; duration,
-start and end; compression.  A truncated recording (a killed recorder) is
-recovered and described, with a warning saying where it was cut off.
+start and end; compression.  ``FILE`` may be a rosbag2 directory holding one
+.mcap file.  A truncated recording (a killed recorder), or one with a corrupt
+chunk, is recovered up to the damage and described, with a warning saying
+where it ends.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from .mcap_reader import McapReader
 def register(sub) -> None:
     """Add the ``info`` subcommand."""
     ap = sub.add_parser("info", help="summarise an MCAP recording (topics, types, counts, rates)")
-    ap.add_argument("file", help="an .mcap file")
+    ap.add_argument("file", help="an .mcap file, or a rosbag2 directory holding one")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.set_defaults(func=run)
 

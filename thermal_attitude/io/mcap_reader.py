@@ -399,7 +399,11 @@ class McapReader:
 
 
 def _channel_time_ranges(f, chunk_indexes) -> dict[int, tuple[int, int]]:
-    """Per channel (first, last) log time from the chunks' MessageIndex records."""
+    """Per channel (first, last) log time from the chunks' MessageIndex records.
+
+    The entries are read with numpy: mcap's ``MessageIndex.read`` builds a tuple per entry, 3.5x slower
+    on the shipped boom bag, which would make ``info`` of an hour-long recording take seconds.
+    """
     ranges: dict[int, tuple[int, int]] = {}
     for ci in chunk_indexes:
         for cid, offset in ci.message_index_offsets.items():
