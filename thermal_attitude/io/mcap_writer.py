@@ -109,7 +109,6 @@ class McapLogger:
         self._span: tuple[int, int] | None = None  # log-time range of the open chunk; None while it is empty
         self._opened = 0.0  # monotonic time of the open chunk's first message
         self._times: tuple[int, int] | None = None  # log-time range of the file
-        self.message_count = 0
         self.closed = False
         self.path = Path(path)
         self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
@@ -155,6 +154,11 @@ class McapLogger:
         self._chunk_written_by_writer()
         return ch
 
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return sum(ch.count for ch in self._channels.values())
+
     def wants(self, topic: str) -> bool:
         """True if ``topic`` is recorded (no topic filter, or it is in the filter)."""
         return self.topics is None or normalize_topic(topic) in self.topics
@@ -173,7 +177,11 @@ class McapLogger:
         self._written, self._span = self._stream.tell(), None
 
     def _before(self, log_time: int) -> None:
-        """A chunk spans less than ``chunk_span`` of log time: finish it before a message that would widen it."""
+        """Called with the log time of every message to come (once per row of equal times): widen the
+        file's time range, and finish the open chunk before a message that would make it span
+        ``chunk_span`` of log time."""
+        t = self._times
+        self._times = (log_time, log_time) if t is None else (min(t[0], log_time), max(t[1], log_time))
         span = self._span
         if span is not None and max(log_time, span[1]) - min(log_time, span[0]) >= self.chunk_span_ns:
             self._finish_chunk()
@@ -182,15 +190,13 @@ class McapLogger:
         self._writer.add_message(ch.cid, log_time, data, publish_time, ch.sequence)
         ch.sequence = (ch.sequence + 1) & 0xFFFFFFFF
         ch.count += 1
-        self.message_count += 1
-        t = self._times
-        self._times = (log_time, log_time) if t is None else (min(t[0], log_time), max(t[1], log_time))
-        if self._chunk_written_by_writer():
+        if self._stream.tell() != self._written:  # the Writer finished the chunk by its size bound
+            self._chunk_written_by_writer()
             return
         span = self._span
         if span is None:
             self._span, self._opened = (log_time, log_time), time.monotonic()
-        else:
+        elif not span[0] <= log_time <= span[1]:
             self._span = (min(span[0], log_time), max(span[1], log_time))
         if self.flush_interval is not None and time.monotonic() - self._opened >= self.flush_interval:
             self._finish_chunk()
@@ -262,11 +268,12 @@ class McapLogger:
             for (topic, cls, _), data in zip(selected, payloads, strict=True):  # row 0 registers new channels
                 chans.append(self.channel(topic, cls))  # just before their first message, as write() does
                 self._add(chans[-1], *times[0], data[0])
+            before, add = self._before, self._add
             for k in range(1, n):
                 t, tp = times[k]
-                self._before(t)  # all messages of a row share its log time: one span check per row
+                before(t)  # all messages of a row share its log time
                 for ch, data in zip(chans, payloads, strict=True):
-                    self._add(ch, t, tp, data[k])
+                    add(ch, t, tp, data[k])
         self._deliver_pending_signal()
         return n * len(selected)
 
