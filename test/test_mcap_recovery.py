@@ -261,24 +261,49 @@ def test_corrupt_chunk_in_a_complete_file_is_a_clear_error(complete, tmp_path):
     assert "replay: error: " in done.stderr and "corrupt data" in done.stderr
 
 
-def flipped_bag(tmp_path) -> tuple:
-    """The issue's repro: 16 bytes flipped at offset 1 000 000 of the shipped boom bag (inside a zstd chunk)."""
+def shipped_boom():
+    """The shipped boom bag's bytes, chunk indexes and messages (as the mcap library reads them)."""
     shipped = procs.REPO_ROOT / "bags" / "boom_sunrise.mcap"
-    data = bytearray(shipped.read_bytes())
-    for i in range(1_000_000, 1_000_016):
-        data[i] ^= 0xFF
     with open(shipped, "rb") as f:
         reader = make_reader(f)
         chunks = reader.get_summary().chunk_indexes
         messages = [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
-    (bad,) = [c for c in chunks if c.chunk_start_offset <= 1_000_000 < c.chunk_start_offset + c.chunk_length]
+    return bytearray(shipped.read_bytes()), chunks, messages
+
+
+def flip16(data: bytearray, offset: int) -> bytes:
+    for i in range(offset, offset + 16):
+        data[i] ^= 0xFF
+    return bytes(data)
+
+
+def flipped_bag(tmp_path) -> tuple:
+    """16 bytes flipped inside the zstd data of the first chunk after offset 1 000 000 of the shipped boom bag."""
+    data, chunks, messages = shipped_boom()
+    bad = next(c for c in chunks if c.chunk_start_offset >= 1_000_000)
     assert bad.compression == "zstd"
+    flip16(data, bad.chunk_start_offset + bad.chunk_length // 2)
     before = sum(chunk_messages(c, messages) for c in chunks if c.chunk_start_offset < bad.chunk_start_offset)
     complete = tmp_path / "flipped.mcap"
     complete.write_bytes(bytes(data))
     cut = tmp_path / "flipped_cut.mcap"
     cut.write_bytes(bytes(data[:bad.chunk_start_offset + bad.chunk_length + 50_000]))
     return complete, cut, messages[:before], bad
+
+
+def test_sixteen_bytes_flipped_at_one_million_read_cleanly(tmp_path):
+    """The reported repro; in the shipped boom bag offset 1 000 000 is inside a chunk's message indexes,
+    which the messages do not need: every message reads back, and ``info`` still gives 50 Hz per topic."""
+    data, chunks, messages = shipped_boom()
+    index = next(c for c in chunks if c.chunk_start_offset + c.chunk_length <= 1_000_000 <
+                 c.chunk_start_offset + c.chunk_length + c.message_index_length)
+    path = tmp_path / "flipped.mcap"
+    path.write_bytes(flip16(data, 1_000_000))
+    assert index.compression == "zstd"
+    assert sorted(recovered(path)) == sorted(messages)
+    done = run(CLI + ["info", "--json", str(path)])
+    assert done.returncode == 0 and done.stderr == ""
+    assert {round(t["rate_hz"], 9) for t in json.loads(done.stdout)["topics"]} == {50.0}
 
 
 def test_corrupt_zstd_chunk_in_a_cut_file_is_recovered_up_to_it_with_a_warning(tmp_path):

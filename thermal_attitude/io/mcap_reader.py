@@ -414,8 +414,12 @@ def _channel_time_ranges(f, chunk_indexes) -> dict[int, tuple[int, int]]:
             opcode, _, _, nbytes = struct.unpack("<BQHI", head)
             if opcode != Opcode.MESSAGE_INDEX or nbytes == 0:
                 continue
-            entries = np.frombuffer(f.read(nbytes), dtype="<u8").reshape(-1, 2)
-            lo, hi = int(entries[:, 0].min()), int(entries[:, 0].max())
+            raw = f.read(nbytes)
+            times = np.frombuffer(raw[:len(raw) // 16 * 16], dtype="<u8").reshape(-1, 2)[:, 0]
+            times = times[(times >= ci.message_start_time) & (times <= ci.message_end_time)]  # damaged entries out
+            if not len(times):
+                continue
+            lo, hi = int(times.min()), int(times.max())
             if cid in ranges:
                 lo, hi = min(lo, ranges[cid][0]), max(hi, ranges[cid][1])
             ranges[cid] = (lo, hi)
