@@ -460,8 +460,9 @@ def test_default_qos_metadata_is_the_nodes_qos_without_rclpy():
     assert default_qos(M.CLOCK_TOPIC) == qos_dict(qos(M.TELEMETRY, "reliable", 10))
     assert default_qos(M.DIAGNOSTICS_TOPIC) == qos_dict(qos(M.COMMAND))
     assert default_qos("/elsewhere") == qos_dict(QoSProfile(depth=10))
-    probe = ("import sys, thermal_attitude.io.mcap_writer, thermal_attitude.io.mcap_reader, thermal_attitude.io.info; "
-             "print(sorted(m for m in sys.modules if m == 'rclpy' or m.startswith(('rclpy.', 'thermal_attitude.ros'))))")
+    probe = ("import sys, thermal_attitude.io.mcap_writer, thermal_attitude.io.mcap_reader, thermal_attitude.io.info\n"
+             "loaded = [m for m in sys.modules if m == 'rclpy' or m.startswith(('rclpy.', 'thermal_attitude.ros'))]\n"
+             "print(sorted(loaded))")
     done = subprocess.run([procs.PYTHON, "-c", probe], capture_output=True, text=True, timeout=60, env=procs.ros_env())
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "['thermal_attitude.ros', 'thermal_attitude.ros.messages']"  # no rclpy, no node
