@@ -37,7 +37,8 @@ from timing import row  # noqa: E402
 from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.plant import Plant  # noqa: E402
 from thermal_attitude.model.presets import BOOM  # noqa: E402
-from thermal_attitude.viz import rerun_view as rv  # noqa: E402
+from thermal_attitude.viz import drawing as D  # noqa: E402
+from thermal_attitude.viz import mirror as mir  # noqa: E402
 
 CONFIG = HERE.parent / "config" / "boom.yaml"
 GOAL = ">= 0.9 (<= 10 % slowdown at 100 Hz output)"
@@ -145,7 +146,7 @@ def _loop(plant: Plant, n: int, mirror=None, sampler=None, x=None) -> float:
 def loop_times(cfg: dict, tmp: Path) -> dict[str, list[float]]:
     """Seconds of the in-process loop, without and with a save-mode mirror, alternately."""
     p = P.validate(dict(BOOM))
-    x = np.linspace(0.0, p["appendage.L"], rv.SHAPE_POINTS)
+    x = np.linspace(0.0, p["appendage.L"], D.SHAPE_POINTS)
     times = {"off": [], "on": []}
     for r in range(cfg["loop_rounds"]):
         plant = Plant(p)
@@ -153,9 +154,9 @@ def loop_times(cfg: dict, tmp: Path) -> dict[str, list[float]]:
         times["off"].append(_loop(plant, cfg["steps"]))
         plant = Plant(p)
         plant.set_flux(p["thermal.S0"])
-        mirror = rv.RerunMirror("save", path=tmp / f"loop{r}.rrd", model=plant.model)
+        mirror = mir.RerunMirror("save", path=tmp / f"loop{r}.rrd", model=plant.model)
         mirror.wait_ready()
-        times["on"].append(_loop(plant, cfg["steps"], mirror, rv.ShapeSampler(plant.model, x), x))
+        times["on"].append(_loop(plant, cfg["steps"], mirror, D.ShapeSampler(plant.model, x), x))
         mirror.close()
     return times
 
@@ -165,14 +166,14 @@ def per_sample_costs(n: int, tmp: Path) -> dict[str, float]:
     p = P.validate(dict(BOOM))
     plant = Plant(p)
     plant.set_flux(p["thermal.S0"])
-    x = np.linspace(0.0, p["appendage.L"], rv.SHAPE_POINTS)
-    sampler = rv.ShapeSampler(plant.model, x)
+    x = np.linspace(0.0, p["appendage.L"], D.SHAPE_POINTS)
+    sampler = D.ShapeSampler(plant.model, x)
     t0 = time.thread_time()
     for _ in range(n):
         plant.step()
         out = plant.outputs()
     step = (time.thread_time() - t0) / n
-    mirror = rv.RerunMirror("save", path=tmp / "cost.rrd", model=plant.model, flush_period=1e6)
+    mirror = mir.RerunMirror("save", path=tmp / "cost.rrd", model=plant.model, flush_period=1e6)
     mirror.wait_ready()
     t0 = time.thread_time()
     for k in range(n):

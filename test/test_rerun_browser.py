@@ -26,7 +26,8 @@ import procs
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM, coupled_model
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.viz import rerun_view as rv
+from thermal_attitude.viz import blueprint as B
+from thermal_attitude.viz import view as V
 
 ARTIFACT = procs.REPO_ROOT / "test-artifacts" / "rerun_web.png"
 WINDOW = (1600, 900)
@@ -104,9 +105,9 @@ def _regions(png: bytes) -> dict[str, int]:
     h, w = img.shape[:2]
     body = slice(int(0.05 * h), int(0.90 * h))
     left, right = img[body, : int(0.38 * w)], img[body, int(0.42 * w):]
-    theta = next(s.color for s in rv.SERIES if s.key == "theta")
-    return {"appendage_left": int(_near(left, rv.APPENDAGE_COLOR).sum()),
-            "appendage_right": int(_near(right, rv.APPENDAGE_COLOR).sum()),
+    theta = next(s.color for s in B.SERIES if s.key == "theta")
+    return {"appendage_left": int(_near(left, B.APPENDAGE_COLOR).sum()),
+            "appendage_right": int(_near(right, B.APPENDAGE_COLOR).sum()),
             "theta_left": int(_near(left, theta).sum()), "theta_right": int(_near(right, theta).sum())}
 
 
@@ -119,7 +120,7 @@ def _rendered(counts: dict[str, int]) -> bool:
 def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path):
     exe = _chromium()
     p = P.validate(dict(BOOM, **{"sun.mode": "eclipses", "sun.events": [0.0, 60.0, 90.0], "sun.ramp": 2.0}))
-    mirror = rv.log_simulation(simulate(p, duration=120.0), coupled_model(p), mode="serve", grpc_port=0, web_port=0)
+    mirror = V.log_simulation(simulate(p, duration=120.0), coupled_model(p), mode="serve", grpc_port=0, web_port=0)
     devtools = None
     try:
         assert mirror.wait_ready(60), mirror.error

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import math
 import urllib.request
+import warnings
 
 import numpy as np
 import psutil
 import pytest
+from rerun.chunk import RrdReader
 from ros_util import CONFIG, params, start_node, wait_until
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
@@ -27,7 +29,10 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
-from thermal_attitude.viz import rerun_view as rv
+from thermal_attitude.viz import drawing as D
+from thermal_attitude.viz import mirror as mir
+from thermal_attitude.viz import record as R
+from thermal_attitude.viz import servers
 
 pytestmark = pytest.mark.ros
 
@@ -44,8 +49,8 @@ def _listening(pid: int, port: int) -> set[str]:
 
 def _save_from(url: str, path) -> object:
     """A second process that saves everything the gRPC server at ``url`` holds (its own server on loopback)."""
-    port = rv.free_port("127.0.0.1")
-    return procs.spawn([rv.rerun_executable(), "--save", path, "--bind", "127.0.0.1", "--port", port, url],
+    port = servers.free_port("127.0.0.1")
+    return procs.spawn([servers.rerun_executable(), "--save", path, "--bind", "127.0.0.1", "--port", port, url],
                        procs.ros_env())
 
 
@@ -54,16 +59,19 @@ def _saved(path, entity: str, n: int):
     if not path.exists():
         return None
     try:
-        t_ns, values = rv.read_series(path, entity)
+        t_ns, values = R.read_series(path, entity)
     except Exception:  # noqa: BLE001 - the file is still being written
         return None
     return (t_ns, values) if t_ns.size >= n else None
 
 
-def test_serve_binds_loopback_by_default():
-    mirror = rv.RerunMirror("serve", grpc_port=0, web_port=0)
+def test_serve_binds_loopback_by_default(capsys):
+    mirror = mir.RerunMirror("serve", grpc_port=0, web_port=0)
     try:
         assert mirror.wait_ready(60), mirror.error
+        grpc = f"rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{mirror.grpc_port}%2Fproxy"
+        printed = f"Rerun web viewer: http://127.0.0.1:{mirror.web_port}/?url={grpc}"
+        assert printed in capsys.readouterr().out.splitlines()
         assert mirror.bind == "127.0.0.1"
         assert _listening(psutil.Process().pid, mirror.grpc_port) == {"127.0.0.1"}
         assert _listening(mirror.viewer_process.pid, mirror.web_port) == {"127.0.0.1"}
@@ -77,8 +85,43 @@ def test_serve_binds_loopback_by_default():
 
 
 @pytest.mark.slow
+def test_late_joiner_gets_a_bounded_backlog_and_the_static_styles(tmp_path):
+    """The server keeps at most SERVER_MEMORY_LIMIT of history: a viewer joining after 1500 s at 50 Hz
+    receives the newest part up to the last sample (the oldest is dropped) and the static styles."""
+    mirror = mir.RerunMirror("serve", grpc_port=0, web_port=0)
+    try:
+        assert mirror.wait_ready(60), mirror.error
+        x = np.linspace(0.0, 1.0, D.SHAPE_POINTS)
+        t = np.arange(1, 75_001) * 0.02
+        for tk in t:
+            v = 1e-3 * math.sin(tk) * x**2 if mirror.wants_shape(tk) else None
+            assert mirror.log(tk, {"theta": 1e-3 * math.sin(tk), "T_TID": math.cos(tk), "S": 1367.0}, x, v)
+        wait_until(lambda: mirror.sent_rows == t.size, 120, "the mirror to send every sample")
+        out = tmp_path / "late.rrd"
+        saver = _save_from(mirror.url, out)
+        got = wait_until(lambda: (lambda s: s if s and s[0][-1] == R.to_ns(t[-1]) else None)(
+            _saved(out, "torque/T_TID", 1)), 120, "the late joiner to reach the newest sample", saver)
+        procs.stop(saver)
+    finally:
+        mirror.close()
+    first = got[0][0] * 1e-9
+    assert 0.0 < first < t[-1], f"the backlog was bounded: the joiner's data starts at {first} s"
+    k = np.searchsorted(R.to_ns(t), got[0])
+    np.testing.assert_array_equal(got[1], np.cos(t[k]))
+    assert _has_static(out, "torque/T_TID", "SeriesLines:names"), "static styles are never dropped"
+
+
+def _has_static(path, entity: str, component: str) -> bool:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chunks = list(RrdReader(path).stream().to_chunks())
+    return any(c.to_record_batch().schema.metadata[b"rerun:entity_path"].decode() == f"/{entity}"
+               and component in c.to_record_batch().schema.names for c in chunks)
+
+
+@pytest.mark.slow
 def test_spawned_viewer_is_on_loopback_and_receives_the_data(tmp_path):
-    mirror = rv.RerunMirror("spawn", grpc_port=0, headless=True)
+    mirror = mir.RerunMirror("spawn", grpc_port=0, headless=True)
     try:
         assert mirror.wait_ready(90), mirror.error
         assert _listening(mirror.viewer_process.pid, mirror.grpc_port) == {"127.0.0.1"}
@@ -89,7 +132,7 @@ def test_spawned_viewer_is_on_loopback_and_receives_the_data(tmp_path):
         out = tmp_path / "from_viewer.rrd"
         saver = _save_from(mirror.url, out)
         got = wait_until(lambda: _saved(out, "torque/T_TID", t.size), 60, "the saved samples", saver)
-        np.testing.assert_array_equal(got[0], rv.to_ns(t))
+        np.testing.assert_array_equal(got[0], R.to_ns(t))
         np.testing.assert_array_equal(got[1], np.sin(t))
         procs.stop(saver)
     finally:
@@ -104,7 +147,7 @@ N_SAMPLES = int(STOP * RATE) + 1
 @pytest.mark.ros
 @pytest.mark.slow
 def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
-    grpc_port, web_port = rv.free_port("127.0.0.1"), rv.free_port("127.0.0.1")
+    grpc_port, web_port = servers.free_port("127.0.0.1"), servers.free_port("127.0.0.1")
     plant = start_node("plant_node", *params(
         node__autostart=False, node__real_time_factor=20.0, node__publish_rate=RATE, node__stop_time=STOP,
         rerun__mode="serve", rerun__grpc_port=grpc_port, rerun__web_port=web_port,
@@ -114,6 +157,8 @@ def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
     probe.wait_matched(flux, plant)
     wait_until(lambda: _listening(plant.pid, grpc_port), 30, "the plant's gRPC server", plant)
     assert _listening(plant.pid, grpc_port) == {"127.0.0.1"}
+    web = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
+    wait_until(lambda: f"Rerun web viewer: {web}" in procs.output(plant), 30, "the web viewer URL on stdout", plant)
     out = tmp_path / "live.rrd"
     saver = _save_from(url, out)
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success

@@ -20,7 +20,12 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.viz import rerun_view as rv
+from thermal_attitude.viz import blueprint as B
+from thermal_attitude.viz import drawing as D
+from thermal_attitude.viz import mirror as mir
+from thermal_attitude.viz import record as R
+from thermal_attitude.viz import servers
+from thermal_attitude.viz import view as V
 
 EVENTS = [1.0, 20.0, 40.0]
 """Sunrise at 1 s, sunset at 20 s, sunrise at 40 s (steps, no ramp)."""
@@ -39,7 +44,7 @@ def batch_run(params, tmp_path_factory):
     out = simulate(params, duration=DURATION)
     model = coupled_model(params)
     path = tmp_path_factory.mktemp("rrd") / "batch.rrd"
-    mirror = rv.log_simulation(out, model, path=path)
+    mirror = V.log_simulation(out, model, path=path)
     assert mirror.error is None and mirror.dropped == 0
     return out, model, path
 
@@ -49,7 +54,7 @@ def _run_plant(params, mirror, duration: float) -> dict[str, list]:
     plant = Plant(params)
     S = flux_history(params)
     x = np.linspace(0.0, plant.model.app.L, 17)
-    sampler = rv.ShapeSampler(plant.model, x)
+    sampler = D.ShapeSampler(plant.model, x)
     seen: dict[str, list] = {"t": [], "theta": [], "T_TID": [], "tip": [], "shape_tip": []}
     for _ in range(int(round(duration / plant.dt))):
         plant.set_flux(float(S(plant.t)))
@@ -68,34 +73,34 @@ def _strips(path, entity: str) -> tuple[np.ndarray, list[np.ndarray]]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         store = RrdReader(path).stream().collect()
-    table = store.reader(index=rv.TIMELINE, contents=f"/{entity}").to_arrow_table()
+    table = store.reader(index=B.TIMELINE, contents=f"/{entity}").to_arrow_table()
     column = f"/{entity}:LineStrips2D:strips"
-    table = table.filter(pa.compute.is_valid(table[column])).sort_by(rv.TIMELINE)
+    table = table.filter(pa.compute.is_valid(table[column])).sort_by(B.TIMELINE)
     strips = [np.array(row[0], dtype=float) for row in table[column].to_pylist()]
-    return table[rv.TIMELINE].cast(pa.int64()).to_numpy(), strips
+    return table[B.TIMELINE].cast(pa.int64()).to_numpy(), strips
 
 
 def test_batch_series_equal_simulation(batch_run):
     out, _, path = batch_run
     k = np.arange(len(out["t"]), dtype=np.int64)
-    for s in rv.SERIES:
-        t_ns, values = rv.read_series(path, s.entity)
+    for s in B.SERIES:
+        t_ns, values = R.read_series(path, s.entity)
         np.testing.assert_array_equal(t_ns, k * 10_000_000, err_msg=s.entity)  # dt = 10 ms exactly
         np.testing.assert_array_equal(values, out[s.key] * s.factor, err_msg=s.entity)
-    t_ns, theta = rv.read_series(path, "attitude/theta")
+    t_ns, theta = R.read_series(path, "attitude/theta")
     assert np.max(np.abs(theta)) > 0.05, "the run must actually move (θ peaks near 0.16 deg)"
 
 
 def test_live_mirror_saves_what_the_plant_computed(params, tmp_path):
     path = tmp_path / "live.rrd"
-    mirror = rv.RerunMirror("save", path=path, model=coupled_model(params))
+    mirror = mir.RerunMirror("save", path=path, model=coupled_model(params))
     seen = _run_plant(params, mirror, 20.0)
     mirror.close()
     assert mirror.error is None and mirror.dropped == 0 and mirror.sent_rows == len(seen["t"])
-    expected_t = rv.to_ns(seen["t"])
+    expected_t = R.to_ns(seen["t"])
     np.testing.assert_array_equal(expected_t, np.arange(1, 2001, dtype=np.int64) * 10_000_000)
     for entity, key, factor in (("attitude/theta", "theta", DEG), ("torque/T_TID", "T_TID", 1.0)):
-        t_ns, values = rv.read_series(path, entity)
+        t_ns, values = R.read_series(path, entity)
         np.testing.assert_array_equal(t_ns, expected_t)
         np.testing.assert_array_equal(values, np.array(seen[key]) * factor)
     # the shape the drawing is made from is the model's own v(x): its end is the tip output
@@ -105,35 +110,35 @@ def test_live_mirror_saves_what_the_plant_computed(params, tmp_path):
 def test_file_carries_the_blueprint_and_one_recording(batch_run):
     _, _, path = batch_run
     reader = RrdReader(path)
-    assert [r.application_id for r in reader.recordings()] == [rv.APPLICATION_ID]
-    assert [b.application_id for b in reader.blueprints()] == [rv.APPLICATION_ID]
+    assert [r.application_id for r in reader.recordings()] == [B.APPLICATION_ID]
+    assert [b.application_id for b in reader.blueprints()] == [B.APPLICATION_ID]
 
 
 def test_eclipse_entry_and_exit_at_the_scheduled_times(batch_run):
     _, _, path = batch_run
-    t_exit, S_exit = rv.read_series(path, rv.ECLIPSE_EXIT)
-    t_entry, S_entry = rv.read_series(path, rv.ECLIPSE_ENTRY)
+    t_exit, S_exit = R.read_series(path, B.ECLIPSE_EXIT)
+    t_entry, S_entry = R.read_series(path, B.ECLIPSE_ENTRY)
     np.testing.assert_array_equal(t_exit, [1_000_000_000, 40_000_000_000])
     np.testing.assert_array_equal(t_entry, [20_000_000_000])
     assert np.all(S_exit == P.SCHEMA["thermal.S0"].default) and np.all(S_entry == 0.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         store = RrdReader(path).stream().collect()
-    log = store.reader(index=rv.TIMELINE, contents=f"/{rv.EVENTS}").to_arrow_table().to_pydict()
-    texts = [row[0] for row in log[f"/{rv.EVENTS}:TextLog:text"] if row]
-    assert [t.split(" at ")[0] for t in texts] == ["eclipse exit", "eclipse entry", "eclipse exit"]
+    log = store.reader(index=B.TIMELINE, contents=f"/{B.EVENTS}").to_arrow_table().to_pydict()
+    texts = [row[0] for row in log[f"/{B.EVENTS}:TextLog:text"] if row]
+    assert [t.split(" (")[0] for t in texts] == ["eclipse exit", "eclipse entry", "eclipse exit"]
 
 
 def test_drawing_is_the_deflected_appendage_exaggerated(batch_run):
-    """Root on the hub at radius R_sc; hub rotation theta_scale·θ; offset from the body axis = scale·v(L)."""
+    """Root on the hub at radius R_sc; hub rotation scale·θ; offset from the body axis = scale·v(L)."""
     out, model, path = batch_run
-    d = rv.drawing_for(model)
-    t_ns, strips = _strips(path, rv.APPENDAGE)
-    assert len(strips) == int(round(DURATION / rv.SHAPE_PERIOD)) + 1  # one frame per 100 ms of sim time
+    d = D.drawing_for(model)
+    t_ns, strips = _strips(path, B.APPENDAGE)
+    assert len(strips) == int(round(DURATION / mir.SHAPE_PERIOD)) + 1  # one frame per 100 ms of sim time
     k = np.round(t_ns / 10_000_000).astype(int)
     for i in (len(strips) // 3, len(strips) - 1):
         pts = strips[i] * [1.0, -1.0]  # the 2-D view has y down; back to N2 up
-        phi = d.theta_scale * out["theta"][k[i]]
+        phi = d.scale * out["theta"][k[i]]
         root, tip = pts[0], pts[-1]
         assert math.hypot(*root) == pytest.approx(model.hub.R_sc, rel=1e-6)
         assert math.atan2(root[1], root[0]) == pytest.approx(phi, rel=1e-5)
@@ -141,8 +146,53 @@ def test_drawing_is_the_deflected_appendage_exaggerated(batch_run):
         normal = np.array([-math.sin(phi), math.cos(phi)])
         assert tip @ axis == pytest.approx(model.hub.R_sc + model.app.L, rel=1e-6)
         assert tip @ normal == pytest.approx(d.scale * out["tip"][k[i]], rel=1e-4)
-    _, hubs = _strips(path, rv.HUB)
+    _, hubs = _strips(path, B.HUB)
     assert hubs[-1].shape == (5, 2) and np.allclose(hubs[-1][0], hubs[-1][-1])  # closed square
+    t_needle, needles = _strips(path, B.NEEDLE)
+    np.testing.assert_array_equal(t_needle, t_ns)
+    end = needles[-1][-1] * [1.0, -1.0]
+    assert math.atan2(-end[1], -end[0]) == pytest.approx(d.theta_scale * out["theta"][k[-1]], rel=1e-6)
+
+
+def test_drawing_is_the_true_shape_magnified(batch_run):
+    """Every drawn point is off N1 by scale × its true inertial offset (R_sc + x) θ + v(x), to small-angle order.
+
+    So the appendage rises above N1 only where it physically does: near the root, where the hub rotation
+    outweighs the bending (v grows as x²).
+    """
+    out, model, path = batch_run
+    d = D.drawing_for(model)
+    t_ns, strips = _strips(path, B.APPENDAGE)
+    k = np.round(t_ns / 10_000_000).astype(int)
+    i = len(strips) // 3  # lit, bent, the hub rotated
+    theta = out["theta"][k[i]]
+    x = np.linspace(0.0, model.app.L, D.SHAPE_POINTS)
+    drawn = strips[i] * [1.0, -1.0]
+    for frac, key in ((0.25, "v_0.25L"), (0.5, "v_0.5L"), (0.75, "v_0.75L"), (1.0, "tip")):
+        j = int(np.argmin(np.abs(x - frac * model.app.L)))
+        true_offset = (model.hub.R_sc + x[j]) * theta + out[key][k[i]]  # the simulation's own v(x), not the drawing's
+        assert drawn[j, 1] == pytest.approx(d.scale * true_offset, rel=2e-3), key
+    assert theta > 0 and out["tip"][k[i]] < 0
+    assert drawn[-1, 1] < 0 and np.flatnonzero(drawn[1:, 1] > 0).size < x.size // 3, "only the inner part rises"
+
+
+def test_overlay_states_t_theta_tip_and_torque(batch_run):
+    out, _, path = batch_run
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        store = RrdReader(path).stream().collect()
+    table = store.reader(index=B.TIMELINE, contents=f"/{B.OVERLAY}").to_arrow_table()
+    column = f"/{B.OVERLAY}:Points2D:labels"
+    table = table.filter(pa.compute.is_valid(table[column])).sort_by(B.TIMELINE)
+    t_ns = table[B.TIMELINE].cast(pa.int64()).to_numpy()
+    labels = [row[0] for row in table[column].to_pylist()]
+    i = len(labels) // 2
+    k = int(round(t_ns[i] / 10_000_000))
+    lines = labels[i].split("\n")
+    assert lines[0] == f"t = {out['t'][k]:.2f} s"
+    assert float(lines[1].split("=")[1].split()[0]) == pytest.approx(out["theta"][k] * DEG, abs=1e-4)
+    assert float(lines[2].split("=")[1].split()[0]) == pytest.approx(out["tip"][k], abs=1e-4)
+    assert float(lines[3].split("=")[1].split()[0]) == pytest.approx(out["T_TID"][k], abs=1e-4)
 
 
 def test_shape_from_stations_recovers_the_model_shape(params):
@@ -154,23 +204,23 @@ def test_shape_from_stations_recovers_the_model_shape(params):
     x = np.linspace(0.0, model.app.L, 21)
     x_st = np.array([0.25, 0.5, 0.75, 1.0]) * model.app.L
     v_st = model.shape(z, x_st)[None, :]
-    v = rv.shape_from_stations(x_st, v_st, x, model=model, M_T=[model.c_M * 5.0])[0]
+    v = D.shape_from_stations(x_st, v_st, x, model=model, M_T=[model.c_M * 5.0])[0]
     exact = model.shape(z, x)
     assert np.max(np.abs(v - exact)) < 2e-3 * np.max(np.abs(exact))
     np.testing.assert_allclose(v[[5, 10, 15, 20]], v_st[0], rtol=1e-9)
-    free = rv.shape_from_stations([2.0], [[0.4]], [0.0, 1.0, 2.0])[0]  # clamped-free cubic x²(3L−x)/(2L³)
+    free = D.shape_from_stations([2.0], [[0.4]], [0.0, 1.0, 2.0])[0]  # clamped-free cubic x²(3L−x)/(2L³)
     np.testing.assert_allclose(free, [0.0, 0.4 * 5.0 / 16.0, 0.4], rtol=1e-12)
 
 
 def test_two_mirrors_in_one_process_keep_their_data_apart(tmp_path):
-    a, b = rv.RerunMirror("save", path=tmp_path / "a.rrd"), rv.RerunMirror("save", path=tmp_path / "b.rrd")
+    a, b = mir.RerunMirror("save", path=tmp_path / "a.rrd"), mir.RerunMirror("save", path=tmp_path / "b.rrd")
     for k in range(200):
         a.log(k * 0.01, {"theta": 1.0, "T_TID": float(k)})
         b.log(k * 0.02, {"theta": 2.0, "T_TID": -float(k)})
     a.close()
     b.close()
-    ta, va = rv.read_series(tmp_path / "a.rrd", "torque/T_TID")
-    tb, vb = rv.read_series(tmp_path / "b.rrd", "torque/T_TID")
+    ta, va = R.read_series(tmp_path / "a.rrd", "torque/T_TID")
+    tb, vb = R.read_series(tmp_path / "b.rrd", "torque/T_TID")
     np.testing.assert_array_equal(va, np.arange(200.0))
     np.testing.assert_array_equal(vb, -np.arange(200.0))
     np.testing.assert_array_equal(tb, 2 * ta)
@@ -180,7 +230,7 @@ def test_two_mirrors_in_one_process_keep_their_data_apart(tmp_path):
 
 def test_log_never_raises_and_counts_what_it_drops(tmp_path):
     path = tmp_path / "bad.rrd"
-    mirror = rv.RerunMirror("save", path=path)
+    mirror = mir.RerunMirror("save", path=path)
     good = {"theta": 0.01, "T_TID": 1.0}
     assert mirror.log(0.0, good)
     assert not mirror.log(float("nan"), good)
@@ -194,30 +244,30 @@ def test_log_never_raises_and_counts_what_it_drops(tmp_path):
     mirror.close()
     assert not mirror.log(0.6, good)
     assert mirror.dropped == 6 and mirror.error is None
-    t_ns, torque = rv.read_series(path, "torque/T_TID")
-    np.testing.assert_array_equal(t_ns, rv.to_ns([0.0, 0.3, 0.4, 0.5]))
+    t_ns, torque = R.read_series(path, "torque/T_TID")
+    np.testing.assert_array_equal(t_ns, R.to_ns([0.0, 0.3, 0.4, 0.5]))
     np.testing.assert_array_equal(torque, [1.0, 2.0, 3.0, 1.0])
-    _, theta = rv.read_series(path, "attitude/theta")
+    _, theta = R.read_series(path, "attitude/theta")
     assert theta[0] == 0.01 * DEG and np.isnan(theta[1]) and np.isnan(theta[2])
 
 
 def test_full_queue_drops_and_counts(tmp_path):
     """With the sender held back, rows beyond max_queue are dropped (counted) and the rest still arrive."""
     path = tmp_path / "full.rrd"
-    mirror = rv.RerunMirror("save", path=path, max_queue=100, flush_period=1e6)
+    mirror = mir.RerunMirror("save", path=path, max_queue=100, flush_period=1e6)
     accepted = [mirror.log(k * 0.01, {"theta": 0.0, "T_TID": float(k)}) for k in range(130)]
     assert accepted == [True] * 100 + [False] * 30
     mirror.close()
     assert mirror.dropped == 30
-    _, torque = rv.read_series(path, "torque/T_TID")
+    _, torque = R.read_series(path, "torque/T_TID")
     np.testing.assert_array_equal(torque, np.arange(100.0))
 
 
 @pytest.mark.slow
 def test_unreachable_viewer_never_blocks_the_caller():
     """While the sender is still trying to reach a viewer that is not there, log() keeps returning at once."""
-    port = rv.free_port("127.0.0.1")
-    mirror = rv.RerunMirror("connect", url=f"rerun+http://127.0.0.1:{port}/proxy")
+    port = servers.free_port("127.0.0.1")
+    mirror = mir.RerunMirror("connect", url=f"rerun+http://127.0.0.1:{port}/proxy")
     accepted = [mirror.log(k * 0.01, {"theta": 0.0}) for k in range(1000)]
     connecting = not mirror.ready.is_set()
     mirror.close(timeout=60.0)
@@ -240,9 +290,9 @@ def test_unreachable_viewer_never_blocks_the_caller():
 def test_bad_configuration_is_a_clear_error(kwargs, match):
     mode = kwargs.pop("mode")
     with pytest.raises(ValueError, match=match):
-        rv.RerunMirror(mode, **kwargs)
+        mir.RerunMirror(mode, **kwargs)
 
 
 def test_unknown_keyword_is_rejected():
     with pytest.raises(TypeError):
-        rv.RerunMirror("save", path="x.rrd", plant=None)
+        mir.RerunMirror("save", path="x.rrd", plant=None)

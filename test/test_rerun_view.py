@@ -21,7 +21,10 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
 from thermal_attitude.ros import messages as M
-from thermal_attitude.viz import rerun_view as rv
+from thermal_attitude.viz import blueprint as B
+from thermal_attitude.viz import drawing as D
+from thermal_attitude.viz import record as R
+from thermal_attitude.viz import view as V
 
 CONFIG = procs.REPO_ROOT / "config" / "boom.yaml"
 DEG = 180.0 / math.pi
@@ -60,20 +63,20 @@ def test_mcap_log_converts_with_the_plant_values(plant_log, tmp_path):
     stamps = np.arange(2001, dtype=np.int64) * 10_000_000
     for entity, key in (("torque/T_TID", "T_TID"), ("tip/v_L", "tip"), ("delta_T/dT", "dT"),
                         ("thermal_moment/M_T", "M_T"), ("sun/S", "S")):
-        t_ns, values = rv.read_series(out, entity)
+        t_ns, values = R.read_series(out, entity)
         np.testing.assert_array_equal(t_ns, stamps, err_msg=entity)
         np.testing.assert_array_equal(values, seen[key], err_msg=entity)
     # θ travels as a quaternion: equal to rounding; θ_qs is rebuilt from M_T with the configured model
-    _, theta = rv.read_series(out, "attitude/theta")
+    _, theta = R.read_series(out, "attitude/theta")
     np.testing.assert_allclose(theta, seen["theta"] * DEG, rtol=1e-12, atol=1e-15)
-    _, theta_qs = rv.read_series(out, "attitude/theta_qs")
+    _, theta_qs = R.read_series(out, "attitude/theta_qs")
     np.testing.assert_allclose(theta_qs, seen["theta_qs"] * DEG, rtol=1e-12, atol=1e-15)
     assert np.max(np.abs(theta)) > 0.05
-    t_exit, _ = rv.read_series(out, rv.ECLIPSE_EXIT)
-    t_entry, _ = rv.read_series(out, rv.ECLIPSE_ENTRY)
+    t_exit, _ = R.read_series(out, B.ECLIPSE_EXIT)
+    t_entry, _ = R.read_series(out, B.ECLIPSE_ENTRY)
     np.testing.assert_array_equal(t_exit, [1_000_000_000])
     np.testing.assert_array_equal(t_entry, [12_000_000_000])
-    assert [b.application_id for b in RrdReader(out).blueprints()] == [rv.APPLICATION_ID]
+    assert [b.application_id for b in RrdReader(out).blueprints()] == [B.APPLICATION_ID]
 
 
 def test_mcap_without_config_still_converts_and_says_what_is_missing(plant_log, tmp_path):
@@ -84,9 +87,9 @@ def test_mcap_without_config_still_converts_and_says_what_is_missing(plant_log, 
     assert done.returncode == 0, done.stderr
     assert "no --config" in done.stderr and "θ_qs is not shown" in done.stderr
     out = log_copy.with_suffix(".rrd")  # the default output name
-    _, torque = rv.read_series(out, "torque/T_TID")
+    _, torque = R.read_series(out, "torque/T_TID")
     np.testing.assert_array_equal(torque, seen["T_TID"])
-    assert rv.read_series(out, "attitude/theta_qs")[0].size == 0
+    assert R.read_series(out, "attitude/theta_qs")[0].size == 0
 
 
 def test_rosbag2_directory_converts(plant_log, tmp_path):
@@ -97,7 +100,7 @@ def test_rosbag2_directory_converts(plant_log, tmp_path):
     out = tmp_path / "bag.rrd"
     done = _cli("view", bag, "--config", CONFIG, "-o", out)
     assert done.returncode == 0, done.stderr
-    np.testing.assert_array_equal(rv.read_series(out, "tip/v_L")[1], seen["tip"])
+    np.testing.assert_array_equal(R.read_series(out, "tip/v_L")[1], seen["tip"])
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
@@ -109,12 +112,12 @@ def test_simulate_table_converts(tmp_path, suffix):
     out = tmp_path / "run.rrd"
     done = _cli("view", table, "--config", CONFIG, "-o", out, "--scale", "8")
     assert done.returncode == 0, done.stderr
-    columns = rv.read_table(table)
-    for s in rv.SERIES:
-        t_ns, values = rv.read_series(out, s.entity)
-        np.testing.assert_array_equal(t_ns, rv.to_ns(columns["t"]), err_msg=s.entity)
+    columns = V.read_table(table)
+    for s in B.SERIES:
+        t_ns, values = R.read_series(out, s.entity)
+        np.testing.assert_array_equal(t_ns, R.to_ns(columns["t"]), err_msg=s.entity)
         np.testing.assert_array_equal(values, columns[s.key] * s.factor, err_msg=s.entity)
-    np.testing.assert_array_equal(rv.read_series(out, rv.ECLIPSE_EXIT)[0], [2_000_000_000])
+    np.testing.assert_array_equal(R.read_series(out, B.ECLIPSE_EXIT)[0], [2_000_000_000])
 
 
 def test_config_sizes_the_drawing(tmp_path, plant_log):
@@ -125,12 +128,12 @@ def test_config_sizes_the_drawing(tmp_path, plant_log):
     out = tmp_path / "drawn.rrd"
     assert _cli("view", path, "--config", CONFIG, "-o", out).returncode == 0
     model = coupled_model(P.load_yaml(CONFIG)[1])
-    column = f"/{rv.APPENDAGE}:LineStrips2D:strips"
-    table = RrdReader(out).stream().collect().reader(index=rv.TIMELINE, contents=f"/{rv.APPENDAGE}").to_arrow_table()
-    table = table.filter(pc.is_valid(table[column])).sort_by(rv.TIMELINE)
-    assert table[rv.TIMELINE].cast("int64").to_numpy()[-1] == 20_000_000_000
+    column = f"/{B.APPENDAGE}:LineStrips2D:strips"
+    table = RrdReader(out).stream().collect().reader(index=B.TIMELINE, contents=f"/{B.APPENDAGE}").to_arrow_table()
+    table = table.filter(pc.is_valid(table[column])).sort_by(B.TIMELINE)
+    assert table[B.TIMELINE].cast("int64").to_numpy()[-1] == 20_000_000_000
     tip = np.array(table[column][-1].as_py()[0])[-1]
-    expected = math.hypot(model.hub.R_sc + model.app.L, rv.DEFAULT_SCALE * seen["tip"][-1])
+    expected = math.hypot(model.hub.R_sc + model.app.L, D.DEFAULT_SCALE * seen["tip"][-1])
     assert math.hypot(*tip) == pytest.approx(expected, rel=1e-6)
 
 
@@ -149,3 +152,22 @@ def test_bad_input_is_one_line_and_status_2(tmp_path, args, message):
     done = _cli("view", *[a.format(empty=empty) for a in args])
     assert done.returncode == 2, done.stdout + done.stderr
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_truncated_mcap_converts_up_to_the_cut_with_one_warning(plant_log, tmp_path):
+    """A log cut off mid-file (a killed recorder) converts what precedes the cut; one warning line, as ``info``."""
+    path, seen = plant_log
+    cut = tmp_path / "cut.mcap"
+    data = path.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    out = tmp_path / "cut.rrd"
+    done = _cli("view", cut, "--config", CONFIG, "-o", out)
+    assert done.returncode == 0, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and f"{cut} is truncated" in warnings[0] and "messages recovered" in warnings[0], \
+        done.stderr
+    t_ns, torque = R.read_series(out, "torque/T_TID")
+    assert 0 < t_ns.size < len(seen["T_TID"])
+    np.testing.assert_array_equal(torque, seen["T_TID"][: t_ns.size])
+    complete = _cli("view", path, "--config", CONFIG, "-o", tmp_path / "whole.rrd")
+    assert "warning" not in complete.stderr, complete.stderr

@@ -15,7 +15,7 @@ SUBCOMMANDS = {
     "simulate": "thermal_attitude.cli.simulate",
     "paper": "thermal_attitude.studies.paper",
     "info": "thermal_attitude.io.info",
-    "view": "thermal_attitude.viz.rerun_view",
+    "view": "thermal_attitude.viz.view",
     "sweep": "thermal_attitude.studies.sweep",
 }
 

@@ -26,7 +26,7 @@ from ..io.mcap_writer import log_simulation
 from ..model import params as P
 from ..model.presets import BOOM, coupled_model, thermal_model
 from ..model.simulate import simulate
-from ..viz.rerun_view import log_simulation as rerun_log_simulation
+from ..viz.view import log_simulation as rerun_log_simulation
 from .simulate import write_table
 
 SETTLED_TAUS = 10.0

@@ -256,7 +256,7 @@ class PlantNode(Node):
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
-            from ..viz.rerun_view import RerunMirror
+            from ..viz.mirror import RerunMirror
 
             try:
                 self._rerun = RerunMirror(
@@ -558,7 +558,7 @@ class PlantNode(Node):
         if self._rerun is not None:
             sampler = self._shape_sampler
             if sampler is None or sampler.model is not p.model:
-                from ..viz.rerun_view import ShapeSampler
+                from ..viz.drawing import ShapeSampler
 
                 sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
             shape = sampler(p.z) if self._rerun.wants_shape(t) else None

@@ -1,4 +1,8 @@
-"""Rerun visualisation: drawing and blueprint, the live mirror and the ``view`` converter.
+"""Rerun visualisation of the plant.
+
+Modules: ``drawing`` (the spacecraft drawing's geometry, numpy only), ``blueprint`` (entities, styles, layout),
+``record`` (columns sent with ``send_columns``, read-back of .rrd files), ``servers`` (viewer processes, ports),
+``mirror`` (the live :class:`~thermal_attitude.viz.mirror.RerunMirror`), ``view`` (the ``view`` converter).
 
 Owns: everything sent to Rerun. May import: ``thermal_attitude.model`` and ``thermal_attitude.io`` (to read
 MCAP for ``view``); never the nodes.

@@ -1,0 +1,142 @@
+"""What a saved .rrd tells the viewer: the blueprint and the static styles, read back with ``rerun.chunk.RrdReader``.
+
+The blueprint store of the file is read chunk by chunk (entity path → its
+components), so these are the properties the viewer receives, not the
+Python objects that built them.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
+
+from thermal_attitude.model import params as P
+from thermal_attitude.model.presets import BOOM, coupled_model
+from thermal_attitude.model.simulate import simulate
+from thermal_attitude.viz import blueprint as B
+from thermal_attitude.viz import drawing as D
+from thermal_attitude.viz import record as R
+from thermal_attitude.viz import view as V
+
+S0 = P.SCHEMA["thermal.S0"].default
+EVENTS = [1.0, 20.0, 40.0]
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """A 50 s eclipse run saved with log_simulation: (simulate output, model, .rrd path)."""
+    params = P.validate(dict(BOOM, **{"sun.mode": "eclipses", "sun.events": EVENTS, "sun.ramp": 0.0}))
+    out = simulate(params, duration=50.0)
+    model = coupled_model(params)
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    V.log_simulation(out, model, path=path)
+    return out, model, path
+
+
+def _blueprint_views(path) -> dict[str, dict]:
+    """Views of the file's blueprint by display name: every component of the view and of its property entities."""
+    reader = RrdReader(path)
+    entities: dict[str, dict] = {}
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        batch = chunk.to_record_batch()
+        entity = batch.schema.metadata[b"rerun:entity_path"].decode()
+        props = entities.setdefault(entity, {})
+        props.update({n: batch.column(n).to_pylist()[-1] for n in batch.schema.names if ":" in n})
+    views = {}
+    for entity, props in entities.items():
+        if "ViewBlueprint:display_name" in props:
+            merged = dict(props)
+            for sub, sub_props in entities.items():
+                if sub.startswith(entity + "/"):
+                    merged.update(sub_props)
+            views[props["ViewBlueprint:display_name"][0]] = merged
+    return views
+
+
+def _static(path, entity: str, component: str):
+    """The value of a static component of the recording (read from its chunks)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chunks = list(RrdReader(path).stream().to_chunks())
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        if batch.schema.metadata[b"rerun:entity_path"].decode() == f"/{entity}" and component in batch.schema.names:
+            return batch.column(component).to_pylist()[-1]
+    raise AssertionError(f"no static {component} on /{entity}")
+
+
+def _plots(views):
+    return {name: v for name, v in views.items() if v["ViewBlueprint:class_identifier"] == ["TimeSeries"]}
+
+
+def test_every_plot_follows_one_linked_time_axis_over_the_whole_run(saved):
+    plots = _plots(_blueprint_views(saved[2]))
+    assert len(plots) == len(B.PLOTS) == 6
+    for name, view in plots.items():
+        assert view["TimeAxis:link"] == [rrb.components.LinkAxis.LinkToGlobal.value], name
+        assert view["TimeAxis:view_range"] == [{"start": None, "end": None}], name  # −∞ .. +∞
+
+
+def test_flux_plot_spans_zero_to_1_05_S0(saved):
+    plots = _plots(_blueprint_views(saved[2]))
+    flux = next(v for name, v in plots.items() if name.startswith("Sun flux"))
+    assert flux["ScalarAxis:range"] == [pytest.approx([0.0, 1.05 * S0], rel=1e-12)]
+    assert all("ScalarAxis:range" not in v for name, v in plots.items() if not name.startswith("Sun flux"))
+
+
+def test_legends_sit_in_a_corner(saved):
+    plots = _plots(_blueprint_views(saved[2]))
+    corners = {c.value for c in rrb.components.Corner2D}
+    for name, view in plots.items():
+        assert view["PlotLegend:corner"][0] in corners, name
+
+
+def test_event_log_shows_time_and_text_only(saved):
+    views = _blueprint_views(saved[2])
+    log = next(v for v in views.values() if v["ViewBlueprint:class_identifier"] == ["TextLog"])
+    from rerun.blueprint.encodings.text_log_column_kind import TextLogColumnKind
+
+    assert log["TextLogColumns:text_log_columns"] == [{"visible": True, "kind": TextLogColumnKind.Body.value}]
+    assert log["TextLogColumns:timeline_columns"] == [{"visible": True, "timeline": B.TIMELINE}]
+
+
+def test_every_plot_holds_its_eclipse_markers(saved):
+    """Each plot's contents include its markers, and the markers sit on the plotted curve at the event times."""
+    out, _, path = saved
+    plots = _plots(_blueprint_views(path))
+    for p in B.PLOTS:
+        view = next(v for name, v in plots.items() if name.startswith(p.title))
+        query = view["ViewContents:query"]
+        assert all(f"/{m}" in query for m in p.markers), (p.title, query)
+        series = B.BY_KEY[p.keys[0]]
+        for marker, times in ((p.markers[0], [20.0]), (p.markers[1], [1.0, 40.0])):
+            t_ns, values = R.read_series(path, marker)
+            np.testing.assert_array_equal(t_ns, R.to_ns(times), err_msg=marker)
+            k = np.round(np.array(times) / 0.01).astype(int)
+            np.testing.assert_array_equal(values, out[series.key][k] * series.factor, err_msg=marker)
+
+
+@pytest.mark.parametrize("entity", ["attitude/theta", "torque/T_TID", "tip/v_L"])
+def test_peaks_are_kept_when_zoomed_out(saved, entity):
+    """MinMax aggregation: a pixel that holds many samples draws their min and max, not a thinned-out sample."""
+    from rerun.components import AggregationPolicy
+
+    assert _static(saved[2], entity, "SeriesLines:aggregation_policy") == [AggregationPolicy.MinMax.value]
+
+
+def test_drawing_states_its_factors(saved):
+    _, model, path = saved
+    views = _blueprint_views(path)
+    d = D.drawing_for(model)
+    assert d.title() in views
+    assert f"×{d.scale:g}" in d.title() and f"×{d.theta_scale:g}" in d.title()
+    assert _static(path, B.NEEDLE, "LineStrips2D:labels") == [f"B1 attitude θ ×{d.theta_scale:g}"]
+    bar_label = _static(path, B.SCALE_BAR, "LineStrips2D:labels")[0]
+    bar = np.array(_static(path, B.SCALE_BAR, "LineStrips2D:strips")[0])
+    length = float(np.hypot(*(bar[1] - bar[0])))
+    assert model.app.L == 7.5 and length == pytest.approx(1.0) and bar_label.startswith("1 m")  # 1, 2, 5 × 10^k <= L/4
+    assert f"{length / d.scale:.3g} m" in bar_label

@@ -1,0 +1,341 @@
+"""The live Rerun mirror of the plant: streaming without ever blocking the physics loop.
+
+:class:`RerunMirror` sends the plant's outputs to Rerun in one of four modes:
+
+* ``spawn``   start a native Rerun viewer (bound to ``bind``, 127.0.0.1 by default) and stream to it;
+* ``connect`` stream to a running viewer or server at ``url`` (``rerun+http://HOST:PORT/proxy``);
+* ``serve``   host a gRPC server and the web viewer on loopback ports (``grpc_port``, ``web_port``), and
+  print the web viewer's full URL (with its ``?url=`` part) on standard output;
+* ``save``    write an .rrd file at ``path``.
+
+:meth:`RerunMirror.log` only appends one row to an in-memory queue; a
+background thread drains the queue every ``flush_period`` seconds (0.1 s;
+0.5 s while sim time runs faster than twice real time) into micro batches
+sent with ``send_columns`` (:mod:`thermal_attitude.viz.record`), so the
+physics loop never waits for Rerun.  If the sink is gone or fails, rows are
+counted in :attr:`RerunMirror.dropped` and never raise into the caller.
+
+The ``serve`` mode's gRPC server keeps at most ``server_memory_limit`` of
+history for viewers that join late (oldest data dropped first, static data
+kept), so a late joiner replays a bounded backlog and is live within seconds
+instead of replaying the whole run.
+"""
+
+from __future__ import annotations
+
+import atexit
+import collections
+import ipaddress
+import logging
+import math
+import operator
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+from urllib.parse import quote
+
+import numpy as np
+
+from . import blueprint as B
+from . import servers
+from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, drawing_for
+from .record import Batch, EclipseDetector, Frames, send_batch, to_ns
+
+MODES = ("spawn", "connect", "serve", "save")
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+DEFAULT_GRPC_PORT = 9876
+DEFAULT_WEB_PORT = 9090
+SERVER_MEMORY_LIMIT = "4MiB"
+"""History the ``serve`` gRPC server keeps for late joiners (Rerun's ``server_memory_limit``; its default is 1 GiB).
+Measured: about 6.6 KiB per sim second at 50 Hz telemetry with drawing frames, so about 10 minutes of sim time
+(docs/rerun.md)."""
+DEFAULT_S0 = 1367.0
+"""Solar constant (W/m²) that scales the flux plot when the caller does not give one (the parameter default)."""
+FAST_FACTOR = 2.0
+FAST_FLUSH_FACTOR = 5.0
+"""While sim time runs more than FAST_FACTOR × wall time (fast mode), the micro-batch period is
+FAST_FLUSH_FACTOR × ``flush_period``: fewer, larger batches, fewer hand-overs of the GIL between the
+physics loop and the sender thread; at real time the viewer keeps its short latency."""
+SHAPE_PERIOD = 0.1
+"""Sim seconds between drawing frames (the system modes have periods of 4-10 s: 40+ frames per cycle)."""
+
+log = logging.getLogger(__name__)
+
+
+class RerunMirror:
+    """Mirror the plant to Rerun without ever blocking the caller (see the module docstring for the modes).
+
+    ``model`` (a CoupledModel) sizes the drawing (R_sc, L); ``scale`` and
+    ``theta_scale`` exaggerate the displacements and the attitude needle
+    (:class:`~thermal_attitude.viz.drawing.Drawing`); ``S0`` (W/m²) scales the
+    flux plot.  ``flush_period`` (s, wall) is the micro-batch period (×5 in
+    fast mode), ``shape_period`` (s, sim) the spacing of drawing frames,
+    ``max_queue`` the most rows held while the sender is behind (more are
+    dropped and counted).  ``headless`` (spawn only) starts the viewer without
+    a window.  Servers bind ``bind`` (127.0.0.1 unless the user asks
+    otherwise); port 0 picks a free port; ``server_memory_limit`` bounds the
+    serve mode's history (Rerun's size syntax, e.g. ``"4MiB"`` or ``"5%"``).
+    """
+
+    def __init__(self, mode: str, *, path=None, url: str | None = None, grpc_port: int | None = None,
+                 web_port: int | None = None, bind: str = "127.0.0.1", model=None, scale: float = DEFAULT_SCALE,
+                 theta_scale: float = DEFAULT_THETA_SCALE, S0: float = DEFAULT_S0, flush_period: float = 0.1,
+                 shape_period: float = SHAPE_PERIOD, max_queue: int = 200_000, headless: bool = False,
+                 server_memory_limit: str = SERVER_MEMORY_LIMIT, application_id: str = B.APPLICATION_ID):
+        import rerun as rr
+
+        self._check(mode, path, url, bind, flush_period, shape_period, max_queue, S0, server_memory_limit)
+        self.mode, self.bind = mode, bind
+        self.path = None if path is None else Path(path)
+        self.grpc_port = servers.check_port("grpc_port", grpc_port)
+        self.web_port = servers.check_port("web_port", web_port)
+        self.url = url if mode == "connect" else None
+        self.web_url: str | None = None
+        self.headless = bool(headless)
+        self.server_memory_limit = server_memory_limit
+        self.drawing = drawing_for(model, scale=scale, theta_scale=theta_scale)
+        self.S0 = float(S0)
+        self.flush_period, self.shape_period, self.max_queue = float(flush_period), float(shape_period), max_queue
+        self.viewer_process: subprocess.Popen | None = None
+        self.error: str | None = None
+        self.sent_rows = 0
+        self._dropped_full = self._dropped_bad = self._dropped_send = 0
+        self._queue: collections.deque = collections.deque()
+        self._values = operator.itemgetter(*B.OUTPUT_KEYS)
+        self._next_shape_t = -math.inf
+        self._last_t = 0.0  # sim time of the newest sample (the sender compares it with the wall clock)
+        self._eclipses = EclipseDetector()
+        self._rec = rr.RecordingStream(application_id=application_id, recording_id=uuid.uuid4())
+        self.ready = threading.Event()
+        self._stop = threading.Event()
+        self._closed = False
+        self._worker = threading.Thread(target=self._run, name=f"rerun-mirror-{mode}", daemon=True)
+        self._worker.start()
+        atexit.register(self.close)
+
+    @staticmethod
+    def _check(mode, path, url, bind, flush_period, shape_period, max_queue, S0, server_memory_limit) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if mode == "save" and path is None:
+            raise ValueError("mode 'save' needs path=FILE.rrd")
+        if url is not None and not (isinstance(url, str) and url.startswith(("rerun://", "rerun+http://",
+                                                                             "rerun+https://"))):
+            raise ValueError(f"url must be rerun+http://HOST:PORT/proxy, got {url!r}")
+        try:
+            ipaddress.ip_address(bind)
+        except (TypeError, ValueError):
+            raise ValueError(f"bind must be an IP address such as 127.0.0.1, got {bind!r}") from None
+        for name, value in (("flush_period", flush_period), ("shape_period", shape_period)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not (isinstance(S0, (int, float)) and math.isfinite(S0) and S0 > 0):
+            raise ValueError(f"S0 must be a finite number > 0, got {S0!r}")
+        if isinstance(max_queue, bool) or not isinstance(max_queue, int) or max_queue < 1:
+            raise ValueError(f"max_queue must be an int >= 1, got {max_queue!r}")
+        if not (isinstance(server_memory_limit, str) and server_memory_limit.strip()):
+            raise ValueError(f"server_memory_limit must be a size such as '4MiB', got {server_memory_limit!r}")
+
+    # -- caller side: cheap, never raises --
+
+    def log(self, t: float, outputs: dict, shape_x=None, shape_v=None) -> bool:
+        """Queue one sample (sim time t, s; the plant's outputs dict; optional shape v(shape_x)).
+
+        Returns False (and counts the row as dropped) if the queue is full, the
+        mirror is closed, or the sample is unusable; never raises.
+        """
+        try:
+            if self._closed or len(self._queue) >= self.max_queue:
+                self._dropped_full += 1
+                return False
+            t = float(t)
+            if not math.isfinite(t):
+                raise ValueError(t)
+            shape = None
+            if shape_v is not None and t >= self._next_shape_t - 1e-9:
+                shape = (shape_x, np.array(shape_v, dtype=float))
+                self._next_shape_t = t + self.shape_period
+            try:
+                values = self._values(outputs)
+            except KeyError:
+                values = tuple(outputs.get(k, math.nan) for k in B.OUTPUT_KEYS)
+            self._queue.append((t, values, shape))
+            self._last_t = t
+            return True
+        except Exception:  # noqa: BLE001 - a bad sample must never reach the physics loop
+            self._dropped_bad += 1
+            return False
+
+    def wants_shape(self, t: float) -> bool:
+        """True if a sample at sim time t would carry a drawing frame (one every ``shape_period``)."""
+        return t >= self._next_shape_t - 1e-9  # 1 ns slack: k dt sums are not exact in binary
+
+    def log_batch(self, batch: Batch) -> None:
+        """Queue a whole :class:`~thermal_attitude.viz.record.Batch` (batch runs, converted logs)."""
+        if self._closed:
+            self._dropped_full += batch.rows
+            return
+        self._queue.append(batch)
+
+    @property
+    def dropped(self) -> int:
+        """Rows not delivered to Rerun: queue full or closed, unusable sample, or a failed send."""
+        return self._dropped_full + self._dropped_bad + self._dropped_send
+
+    def wait_ready(self, timeout: float = 30.0) -> bool:
+        """Block until the sink is set up (or failed: see :attr:`error`); True if it is usable."""
+        return self.ready.wait(timeout) and self.error is None
+
+    def close(self, timeout: float = 15.0) -> None:
+        """Send what is queued, flush, and close the sink (the web viewer of ``serve`` is stopped).
+
+        A spawned viewer keeps running for the user (:attr:`viewer_process`).
+        Waits at most ``timeout`` seconds.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        self._stop.set()
+        self._worker.join(timeout)
+        if self._worker.is_alive():
+            log.warning("rerun mirror: sender still busy after %.0f s; %d rows may be lost", timeout,
+                        len(self._queue))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- worker side --
+
+    def _run(self) -> None:
+        try:
+            self._open_sink()
+            B.send_static(self._rec, self.drawing)
+        except Exception as exc:  # noqa: BLE001 - reported through .error, the queue is then discarded
+            self.error = f"{type(exc).__name__}: {exc}"
+            log.warning("rerun mirror (%s): %s; samples will be dropped", self.mode, self.error)
+        self.ready.set()
+        period, wall, sim = self.flush_period, time.monotonic(), self._last_t
+        while not self._stop.wait(period):
+            self._drain()
+            now, t = time.monotonic(), self._last_t
+            fast = t - sim > FAST_FACTOR * (now - wall)
+            period, wall, sim = (FAST_FLUSH_FACTOR if fast else 1.0) * self.flush_period, now, t
+        self._drain()
+        self._finish()
+
+    def _open_sink(self) -> None:
+        bp = B.blueprint(self.drawing, self.S0)
+        if self.mode == "save":
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._rec.save(self.path, default_blueprint=bp)
+        elif self.mode == "connect":
+            self.url = self.url or DEFAULT_URL
+            self._rec.connect_grpc(self.url, default_blueprint=bp)
+            self._rec.send_blueprint(bp, make_active=True, make_default=True)
+        elif self.mode == "spawn":
+            self.url = self._spawn_viewer()
+            self._rec.connect_grpc(self.url, default_blueprint=bp)
+            self._rec.send_blueprint(bp, make_active=True, make_default=True)
+        else:
+            self._serve(bp)
+
+    def _spawn_viewer(self) -> str:
+        """Start a native viewer bound to ``bind`` (detached: it outlives the plant); returns its gRPC URL."""
+        port = self.grpc_port if self.grpc_port else (servers.free_port(self.bind) if self.grpc_port == 0
+                                                      else DEFAULT_GRPC_PORT)
+        host = servers.connect_host(self.bind)
+        args = [servers.rerun_executable(), "--bind", self.bind, "--port", str(port), "--expect-data-soon"]
+        if self.headless:
+            args.append("--headless")
+        self.viewer_process = subprocess.Popen(args, env=servers.child_env(), stdin=subprocess.DEVNULL,
+                                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                               start_new_session=True)
+        servers.wait_listening(host, port, 30.0, self.viewer_process)
+        self.grpc_port = port
+        return servers.grpc_url(host, port)
+
+    def _serve(self, bp) -> None:
+        """gRPC server in this process (bounded history) plus the web viewer (a ``rerun`` child), both on ``bind``."""
+        import rerun as rr
+
+        free = servers.free_port
+        grpc_port = DEFAULT_GRPC_PORT if self.grpc_port is None else (self.grpc_port or free(self.bind))
+        web_port = DEFAULT_WEB_PORT if self.web_port is None else (self.web_port or free(self.bind))
+        self._rec.set_sinks(rr.GrpcServerSink(bind_ip=self.bind, port=grpc_port,
+                                              server_memory_limit=self.server_memory_limit), default_blueprint=bp)
+        host = servers.connect_host(self.bind)
+        servers.wait_listening(host, grpc_port, 30.0)
+        self.grpc_port, self.web_port = grpc_port, web_port
+        self.url = servers.grpc_url(host, grpc_port)
+        args = [servers.rerun_executable(), "--serve-web", "--bind", self.bind, "--web-viewer-port", str(web_port),
+                self.url]
+        self.viewer_process = subprocess.Popen(args, env=servers.child_env(), stdin=subprocess.DEVNULL,
+                                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                               start_new_session=True, preexec_fn=servers.die_with_parent)
+        servers.wait_listening(host, web_port, 30.0, self.viewer_process)
+        web_host = f"[{host}]" if ":" in host else host
+        self.web_url = f"http://{web_host}:{web_port}/?url={quote(self.url, safe='')}"
+        print(f"Rerun web viewer: {self.web_url}", file=sys.stdout, flush=True)
+
+    def _drain(self) -> None:
+        items = [self._queue.popleft() for _ in range(len(self._queue))]
+        if not items:
+            return
+        rows = [it for it in items if isinstance(it, tuple)]
+        batches = ([self._rows_to_batch(rows)] if rows else []) + [it for it in items if isinstance(it, Batch)]
+        for batch in batches:
+            if self.error is not None:
+                self._dropped_send += batch.rows
+                continue
+            try:
+                self.sent_rows += send_batch(self._rec, batch, self.drawing, self._eclipses)
+            except Exception as exc:  # noqa: BLE001 - never into the caller; counted instead
+                self._dropped_send += batch.rows
+                self.error = self.error or f"{type(exc).__name__}: {exc}"
+                log.warning("rerun mirror: send failed (%s); %d rows dropped", exc, batch.rows)
+
+    @staticmethod
+    def _rows_to_batch(rows: list) -> Batch:
+        t_ns = to_ns([r[0] for r in rows])
+        try:
+            values = np.array([r[1] for r in rows], dtype=float)
+        except (TypeError, ValueError):
+            values = np.array([[_number(v) for v in r[1]] for r in rows], dtype=float)
+        series = {k: (t_ns, values[:, i]) for i, k in enumerate(B.OUTPUT_KEYS)}
+        shaped = [i for i, r in enumerate(rows) if r[2] is not None]
+        if not shaped:
+            return Batch(series)
+        x = np.asarray(rows[shaped[0]][2][0], dtype=float)
+        shaped = [i for i in shaped if rows[i][2][1].shape == x.shape and np.array_equal(rows[i][2][0], x)]
+        if not shaped:
+            return Batch(series)
+        v = np.array([rows[i][2][1] for i in shaped])
+        col = B.OUTPUT_KEYS.index
+        return Batch(series, Frames(t_ns[shaped], values[shaped, col("theta")], x, v, values[shaped, col("S")],
+                                    values[shaped, col("T_TID")]))
+
+    def _finish(self) -> None:
+        try:
+            self._rec.flush(timeout_sec=5.0)
+        except Exception as exc:  # noqa: BLE001 - e.g. the viewer is gone
+            log.warning("rerun mirror: final flush failed: %s", exc)
+        try:
+            self._rec.disconnect()
+        finally:
+            if self.mode == "serve" and self.viewer_process is not None:
+                servers.stop_process(self.viewer_process)
+
+
+def _number(value) -> float:
+    """An output value as float; non-numeric → NaN (a gap in the plot)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan

@@ -1,0 +1,239 @@
+"""``thermal-attitude view``: a plant log (MCAP, rosbag2 directory, simulate's CSV/Parquet) as an .rrd recording.
+
+The recording has the same entities and blueprint as the live mirror
+(:mod:`thermal_attitude.viz.blueprint`).  :func:`log_simulation` sends a batch
+run the same way.  A truncated MCAP log (a killed recorder) is converted up
+to the cut, with one warning line, as ``info`` and ``replay`` do.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import servers
+from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, SHAPE_POINTS, drawing_for, shape_from_stations
+from .mirror import DEFAULT_S0, SHAPE_PERIOD, RerunMirror
+from .record import Batch, Frames, to_ns
+
+
+def flux_scale(S) -> float:
+    """S0 for the flux plot from the logged flux: its maximum, or the default S0 if the run stayed dark."""
+    S = np.asarray(S, dtype=float)
+    top = float(np.nanmax(S)) if S.size and np.isfinite(S).any() else 0.0
+    return top if top > 0.0 else DEFAULT_S0
+
+
+def simulation_batch(out: dict, model=None, *, shape_period: float = SHAPE_PERIOD) -> Batch:
+    """A :class:`Batch` from :func:`~thermal_attitude.model.simulate.simulate` output (or the same columns).
+
+    The drawing frames are every ``shape_period`` s of sim time (0.1 s), their shape
+    rebuilt from the reported stations v_0.25L, v_0.5L, v_0.75L and tip by
+    :func:`shape_from_stations`.
+    """
+    from .blueprint import OUTPUT_KEYS
+
+    t = np.asarray(out["t"], dtype=float)
+    t_ns = to_ns(t)
+    series = {k: (t_ns, np.asarray(out[k], dtype=float)) for k in OUTPUT_KEYS if k in out}
+    L = model.app.L if model is not None else 1.0
+    stations = [(float(k[2:-1]), k) for k in out if k.startswith("v_") and k.endswith("L")]
+    stations = sorted(stations) + ([(1.0, "tip")] if "tip" in out else [])
+    if not stations or "theta" not in out:
+        return Batch(series)
+    step = max(1, int(round(shape_period / (t[1] - t[0])))) if t.size > 1 else 1
+    idx = np.arange(0, t.size, step)
+    x_st = np.array([f for f, _ in stations]) * L
+    v_st = np.column_stack([np.asarray(out[k], dtype=float)[idx] for _, k in stations])
+    x = np.linspace(0.0, L, SHAPE_POINTS)
+    M_T = np.asarray(out["M_T"], dtype=float)[idx] if "M_T" in out else None
+    v = shape_from_stations(x_st, v_st, x, model=model, M_T=M_T)
+    at = lambda key: np.asarray(out[key], dtype=float)[idx] if key in out else np.full(idx.size, math.nan)  # noqa: E731
+    return Batch(series, Frames(t_ns[idx], at("theta"), x, v, np.nan_to_num(at("S")), at("T_TID")))
+
+
+def log_simulation(out: dict, model=None, mode: str = "save", **mirror_kwargs) -> RerunMirror:
+    """Send a batch run (the dict of :func:`simulate`) to Rerun with the same blueprint as the live mirror.
+
+    ``mode`` and ``mirror_kwargs`` are those of :class:`RerunMirror` (e.g.
+    ``path=`` for ``save``; ``S0`` defaults to the run's largest flux).  For
+    ``save`` the file is complete on return and the mirror closed; for the
+    live modes the open mirror is returned (close it when done; ``serve``
+    stops serving then).
+    """
+    mirror_kwargs.setdefault("S0", flux_scale(out.get("S", ())))
+    mirror = RerunMirror(mode, model=model, **mirror_kwargs)
+    mirror.log_batch(simulation_batch(out, model, shape_period=mirror.shape_period))
+    if mode == "save":
+        mirror.close()
+        if mirror.error:
+            raise OSError(f"could not write {mirror.path}: {mirror.error}")
+    return mirror
+
+
+def register(sub) -> None:
+    """Add the ``view`` subcommand."""
+    ap = sub.add_parser("view", help="convert a plant log (.mcap, rosbag2 dir, .csv/.parquet) to .rrd, or open it")
+    ap.add_argument("log", help="MCAP log of the plant, a rosbag2 directory, or simulate's .csv/.parquet")
+    ap.add_argument("-o", "--out", help="output .rrd (default: the log's name with .rrd)")
+    ap.add_argument("--open", action="store_true", help="open the .rrd in a spawned native viewer")
+    ap.add_argument("--config", help="parameter YAML of the run (sizes the drawing, gives θ_qs for MCAP logs)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
+    ap.add_argument("--scale", type=float, default=DEFAULT_SCALE,
+                    help="exaggeration of the spacecraft's displacements (rotation and bending) in the drawing")
+    ap.add_argument("--theta-scale", type=float, default=DEFAULT_THETA_SCALE,
+                    help="exaggeration of θ on the drawing's attitude needle")
+    ap.add_argument("--bind", default="127.0.0.1", help="address of the spawned viewer's server (--open)")
+    ap.set_defaults(func=run_view)
+
+
+def _load_config(config: str | None, overrides: list[str]):
+    """(validated parameters, CoupledModel) of ``--config`` with ``--set`` overrides, or (None, None)."""
+    from ..model import params as P
+    from ..model.presets import coupled_model
+
+    if config is None:
+        if overrides:
+            raise ValueError("--set needs --config")
+        return None, None
+    _, values = P.load_yaml(config)
+    params = P.validate(dict(P.parse_override(o) for o in overrides), base=values)
+    return params, coupled_model(params)
+
+
+def read_table(path: Path) -> dict:
+    """Columns of a ``simulate --out`` table (.csv or .parquet)."""
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        return {k: np.asarray(v) for k, v in pq.read_table(path).to_pydict().items()}
+    with open(path) as f:
+        names = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.shape[1] != len(names):
+        raise ValueError(f"{path}: header has {len(names)} columns, rows have {data.shape[1]}")
+    return {k: data[:, i] for i, k in enumerate(names)}
+
+
+def mcap_files(path: Path) -> list[Path]:
+    """The .mcap file itself, or the .mcap files of a rosbag2 directory (sorted)."""
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"))
+        if not files:
+            raise ValueError(f"{path}: no .mcap file in this directory")
+        return files
+    return [path]
+
+
+MCAP_FIELDS = {
+    "attitude": ("theta", lambda m: _theta_from_quaternion(m.quaternion)),
+    "disturbance_torque": ("T_TID", lambda m: m.wrench.torque.z),
+    "tip_deflection": ("tip", lambda m: m.vector.y),
+    "delta_T": ("dT", lambda m: m.temperature),
+    "thermal_moment": ("M_T", lambda m: m.wrench.torque.z),
+    "sun_flux_applied": ("S", lambda m: m.vector.x),
+}
+"""Plant topic (last name component) → (output key, value from the message); stamps from the headers."""
+
+
+def _theta_from_quaternion(q) -> float:
+    return math.remainder(2.0 * math.atan2(q.z, q.w), 2.0 * math.pi)
+
+
+def read_mcap(path: Path, warn=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Plant outputs from an MCAP log (or rosbag2 directory): {key: (stamp_ns, values)}, sorted by stamp.
+
+    Read with :class:`thermal_attitude.io.mcap_reader.McapReader` (so a log cut
+    off by a killed plant reads up to the cut; ``warn(line)`` is called once
+    for each such file).  Topics are matched on their last name component, so
+    a namespaced plant (``/sc1/attitude``) reads the same.  Values are the SI
+    message fields; stamps are the header stamps.
+    """
+    from ..io.mcap_reader import McapReader
+
+    cols: dict[str, list] = {key: [] for key, _ in MCAP_FIELDS.values()}
+    for file in mcap_files(path):
+        reader = McapReader(file)
+        if reader.truncated and warn is not None:
+            warn(f"{file} is truncated ({reader.problem}); {reader.message_count} messages recovered")
+        topics = [name for name in reader.topics if name.rsplit("/", 1)[-1] in MCAP_FIELDS]
+        for rec, msg in reader.decoded(topics) if topics else ():
+            key, value = MCAP_FIELDS[rec.topic.rsplit("/", 1)[-1]]
+            cols[key].append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, float(value(msg))))
+    out = {}
+    for key, rows in cols.items():
+        if rows:
+            rows.sort()
+            out[key] = (np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1] for r in rows]))
+    if not out:
+        raise ValueError(f"{path}: no plant telemetry topics ({', '.join(MCAP_FIELDS)}) in this log")
+    return out
+
+
+def mcap_batch(series: dict, model=None, *, shape_period: float = SHAPE_PERIOD) -> Batch:
+    """A :class:`Batch` from MCAP series; θ_qs = g M_T / I_sc and the shape need the model (or tip only)."""
+    series = dict(series)
+    if model is not None and "M_T" in series:
+        t_ns, M_T = series["M_T"]
+        series["theta_qs"] = (t_ns, model.g * M_T / model.I_sc)
+    if not {"theta", "tip"} <= series.keys():
+        return Batch(series)
+    t_th, theta = series["theta"]
+    t_tip, tip = series["tip"]
+    common, i_th, i_tip = np.intersect1d(t_th, t_tip, assume_unique=False, return_indices=True)
+    keep = _decimate(common, shape_period)
+    t_keep = common[keep]
+    L = model.app.L if model is not None else 1.0
+    at = lambda key: np.interp(t_keep, *series[key]) if key in series else None  # noqa: E731
+    x = np.linspace(0.0, L, SHAPE_POINTS)
+    v = shape_from_stations([L], tip[i_tip][keep, None], x, model=model, M_T=at("M_T") if model is not None else None)
+    S, T_TID = at("S"), at("T_TID")
+    return Batch(series, Frames(t_keep, theta[i_th][keep], x, v, np.zeros(keep.size) if S is None else S,
+                                np.full(keep.size, math.nan) if T_TID is None else T_TID))
+
+
+def _decimate(t_ns: np.ndarray, period: float) -> np.ndarray:
+    """Indices of samples at least ``period`` s apart (in whole nanoseconds)."""
+    keep, next_ns, period_ns = [], None, int(round(period * 1e9))
+    for i, t in enumerate(t_ns.tolist()):
+        if next_ns is None or t >= next_ns:
+            keep.append(i)
+            next_ns = t + period_ns
+    return np.array(keep, dtype=int)
+
+
+def _warn(line: str) -> None:
+    print(f"thermal-attitude view: warning: {line}", file=sys.stderr)
+
+
+def run_view(args) -> int:
+    """Convert the log to .rrd (same blueprint as the live mirror) and optionally open it."""
+    src = Path(args.log)
+    if not src.exists():
+        raise OSError(f"{src}: no such file or directory")
+    params, model = _load_config(args.config, args.set)
+    drawing_for(model, scale=args.scale, theta_scale=args.theta_scale)  # validates the scales
+    if src.suffix in (".csv", ".parquet"):
+        batch = simulation_batch(read_table(src), model)
+    else:
+        batch = mcap_batch(read_mcap(src, warn=_warn), model)
+    if model is None:
+        print("view: no --config: the drawing assumes L = 1 m, R_sc = L/7.5" +
+              (", and θ_qs is not shown" if "theta_qs" not in batch.series else ""), file=sys.stderr)
+    S0 = params["thermal.S0"] if params is not None else flux_scale(batch.series.get("S", (None, ()))[1])
+    out = Path(args.out) if args.out else src.with_suffix(".rrd")
+    mirror = RerunMirror("save", path=out, model=model, scale=args.scale, theta_scale=args.theta_scale, S0=S0)
+    mirror.log_batch(batch)
+    mirror.close()
+    if mirror.error:
+        raise OSError(f"could not write {out}: {mirror.error}")
+    print(f"wrote {out} ({batch.rows} samples, {len(batch.series)} series)")
+    if args.open:
+        proc = subprocess.Popen([servers.rerun_executable(), "--bind", args.bind, str(out)],
+                                env=servers.child_env(), stdin=subprocess.DEVNULL, start_new_session=True)
+        print(f"opened {out} in the Rerun viewer (pid {proc.pid})")
+    return 0
