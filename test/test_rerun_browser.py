@@ -3,8 +3,9 @@
 The mirror serves a 120 s eclipse run (gRPC + web viewer, loopback).  Chromium
 opens the web viewer URL; the test waits until the wasm viewer has drawn the
 data, then asserts on the screenshot's pixels: the appendage colour appears
-in the spacecraft view (left column of the blueprint), the θ series colour in
-the plot area (right), and neither where the other belongs.  The egui canvas
+and the attitude needle's
+in the spacecraft view (the top band of the blueprint), the θ series colour in
+the plot grid (below), and neither where the other belongs.  The egui canvas
 has no DOM text or accessibility tree to read, so pixels are what the page
 shows.  The screenshot is kept as ``test-artifacts/rerun_web.png``.
 """
@@ -98,21 +99,21 @@ def _near(img: np.ndarray, color, tol: int = 40) -> np.ndarray:
 
 
 def _regions(png: bytes) -> dict[str, int]:
-    """Pixel counts of the appendage and θ colours in the left (spacecraft) and right (plots) columns."""
+    """Pixel counts of the appendage, needle and θ colours in the top band (drawing) and the bottom (plots)."""
     from PIL import Image
 
     img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
     h, w = img.shape[:2]
-    body = slice(int(0.05 * h), int(0.90 * h))
-    left, right = img[body, : int(0.38 * w)], img[body, int(0.42 * w):]
-    theta = next(s.color for s in B.SERIES if s.key == "theta")
-    return {"appendage_left": int(_near(left, B.APPENDAGE_COLOR).sum()),
-            "appendage_right": int(_near(right, B.APPENDAGE_COLOR).sum()),
-            "theta_left": int(_near(left, theta).sum()), "theta_right": int(_near(right, theta).sum())}
+    top, bottom = img[int(0.05 * h): int(0.38 * h), : int(0.72 * w)], img[int(0.45 * h): int(0.95 * h)]
+    theta = B.BY_KEY["theta"].color
+    return {"appendage_top": int(_near(top, B.APPENDAGE_COLOR).sum()),
+            "appendage_bottom": int(_near(bottom, B.APPENDAGE_COLOR).sum()),
+            "needle_top": int(_near(top, B.NEEDLE_COLOR).sum()),
+            "theta_top": int(_near(top, theta).sum()), "theta_bottom": int(_near(bottom, theta).sum())}
 
 
 def _rendered(counts: dict[str, int]) -> bool:
-    return counts["appendage_left"] >= 300 and counts["theta_right"] >= 300
+    return counts["appendage_top"] >= 300 and counts["theta_bottom"] >= 300 and counts["needle_top"] >= 50
 
 
 @pytest.mark.browser
@@ -150,5 +151,5 @@ def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path):
         mirror.close()
     assert title == "Rerun Viewer"
     assert _rendered(counts), f"viewer did not draw the data within {RENDER_TIMEOUT:g} s: {counts}; see {ARTIFACT}"
-    assert counts["appendage_right"] < counts["appendage_left"] / 10, counts
-    assert counts["theta_left"] < counts["theta_right"] / 10, counts
+    assert counts["appendage_bottom"] < counts["appendage_top"] / 10, counts
+    assert counts["theta_top"] < counts["theta_bottom"] / 10, counts

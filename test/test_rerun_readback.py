@@ -126,7 +126,8 @@ def test_eclipse_entry_and_exit_at_the_scheduled_times(batch_run):
         store = RrdReader(path).stream().collect()
     log = store.reader(index=B.TIMELINE, contents=f"/{B.EVENTS}").to_arrow_table().to_pydict()
     texts = [row[0] for row in log[f"/{B.EVENTS}:TextLog:text"] if row]
-    assert [t.split(" (")[0] for t in texts] == ["eclipse exit", "eclipse entry", "eclipse exit"]
+    assert [t.split(": ")[1].split(" (")[0] for t in texts] == ["eclipse exit", "eclipse entry", "eclipse exit"]
+    assert [t.split(": ")[0] for t in texts] == ["t = 1.000 s", "t = 20.000 s", "t = 40.000 s"]
 
 
 def test_drawing_is_the_deflected_appendage_exaggerated(batch_run):

@@ -101,7 +101,7 @@ class Drawing:
     def scale_bar(self) -> tuple[np.ndarray, float]:
         """The scale bar (2, 2) below the tip and its length in m (true along the appendage)."""
         length = nice_length(0.25 * self.L)
-        y = 0.2 * self.span
+        y = 0.12 * self.span
         return np.array([[self.span - length, y], [self.span, y]]), length
 
     def scale_label(self) -> str:
@@ -115,7 +115,7 @@ class Drawing:
 
     def bounds(self) -> tuple[list[float], list[float]]:
         """x and y ranges that frame the spacecraft, the needle, the sun arrow and the labels."""
-        return ([-self.R_sc - 1.05 * self.needle_length, 1.04 * self.span], [-0.4 * self.span, 0.24 * self.span])
+        return ([-self.R_sc - 1.05 * self.needle_length, 1.04 * self.span], [-0.37 * self.span, 0.18 * self.span])
 
     def title(self) -> str:
         """View title that states the exaggeration."""
