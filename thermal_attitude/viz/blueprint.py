@@ -10,8 +10,9 @@ the text log ``events``; the drawing ``spacecraft/*``
 (:mod:`thermal_attitude.viz.drawing`).
 
 The blueprint: the drawing and the event log on top, six plots below.  All
-plots show the whole run and share one time axis (zooming one zooms all);
-lines are aggregated MinMax, so a zoomed-out plot keeps every peak.
+plots share one time axis (zooming one zooms all; Rerun then ignores the
+per-plot range, which asks for the whole run); lines are aggregated MinMax,
+so a zoomed-out plot keeps every peak.
 """
 
 from __future__ import annotations
