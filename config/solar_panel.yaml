@@ -1,4 +1,4 @@
-# solar_panel preset of Johnston & Thornton (Table 1); every name is documented in README.md.
+# solar_panel preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.
 # Regenerate with: python -m thermal_attitude.model.params config
 plant:
   ros__parameters:

@@ -31,18 +31,11 @@ def test_summary_matches_eq16_and_the_eigenfrequency(preset):
     p = P.validate({"sim.duration": 600.0}, base=P.validate(preset))
     s = demo.summarize(p, simulate(p))
     thermal = thermal_model(p)
-    assert s.theta_ss_eq16 == pytest.approx(eq16_by_hand(p, thermal.c_M * thermal.dT_steady(p["thermal.S0"])),
-                                            rel=1e-12)
-    assert s.theta_ss_run == pytest.approx(s.theta_ss_eq16, rel=1e-3)
-    assert s.f_jitter_run == pytest.approx(s.f_system, rel=1e-4)
-    assert 0.0 < s.jitter_pp < s.theta_ss_eq16
-
-
-def test_upward_crossings_of_a_sine_are_its_period_starts():
-    t = np.linspace(0.0, 10.0, 10_001)
-    crossings = demo.upward_crossings(t, np.sin(2.0 * math.pi * 0.7 * t - 0.3))
-    expected = (0.3 / (2.0 * math.pi) + np.arange(7)) / 0.7
-    np.testing.assert_allclose(crossings, expected, atol=1e-6)
+    M_Tss = thermal.c_M * thermal.dT_steady(p["thermal.S0"])
+    assert s["theta_ss_deg"] == pytest.approx(math.degrees(eq16_by_hand(p, M_Tss)), rel=1e-12)
+    assert s["theta_ss_run_deg"] == pytest.approx(s["theta_ss_deg"], rel=1e-3)
+    assert s["f_measured_Hz"] == pytest.approx(s["f_system_Hz"], rel=1e-4)
+    assert 0.0 < s["jitter_pp_deg"] < s["theta_ss_deg"]
 
 
 def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, tmp_path):

@@ -1,15 +1,15 @@
 """``thermal-attitude paper``: the table against the paper, with every gap over 2 % explained.
 
 Tolerances.  The paper prints 2–4 significant digits.  Where we agree, we assert |rel. diff| ≤ 2 %
-(every such row is in fact within 1.9 %, most within 0.5 %).  The gaps over 2 % are asserted to be
-what the README says they are, by recomputing the paper's value from the stated cause:
+(every such row is in fact within 1.8 %, most within 0.5 %).  The gaps over 2 % are asserted to be
+what docs/validation.md says they are, by recomputing the paper's value from the stated cause:
 
 * boom θ_ss, tip_qs, tip p-p, jitter (−19…−21 %): all ∝ M_Tss.  One common factor brings all four
   within the paper's printed precision (±½ unit of the last digit), and the handbook modulus of
   304 stainless, E = 193 GPa, instead of the E = EI/(πR³h) = 152 GPa that Table 1's EI implies,
-  reproduces each within 3.5 % (measured +3.3, +2.8, +0.1, −0.3 %); the ratio tip_qs/θ_ss, which
+  reproduces each within 3.5 %; the ratio tip_qs/θ_ss, which
   does not depend on M_Tss, agrees within 0.5 %.
-* panel ΔT_ss, tip_qs, θ_ss, tip p-p (+4…+7 %): all ∝ ΔT_ss; with S0 set so that ΔT_ss = 3.3 K every
+* panel ΔT_ss, tip_qs, θ_ss, tip p-p, jitter (+2…+9 %): all ∝ ΔT_ss; with S0 set so that ΔT_ss = 3.3 K every
   one lands within the paper's printed precision.
 * panel τ (+3.0 %): c = 896 J/(kg K) (6061-T6 handbook value) instead of 921 gives 1.99 s, and then
   B rounds to the paper's 0.65.
@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 from thermal_attitude.cli import main
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import PRESETS, thermal_model
-from thermal_attitude.studies import paper, sweep
+from thermal_attitude.studies import metrics, paper
 
 # The paper's values, transcribed here independently of paper.py (Applications section).
 PUBLISHED = {
@@ -42,7 +42,7 @@ PUBLISHED = {
 NOT_REPORTED = {"M_Tss_Nm", "T_TID_peak_Nm"}
 KNOWN_GAPS = {
     "boom": {"tau_tube_s", "tip_qs_ss_m", "tip_pp_m", "theta_ss_deg", "jitter_pp_deg"},
-    "solar_panel": {"tau_s", "dT_ss_K", "tip_qs_ss_m", "tip_pp_m", "theta_ss_deg"},
+    "solar_panel": {"tau_s", "dT_ss_K", "tip_qs_ss_m", "tip_pp_m", "theta_ss_deg", "jitter_pp_deg"},
 }
 BOOM_MAGNITUDES = ("tip_qs_ss_m", "tip_pp_m", "theta_ss_deg", "jitter_pp_deg")
 S0 = 1367.0
@@ -137,7 +137,7 @@ def test_boom_with_handbook_modulus_reproduces_paper():
     assert_allclose(M_Tss / (th.c_M * dT), 1.2682, rtol=1e-4)  # 193 GPa / 152.18 GPa
     p = P.validate({"thermal.model": "generic", "thermal.L_char": 9.53e-3, "thermal.dT_ss": dT,
                     "thermal.M_Tss": M_Tss}, base=base)
-    m = sweep.point_metrics(p, 600.0, 0.01)
+    m = metrics.point_metrics(p, 600.0, 0.01)
     got = {"tip_qs_ss_m": m["tip_qs_m"], "tip_pp_m": m["tip_pp_m"], "theta_ss_deg": m["theta_ss_deg"],
            "jitter_pp_deg": m["jitter_pp_deg"]}
     for key in BOOM_MAGNITUDES:
@@ -150,7 +150,7 @@ def test_panel_gaps_are_the_steady_temperature_difference():
     S_fit = brentq(lambda S: thermal_model(P.validate({"thermal.S0": S}, base=base)).dT_steady(S) - 3.3,
                    1000.0, 1600.0, xtol=1e-6)
     assert_allclose(S_fit, 1303.3, atol=0.1)  # neither 1367 nor the older 1353 W/m²
-    m = sweep.point_metrics(P.validate({"thermal.S0": S_fit}, base=base), 600.0, 0.01)
+    m = metrics.point_metrics(P.validate({"thermal.S0": S_fit}, base=base), 600.0, 0.01)
     got = {"tip_qs_ss_m": m["tip_qs_m"], "tip_pp_m": m["tip_pp_m"], "theta_ss_deg": m["theta_ss_deg"],
            "jitter_pp_deg": m["jitter_pp_deg"]}
     for key, value in got.items():

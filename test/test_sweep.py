@@ -26,6 +26,7 @@ from thermal_attitude import cli
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, coupled_model, thermal_model
 from thermal_attitude.model.simulate import simulate
+from thermal_attitude.studies import metrics
 from thermal_attitude.studies import sweep as S
 
 
@@ -180,35 +181,19 @@ def test_a_sweep_point_equals_a_single_simulate_run_of_that_point(fig6):
     row = fig6[7]  # I_hub = 1250 kg m², the paper's hub; computed in a worker process of the local pool
     assert row["hub.I_hub"] == pytest.approx(1250.0, rel=1e-12)
     p = P.validate({"hub.I_hub": row["hub.I_hub"]}, base=P.validate(BOOM))
-    assert row == {"hub.I_hub": row["hub.I_hub"], **S.point_metrics(p, 600.0, row["dt_s"])}
+    assert row == {"hub.I_hub": row["hub.I_hub"], **metrics.point_metrics(p, 600.0, row["dt_s"])}
     out = simulate(p, duration=600.0, dt=row["dt_s"])
     assert row["theta_peak_deg"] == math.degrees(np.max(np.abs(out["theta"])))
     assert row["T_TID_peak_Nm"] == np.max(np.abs(out["T_TID"]))
     assert row["theta_ss_deg"] == pytest.approx(math.degrees(eq16_theta_ss_boom(p)), rel=1e-12)
     assert row["theta_ss_deg"] == pytest.approx(math.degrees(out["theta_qs"][-1]), rel=1e-9)  # 27 τ into the run
     assert row["tip_qs_m"] == pytest.approx(-out["M_T"][-1] * 7.5**2 / (2 * 84.0), rel=1e-9)  # Eq 14
-    # the jitter window is one period: a whole-run peak-to-peak is at least as large, and close here
-    e = out["theta"] - out["theta_qs"]
-    assert math.degrees(np.ptp(e)) >= row["jitter_pp_deg"] > 0.95 * math.degrees(np.ptp(e))
+    assert row["jitter_pp_deg"] == math.degrees(np.ptp(out["theta"] - out["theta_qs"]))
     # the paper's boom: 0.10 Hz, B = 1.45
     assert row["f_system_Hz"] == pytest.approx(0.100, abs=0.001) and row["B"] == pytest.approx(1.45, abs=0.01)
 
 
-def test_metric_helpers_on_known_signals():
-    t = np.arange(0.0, 200.0, 0.01)
-    f = 0.23
-    decaying = 0.5 * np.exp(-t / 400.0) * np.sin(2 * np.pi * f * t)
-    assert S.max_peak_to_peak(decaying, int(round(1 / (f * 0.01)))) == pytest.approx(1.0, abs=0.01)
-    assert S.max_peak_to_peak(decaying, 10**6) == np.ptp(decaying)
-    assert S.measured_frequency(t, decaying, 50.0, f) == pytest.approx(f, rel=1e-6)
-    assert math.isnan(S.measured_frequency(t, decaying + 0.6, 50.0, f))  # never crosses zero
-    assert math.isnan(S.measured_frequency(t, decaying, 199.0, f))
-    rng = np.random.default_rng(0)
-    for n, w in ((10, 1), (10, 3), (11, 11), (1001, 250), (60001, 1000)):
-        x = rng.standard_normal(n)
-        windows = np.lib.stride_tricks.sliding_window_view(x, w)
-        assert np.array_equal(S.running_max(x, w), windows.max(axis=1))
-        assert S.max_peak_to_peak(x, w) == np.ptp(windows, axis=1).max()
+def test_each_point_steps_at_a_whole_fraction_of_dt_with_enough_samples_per_period():
     assert S.sampling_step(0.1, 0.01) == 0.01
     assert S.sampling_step(12.0, 0.01) == 0.01 / 6 and S.sampling_step(12.01, 0.01) == 0.01 / 7
 

@@ -13,10 +13,10 @@ import sys
 
 SUBCOMMANDS = {
     "simulate": "thermal_attitude.cli.simulate",
-    "paper": "thermal_attitude.studies.paper",
+    "paper": "thermal_attitude.cli.paper",
     "info": "thermal_attitude.io.info",
     "view": "thermal_attitude.viz.rerun_view",
-    "sweep": "thermal_attitude.studies.sweep",
+    "sweep": "thermal_attitude.cli.sweep",
 }
 
 

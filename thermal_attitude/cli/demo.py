@@ -10,6 +10,9 @@ plant's telemetry topics to ``out/boom_run.mcap``, a Rerun recording to ``out/bo
 - the jitter frequency counted from the run's zero crossings next to f_system, the fundamental
   unconstrained eigenfrequency of Eq 20's M, K;
 - the Boley parameter B (Eq 21) and where the outputs are.
+
+The numbers are :func:`thermal_attitude.studies.metrics.run_metrics`, the definitions ``sweep`` and
+``paper`` use.
 """
 
 from __future__ import annotations
@@ -17,7 +20,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,24 +28,9 @@ from ..io.mcap_writer import log_simulation
 from ..model import params as P
 from ..model.presets import BOOM, coupled_model, thermal_model
 from ..model.simulate import simulate
+from ..studies.metrics import SETTLED_TAUS, run_metrics
 from ..viz.rerun_view import log_simulation as rerun_log_simulation
-from .simulate import write_table
-
-SETTLED_TAUS = 10.0
-"""θ_ss and the frequency are measured after t > SETTLED_TAUS τ, where θ_qs is within e^-10 of θ_ss (Eq 15)."""
-
-
-@dataclass(frozen=True)
-class Summary:
-    """The headline numbers of one sunrise run (angles in rad, frequencies in Hz, τ in s)."""
-
-    theta_ss_run: float
-    theta_ss_eq16: float
-    jitter_pp: float
-    f_jitter_run: float
-    f_system: float
-    boley: float
-    tau: float
+from .tables import write_table
 
 
 def boom_sunrise_params(duration: float = 600.0, dt: float = 0.01) -> dict:
@@ -52,46 +39,24 @@ def boom_sunrise_params(duration: float = 600.0, dt: float = 0.01) -> dict:
                       base=P.validate(BOOM))
 
 
-def upward_crossings(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Times where y crosses zero going up, linearly interpolated between samples."""
-    neg = y < 0.0
-    k = np.nonzero(neg[:-1] & ~neg[1:])[0]
-    return t[k] - y[k] * (t[k + 1] - t[k]) / (y[k + 1] - y[k])
+def summarize(params: dict, out: dict[str, np.ndarray]) -> dict[str, float]:
+    """The :func:`~thermal_attitude.studies.metrics.run_metrics` of a sunrise run.
 
-
-def summarize(params: dict, out: dict[str, np.ndarray]) -> Summary:
-    """Measure θ_ss, jitter and its frequency from a sunrise run and compute their closed forms.
-
-    Raises ValueError if the run is too short to hold two jitter periods after the thermal transient.
+    Raises ValueError if the run is too short to hold a whole jitter period after the thermal transient.
     """
     thermal = thermal_model(params)
     model = coupled_model(params, thermal)
-    t, theta = out["t"], out["theta"]
-    jitter = theta - out["theta_qs"]
-    settled = t > SETTLED_TAUS * model.tau
-    crossings = upward_crossings(t[settled], jitter[settled])
-    if crossings.size < 3:
+    m = run_metrics(params, model, thermal, out)
+    if math.isnan(m["f_measured_Hz"]):
         raise ValueError(f"run too short: need t well beyond {SETTLED_TAUS:g} tau = {SETTLED_TAUS * model.tau:.0f} s "
-                         f"plus a few periods of {1.0 / model.f_system:.1f} s, got {t[-1]:.0f} s")
-    window = (t >= crossings[0]) & (t <= crossings[-1])
-    theta_ss_run = np.trapezoid(theta[window], t[window]) / (t[window][-1] - t[window][0])
-    M_Tss = thermal.c_M * thermal.dT_steady(params["thermal.S0"])
-    return Summary(
-        theta_ss_run=float(theta_ss_run),
-        theta_ss_eq16=float(model.theta_ss(M_Tss)),
-        jitter_pp=float(jitter.max() - jitter.min()),
-        f_jitter_run=float((crossings.size - 1) / (crossings[-1] - crossings[0])),
-        f_system=model.f_system,
-        boley=model.boley,
-        tau=model.tau,
-    )
+                         f"plus a few periods of {1.0 / model.f_system:.1f} s, got {out['t'][-1]:.0f} s")
+    return m
 
 
 def write_csv(out: dict[str, np.ndarray], path: Path) -> Path:
     """Every output column of the run as CSV (header row, SI units); returns the path."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_table(out, str(path))
-    return path
+    return write_table(out, path)
 
 
 def write_mcap(out: dict[str, np.ndarray], params: dict, path: Path) -> Path:
@@ -108,15 +73,15 @@ def write_rrd(out: dict[str, np.ndarray], params: dict, path: Path) -> Path:
     return path
 
 
-def format_summary(s: Summary, duration: float, files: dict[str, Path]) -> str:
-    """The text printed at the end of the main job."""
-    deg = math.degrees
+def format_summary(m: dict[str, float], duration: float, files: dict[str, Path]) -> str:
+    """The text printed at the end of the main job, from :func:`summarize`."""
     lines = [
-        f"boom preset, sunrise at t = 0, {duration:g} s simulated (tau = {s.tau:.2f} s, Boley B = {s.boley:.3f})",
-        f"  theta_ss   {deg(s.theta_ss_run):.4f} deg from the run (mean over whole periods, t > {SETTLED_TAUS:g} tau)"
-        f"   {deg(s.theta_ss_eq16):.4f} deg Eq 16",
-        f"  jitter     {deg(s.jitter_pp):.4f} deg peak to peak (theta - theta_qs)",
-        f"  frequency  {s.f_jitter_run:.4f} Hz from the run's zero crossings   {s.f_system:.4f} Hz f_system (M, K)",
+        f"boom preset, sunrise at t = 0, {duration:g} s simulated (tau = {m['tau_s']:.2f} s, Boley B = {m['B']:.3f})",
+        f"  theta_ss   {m['theta_ss_run_deg']:.4f} deg from the run (mean over whole periods, t > {SETTLED_TAUS:g} tau)"
+        f"   {m['theta_ss_deg']:.4f} deg Eq 16",
+        f"  jitter     {m['jitter_pp_deg']:.4f} deg peak to peak (theta - theta_qs)",
+        f"  frequency  {m['f_measured_Hz']:.4f} Hz from the run's zero crossings"
+        f"   {m['f_system_Hz']:.4f} Hz f_system (M, K)",
         "outputs:",
         *(f"  {what:<10} {path}" for what, path in files.items()),
     ]

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
-
-from ..model import params as P
+from ..model.params import load_config
 from ..model.simulate import simulate
+from .tables import table_path, write_table
 
 
 def register(sub) -> None:
@@ -25,34 +22,14 @@ def register(sub) -> None:
     ap.set_defaults(func=run)
 
 
-def load_config(path: str, overrides: list[str]) -> dict:
-    """YAML parameters with ``key=value`` overrides applied, validated."""
-    _, values = P.load_yaml(path)
-    return P.validate(dict(P.parse_override(o) for o in overrides), base=values)
-
-
-def write_table(columns: dict[str, np.ndarray], out: str) -> None:
-    """Write equal-length columns as CSV or Parquet (by suffix)."""
-    path = Path(out)
-    if path.suffix == ".parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
-    elif path.suffix == ".csv":
-        names = list(columns)
-        data = np.column_stack([columns[k] for k in names])
-        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-    else:
-        raise ValueError(f"--out must end in .csv or .parquet, got {out!r}")
-
-
 def run(args) -> int:
     """Run the simulation and write the table and/or the MCAP recording."""
     if not args.out and not args.mcap:
         raise ValueError("give --out and/or --mcap")
     if args.topics and not args.mcap:
         raise ValueError("--topics needs --mcap")
+    if args.out:
+        table_path(args.out)
     p = load_config(args.config, args.set)
     out = simulate(p, duration=args.duration, dt=args.dt, method=args.method)
     if args.out:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .beam import CantileverModes
 
@@ -80,31 +81,94 @@ class Appendage:
 
 
 def composite_inertia(hub: Hub, app: Appendage) -> float:
-    """I_sc of Eq 9, kg m²."""
+    """Composite moment of inertia about B3, Eq 9.
+
+    Parameters
+    ----------
+    hub : Hub
+        The rigid hub (I_hub, R_sc).
+    app : Appendage
+        The undeformed appendage (L, ρA, m_tip).
+
+    Returns
+    -------
+    float
+        I_sc = I_hub + ρA((R+L)³ − R³)/3 + m_tip (R+L)², kg m².
+    """
     R, L = hub.R_sc, app.L
     return hub.I_hub + app.rhoA * ((R + L) ** 3 - R**3) / 3.0 + app.m_tip * (R + L) ** 2
 
 
 def appendage_inertia(hub: Hub, app: Appendage) -> tuple[float, float]:
-    """(I_boom, I_tip) about the hub centre, kg m² (the inertia ratio of Fig 6)."""
+    """The appendage's two inertia terms of Eq 9, about the hub centre (the inertia ratio of Fig 6).
+
+    Parameters
+    ----------
+    hub : Hub
+        The rigid hub (R_sc).
+    app : Appendage
+        The appendage (L, ρA, m_tip).
+
+    Returns
+    -------
+    tuple of float
+        (I_boom, I_tip) = (ρA((R+L)³ − R³)/3, m_tip (R+L)²), kg m².
+    """
     R, L = hub.R_sc, app.L
     return app.rhoA * ((R + L) ** 3 - R**3) / 3.0, app.m_tip * (R + L) ** 2
 
 
 def qs_coefficient(hub: Hub, app: Appendage) -> float:
-    """g of θ_qs = g M_T / I_sc (Eq 15–16): the bracket of Eq 16 over 2EI, s² (kg m²/(N m))."""
+    """g of θ_qs = g M_T / I_sc (Eq 15–16).
+
+    Parameters
+    ----------
+    hub : Hub
+        The rigid hub (R_sc).
+    app : Appendage
+        The appendage (L, ρA, EI, m_tip).
+
+    Returns
+    -------
+    float
+        g = [ρA(R L³/3 + L⁴/4) + m_tip(R L² + L³)]/(2EI), the bracket of Eq 16 over 2EI, kg m²/(N m).
+    """
     R, L = hub.R_sc, app.L
     bracket = app.rhoA * (R * L**3 / 3.0 + L**4 / 4.0) + app.m_tip * (R * L**2 + L**3)
     return bracket / (2.0 * app.EI)
 
 
 def boley_parameter(tau: float, f_fixed_base: float) -> float:
-    """B = √(t_T/t_s) with t_s = 1/f the fundamental period (Eq 21)."""
+    """Boley parameter, Eq 21.
+
+    Parameters
+    ----------
+    tau : float
+        Thermal time constant t_T = τ, s.
+    f_fixed_base : float
+        Fixed-base fundamental frequency, Hz (t_s = 1/f is the structural period).
+
+    Returns
+    -------
+    float
+        B = √(t_T/t_s).
+    """
     return math.sqrt(tau * f_fixed_base)
 
 
 def dynamic_amplification(B: float) -> float:
-    """v_dynamic/v_static = 1 + 1/√(1+B²) (Eq 22)."""
+    """Boley's dynamic amplification, Eq 22.
+
+    Parameters
+    ----------
+    B : float
+        Boley parameter (Eq 21).
+
+    Returns
+    -------
+    float
+        v_dynamic/v_static = 1 + 1/√(1+B²).
+    """
     return 1.0 + 1.0 / math.sqrt(1.0 + B * B)
 
 
@@ -118,6 +182,25 @@ class CoupledModel:
 
     Build with :meth:`build`.  ``c_M`` (N m/K) and ``tau`` (s) come from the
     thermal model; they set M_T = c_M ΔT and τ dΔT/dt = ΔT_target − ΔT.
+
+    Attributes
+    ----------
+    hub, app : Hub, Appendage
+        The hub and the appendage the model was built from.
+    modes : CantileverModes
+        The N fixed-base modes φ_n of the cantilever with tip mass (Eq 17).
+    tau : float
+        Thermal time constant τ, s.
+    c_M : float
+        Thermal moment per unit ΔT, M_T = c_M ΔT, N m/K.
+    I_sc : float
+        Composite inertia, Eq 9, kg m².
+    g : float
+        Quasistatic coefficient of Eq 15–16 (:func:`qs_coefficient`).
+    M, C, K : numpy.ndarray
+        Mass, damping and stiffness matrices of Eq 20, (N+1, N+1).
+    G, D : numpy.ndarray
+        Forcing vectors of M̈_T and Ṁ_T, (N+1,).
     """
 
     hub: Hub
@@ -135,7 +218,29 @@ class CoupledModel:
 
     @classmethod
     def build(cls, hub: Hub, app: Appendage, tau: float, c_M: float) -> CoupledModel:
-        """Assemble Eq 18–20 for the given hub, appendage and thermal constants."""
+        """Assemble Eq 18–20 for the given hub, appendage and thermal constants.
+
+        Parameters
+        ----------
+        hub : Hub
+            The rigid hub.
+        app : Appendage
+            The appendage, with its number of modes N.
+        tau : float
+            Thermal time constant τ, s (> 0).
+        c_M : float
+            Thermal moment per unit ΔT, N m/K (≥ 0).
+
+        Returns
+        -------
+        CoupledModel
+            The model with M, C, K, G and D assembled.
+
+        Raises
+        ------
+        ValueError
+            If tau or c_M is not finite or out of range, naming it.
+        """
         _require("tau", tau, "s")
         _require("c_M", c_M, "N m/K", positive=False)
         modes = CantileverModes.solve(app.L, app.rhoA, app.EI, app.m_tip, app.N)
@@ -162,53 +267,84 @@ class CoupledModel:
 
     @cached_property
     def M_inv(self) -> np.ndarray:
-        """M⁻¹ (M is symmetric positive definite)."""
+        """M⁻¹, (N+1, N+1) (M is symmetric positive definite)."""
         return np.linalg.inv(self.M)
 
     @property
     def n_dof(self) -> int:
-        """N + 1."""
+        """Number of generalised coordinates X = (θ, q_1 … q_N): N + 1."""
         return self.app.N + 1
 
     @property
     def n_state(self) -> int:
-        """Length of z = (X, P, ΔT)."""
+        """Length of the state z = (X, P, ΔT): 2(N + 1) + 1."""
         return 2 * self.n_dof + 1
 
     def theta_ss(self, M_Tss: float) -> float:
-        """Steady quasistatic attitude angle, Eq 16, rad."""
+        """Steady quasistatic attitude angle, Eq 16.
+
+        Parameters
+        ----------
+        M_Tss : float
+            Steady thermal moment, N m.
+
+        Returns
+        -------
+        float
+            θ_ss = g M_Tss / I_sc, rad.
+        """
         return self.g * M_Tss / self.I_sc
 
-    def tip_qs(self, M_T: float) -> float:
-        """Quasistatic tip displacement v_qs(L) = −M_T L²/(2EI), Eq 14, m."""
+    def tip_qs(self, M_T: float | np.ndarray) -> float | np.ndarray:
+        """Quasistatic tip displacement, Eq 14 at x = L.
+
+        Parameters
+        ----------
+        M_T : float or numpy.ndarray
+            Thermal moment(s), N m.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            v_qs(L) = −M_T L²/(2EI), m, of the same shape.
+        """
         return -M_T * self.app.L**2 / (2.0 * self.app.EI)
 
     @property
     def f_fixed_base(self) -> float:
-        """Fixed-base fundamental frequency, Hz."""
+        """Fixed-base (cantilever with tip mass) fundamental frequency ω_1/2π, Hz."""
         return self.modes.omega[0] / (2.0 * math.pi)
 
     @property
     def system_frequencies(self) -> np.ndarray:
-        """Unconstrained hub + appendage frequencies (flexible modes of M, K), Hz."""
+        """Unconstrained hub + appendage frequencies: the N flexible eigenvalues of (M, K), Hz, ascending."""
         lam = np.linalg.eigvals(np.linalg.solve(self.M, self.K)).real
         lam = np.sort(lam)[1:]  # drop the rigid-body zero
         return np.sqrt(lam) / (2.0 * math.pi)
 
     @property
     def f_system(self) -> float:
-        """Fundamental unconstrained frequency, Hz."""
+        """Fundamental unconstrained (coupled hub + appendage) frequency, Hz."""
         return float(self.system_frequencies[0])
 
     @property
     def boley(self) -> float:
-        """Boley parameter with the fixed-base period (Eq 21)."""
+        """Boley parameter B of Eq 21 with τ and the fixed-base period."""
         return boley_parameter(self.tau, self.f_fixed_base)
 
     # --- state-space -------------------------------------------------------
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray]:
-        """Continuous (A, Bw) with ż = A z + Bw w, z = (X, P, ΔT), w = (ΔT_target, u)."""
+        """The continuous-time state equation ż = A z + Bw w.
+
+        Returns
+        -------
+        A : numpy.ndarray
+            (n_state, n_state) for z = (X, P, ΔT), with P = M Ẋ − G Ṁ_T.
+        Bw : numpy.ndarray
+            (n_state, 2) for the held inputs w = (ΔT_target, u): ΔT_target = ΔT_ss(S) (K) and the
+            hub torque u (N m).
+        """
         n = self.n_dof
         Minv = self.M_inv
         # Ṁ_T = (c_M/τ)(ΔT_target − ΔT)
@@ -232,15 +368,36 @@ class CoupledModel:
         return A, Bw
 
     def velocity_jump(self, d_dT_target: float) -> np.ndarray:
-        """ΔẊ from a jump of the held ΔT_target: M ΔẊ = G ΔṀ_T (the impulse of M̈_T)."""
+        """The jump of Ẋ when the held ΔT_target jumps (the impulse of M̈_T at a flux step).
+
+        Parameters
+        ----------
+        d_dT_target : float
+            Jump of ΔT_target, K.
+
+        Returns
+        -------
+        numpy.ndarray
+            ΔẊ, (N+1,), from M ΔẊ = G ΔṀ_T with ΔṀ_T = (c_M/τ) d_dT_target (rad/s, then modal rates).
+        """
         return np.linalg.solve(self.M, self.G) * (self.c_M / self.tau) * d_dT_target
 
-    def outputs(self, z: np.ndarray, w: np.ndarray) -> dict[str, np.ndarray]:
-        """Physical outputs for states z (..., n_state) and held inputs w (..., 2).
+    def outputs(self, z: ArrayLike, w: ArrayLike) -> dict[str, np.ndarray]:
+        """Physical outputs for states and held inputs.
 
-        Returns θ, θ̇ (rad, rad/s), θ_qs (rad), T_TID (N m, Eq 10, the finite
-        part between flux jumps), tip (m, v(L)), ΔT (K), M_T (N m), H (N m s),
-        and q, q_dot.
+        Parameters
+        ----------
+        z : array_like
+            States, (..., n_state).
+        w : array_like
+            Held inputs (ΔT_target, u), (..., 2).
+
+        Returns
+        -------
+        dict of numpy.ndarray
+            ``theta``, ``theta_dot`` (rad, rad/s), ``theta_qs`` (rad, Eq 15), ``T_TID`` (N m, Eq 10, the
+            finite part between flux jumps), ``tip`` (m, v(L)), ``dT`` (K), ``M_T`` (N m), ``H`` (N m s,
+            Eq 5), each of shape (...); ``q`` and ``q_dot``, (..., N).
         """
         z = np.asarray(z, dtype=float)
         w = np.asarray(w, dtype=float)
@@ -272,14 +429,28 @@ class CoupledModel:
 
     @cached_property
     def output_map(self) -> np.ndarray:
-        """Matrix Y with (SCALAR_OUTPUTS) = Y @ (z, w); the outputs are linear in state and inputs."""
+        """Matrix Y, (len(SCALAR_OUTPUTS), n_state + 2), with the :data:`SCALAR_OUTPUTS` = Y @ (z, w).
+
+        The outputs are linear in the state and the held inputs, so Y is :meth:`outputs` of the unit vectors.
+        """
         n = self.n_state
         basis = np.eye(n + 2)
         out = self.outputs(basis[:, :n], basis[:, n:])
         return np.array([out[name] for name in SCALAR_OUTPUTS])
 
-    def shape_map(self, x) -> np.ndarray:
-        """Matrix V with v(x) = V @ z: Eq 17, v = −M_T x²/(2EI) + Σ q_n φ_n(x), is linear in the state."""
+    def shape_map(self, x: ArrayLike) -> np.ndarray:
+        """Matrix V with v(x) = V @ z (Eq 17, v = −M_T x²/(2EI) + Σ q_n φ_n(x), is linear in the state).
+
+        Parameters
+        ----------
+        x : array_like
+            Stations along the appendage from its root, m (scalar or 1-D).
+
+        Returns
+        -------
+        numpy.ndarray
+            V, (len(x), n_state).
+        """
         x = np.atleast_1d(np.asarray(x, dtype=float))
         n = self.n_dof
         V = np.zeros((x.size, self.n_state))
@@ -287,6 +458,19 @@ class CoupledModel:
         V[:, 2 * n] = -self.c_M * x**2 / (2.0 * self.app.EI)
         return V
 
-    def shape(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Deflected shape v(x) = v_qs(x) + Σ q_n φ_n(x) (Eq 17) for one state, m."""
+    def shape(self, z: ArrayLike, x: ArrayLike) -> np.ndarray:
+        """Deflected shape v(x) = v_qs(x) + Σ q_n φ_n(x) (Eq 17) for one state.
+
+        Parameters
+        ----------
+        z : array_like
+            One state, (n_state,).
+        x : array_like
+            Stations from the root, m.
+
+        Returns
+        -------
+        numpy.ndarray
+            v at each station, m (along B2).
+        """
         return self.shape_map(x) @ z

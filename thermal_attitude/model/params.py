@@ -9,6 +9,7 @@ are dotted (``appendage.EI``); YAML files nest them under
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -235,6 +236,25 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
         raise ValueError(f"{path}: {exc}") from None
 
 
+def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
+    """The parameter set of a ``node_name: ros__parameters:`` file with ``key=value`` overrides applied.
+
+    Parameters
+    ----------
+    path : str or Path
+        The parameter file (:func:`load_yaml`).
+    overrides : iterable of str
+        ``key=value`` texts (:func:`parse_override`), applied in order on top of the file.
+
+    Returns
+    -------
+    dict
+        The complete, validated parameter set.  Every failure is a ValueError with one clear line.
+    """
+    _, values = load_yaml(path)
+    return validate(dict(parse_override(o) for o in overrides), base=values)
+
+
 def parse_override(text: str) -> tuple[str, object]:
     """``key=value`` (value parsed as YAML) → (key, value)."""
     if "=" not in text:
@@ -266,22 +286,74 @@ def config_text(preset: str) -> str:
     """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults."""
     from .presets import PRESETS
 
-    header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in README.md.\n"
+    header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
               "Regenerate with: python -m thermal_attitude.model.params config")
     return dump_yaml(validate(PRESETS[preset]), header=header)
 
 
+DOCS_INTRO = """\
+The plant's parameters, one row per entry of the schema (`SCHEMA` in `thermal_attitude/model/params.py`).
+This file is generated from it: `python -m thermal_attitude.model.params docs` rewrites it, and
+`test/test_docs.py` fails when it is stale.
+
+The YAML files use the ROS 2 layout `plant: ros__parameters:` with the groups nested (`hub:`, `appendage:`, …);
+the CLI reads the same files (`config/boom.yaml` and `config/solar_panel.yaml` are complete examples, regenerated
+with `python -m thermal_attitude.model.params config`). Every value outside its range, and every unknown name, is
+rejected with a one-line error naming the parameter and its range (at start-up: exit status 2; at run time: the
+whole set is rejected with the reason and the plant keeps running). Physics keys (`hub.*`, `appendage.*`,
+`thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt, the state goes back to rest and sim time
+carries on. `sun.*` and `sim.duration` are for batch runs. A namespaced plant needs a `/**/plant:` (or
+`/ns/plant:`) key.
+"""
+"""The prose above the table of docs/parameters.md."""
+
+
+def _type_name(param: Param) -> str:
+    names = {float: "float", int: "int", str: "string", bool: "bool"}
+    return f"{names[param.items]} list" if param.kind is list else names[param.kind]
+
+
+def _default_text(param: Param) -> str:
+    value = param.default
+    if param.kind is str:
+        return f"`{value!r}`" if value == "" else f"`{value}`"
+    if param.kind is float:
+        return f"{value:g}"
+    return str(value)
+
+
+def parameters_markdown() -> str:
+    """The text of ``docs/parameters.md``: :data:`DOCS_INTRO` and one table row per :data:`SCHEMA` entry."""
+    rows = ["| name | type | default | unit | allowed | description |", "| --- | --- | --- | --- | --- | --- |"]
+    for name, param in SCHEMA.items():
+        cells = (f"`{name}`", _type_name(param), _default_text(param), param.unit or "–", param.allowed(),
+                 param.description)
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "# Plant parameters\n\n" + DOCS_INTRO + "\n" + "\n".join(rows) + "\n"
+
+
 def main(argv=None) -> int:
-    """``python -m thermal_attitude.model.params DIR``: write DIR/boom.yaml and DIR/solar_panel.yaml."""
+    """``python -m thermal_attitude.model.params config [DIR] | docs [PATH]``: write the generated files.
+
+    ``config`` writes DIR/boom.yaml and DIR/solar_panel.yaml (default DIR: config); ``docs`` writes the
+    parameter reference (default PATH: docs/parameters.md).
+    """
     import argparse
 
     from .presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.params", description=main.__doc__)
-    ap.add_argument("directory", type=Path)
+    sub = ap.add_subparsers(dest="what", required=True)
+    sub.add_parser("config", help="write the preset parameter files").add_argument(
+        "directory", type=Path, nargs="?", default=Path("config"))
+    sub.add_parser("docs", help="write the parameter reference").add_argument(
+        "path", type=Path, nargs="?", default=Path("docs/parameters.md"))
     args = ap.parse_args(argv)
-    for preset in PRESETS:
-        (args.directory / f"{preset}.yaml").write_text(config_text(preset))
+    if args.what == "config":
+        for preset in PRESETS:
+            (args.directory / f"{preset}.yaml").write_text(config_text(preset))
+    else:
+        args.path.write_text(parameters_markdown())
     return 0
 
 

@@ -1,4 +1,4 @@
-"""``thermal-attitude paper``: every number Johnston & Thornton report, beside ours, and their figures.
+"""The paper reproduction: every number Johnston & Thornton report, beside ours, and their figures.
 
 :func:`paper_table` runs both applications (the sunrise step at t = 0 of the
 paper, 600 s, dt = 0.01 s, N = 5 modes, S0 = ``thermal.S0`` = 1367 W/m²,
@@ -14,14 +14,13 @@ with rel_diff = ours/paper − 1.  Names end in their unit.  Definitions:
 ``B``              Boley parameter, Eq 21, τ of Eq 2 and the fixed-base period.
 ``f_system_Hz``    fundamental of the free hub + appendage system (M, K of Eq 20).
 ``tip_qs_ss_m``    steady quasistatic tip displacement, Eq 14 at x = L with M_Tss.
-``tip_pp_m``       tip oscillation peak to peak: the largest max − min of tip − v_qs(L, t)
-                   within any one system period of the run.  Reading: the paper describes
-                   the tip motion as "a quasistatic displacement and superimposed
-                   oscillations" and quotes the oscillations' peak to peak (for the decaying
-                   panel, the "maximum" one), i.e. the largest swing about the quasistatic
-                   curve, not the range of the total displacement.
+``tip_pp_m``       tip oscillation peak to peak: max − min of tip − v_qs(L, t) over the run.
+                   Reading: the paper describes the tip motion as "a quasistatic
+                   displacement and superimposed oscillations" and quotes the oscillations'
+                   peak to peak (for the decaying panel, the "maximum" one), i.e. the swing
+                   about the quasistatic curve, not the range of the total displacement.
 ``f_tip_Hz``       frequency of tip − v_qs(L, t) from its upward zero crossings over
-                   20 system periods after 5τ: measured on the signal, not an eigenvalue.
+                   20 system periods after 10τ: measured on the signal, not an eigenvalue.
 ``theta_ss_deg``   steady quasistatic attitude angle, Eq 16.
 ``jitter_pp_deg``  as tip_pp_m, on θ − θ_qs (Eq 15): the "peak-to-peak amplitude" of
                    the oscillations superimposed on the pointing error.
@@ -29,16 +28,14 @@ with rel_diff = ours/paper − 1.  Names end in their unit.  Definitions:
                    is excluded: the outputs are the finite part of T_TID between jumps.
                    The paper gives no value.
 
-The run metrics are those of :func:`thermal_attitude.studies.sweep.point_metrics`
-(the one definition, shared with the parameter studies).  :func:`write_figures`
+The run metrics are those of :mod:`thermal_attitude.studies.metrics` (the one definition,
+shared with the parameter studies and ``make run``).  :func:`write_figures`
 reproduces Figs 3–5 and 8–10 from the same runs, and the parameter studies of
 Figs 6 and 11 through :func:`thermal_attitude.studies.sweep.paper_study`.
 """
 
 from __future__ import annotations
 
-import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,7 +44,7 @@ import numpy as np
 from ..model import params as P
 from ..model.presets import PRESETS, coupled_model, thermal_model
 from ..model.simulate import simulate
-from . import sweep
+from . import metrics, sweep
 
 DURATION = 600.0
 """Length of each application run, s."""
@@ -103,8 +100,9 @@ NOTES = {
     ("solar_panel", "tip_qs_ss_m"): "prop. to DeltaT_ss",
     ("solar_panel", "tip_pp_m"): "prop. to DeltaT_ss",
     ("solar_panel", "theta_ss_deg"): "prop. to DeltaT_ss",
+    ("solar_panel", "jitter_pp_deg"): "prop. to DeltaT_ss",
 }
-"""One-line causes of the gaps over 2 % (the README's validation section has the computations)."""
+"""One-line causes of the gaps over 2 % (docs/validation.md has the computations)."""
 
 TITLES = {"boom": "Boom with tip mass (stainless Bi-STEM, 7.5 m, 1.5 kg tip)",
           "solar_panel": "Solar panel (aluminium honeycomb, 7.5 m x 1.0 m)"}
@@ -122,19 +120,18 @@ class Run:
 
 
 def application_run(name: str, duration: float = DURATION, dt: float = DT) -> Run:
-    """The paper's sunrise run of one preset, with :func:`thermal_attitude.studies.sweep.point_metrics`."""
+    """The paper's sunrise run of one preset, with its :func:`~thermal_attitude.studies.metrics.run_metrics`."""
     p = P.validate(PRESETS[name])
     thermal = thermal_model(p)
     model = coupled_model(p, thermal)
     out = simulate(p, duration=duration, dt=dt)
-    return Run(p, thermal, model, out, sweep.point_metrics(p, duration, dt))
+    return Run(p, thermal, model, out, metrics.run_metrics(p, model, thermal, out))
 
 
 def our_values(run: Run) -> dict[str, float]:
     """Every quantity of the table for one run (see the module docstring for the definitions)."""
     p, th, model, out, m = run.params, run.thermal, run.model, run.out, run.metrics
     dT_ss = th.dT_steady(p["thermal.S0"])
-    tip_dyn = out["tip"] - model.tip_qs(out["M_T"])
     values = {"tau_s": float(getattr(th, "tau_eq2", th.tau))}
     if hasattr(th, "tau_tube"):
         values["tau_tube_s"] = float(th.tau_tube)
@@ -146,7 +143,8 @@ def our_values(run: Run) -> dict[str, float]:
         "f_system_Hz": m["f_system_Hz"],
         "tip_qs_ss_m": m["tip_qs_m"],
         "tip_pp_m": m["tip_pp_m"],
-        "f_tip_Hz": sweep.measured_frequency(out["t"], tip_dyn, 5.0 * model.tau, model.f_system),
+        "f_tip_Hz": metrics.measured_frequency(out["t"], metrics.tip_oscillation(model, out), model.tau,
+                                               model.f_system),
         "theta_ss_deg": m["theta_ss_deg"],
         "jitter_pp_deg": m["jitter_pp_deg"],
         "T_TID_peak_Nm": m["T_TID_peak_Nm"],
@@ -292,41 +290,3 @@ def write_figures(directory, runs: dict[str, Run], duration: float = DURATION, d
     directory.mkdir(parents=True, exist_ok=True)
     plt = _pyplot()
     return response_figures(plt, directory, runs) + study_figures(plt, directory, duration, dt, workers)
-
-
-# --- command line ---------------------------------------------------------------------------------
-
-
-def register(sub) -> None:
-    """Add the ``paper`` subcommand."""
-    ap = sub.add_parser("paper", help="reproduce the paper's numbers (table) and figures")
-    ap.add_argument("--json", metavar="PATH", help="also write the table as JSON")
-    ap.add_argument("--figures", metavar="DIR", default="docs/figures", help="figure directory (default: %(default)s)")
-    ap.add_argument("--no-figures", action="store_true", help="skip the figures")
-    ap.set_defaults(func=run)
-
-
-def _json_safe(table: dict) -> dict:
-    """NaN (e.g. an unmeasurable frequency) → null, so the file is strict JSON."""
-    def clean(v):
-        return None if isinstance(v, float) and not math.isfinite(v) else v
-
-    return {app: {k: {f: clean(v) for f, v in row.items()} for k, row in rows.items()} for app, rows in table.items()}
-
-
-def run(args) -> int:
-    """Compute the table, print it, write the JSON and the figures."""
-    if args.json:
-        json_path = Path(args.json)
-        if not json_path.parent.is_dir():
-            raise ValueError(f"--json: directory {str(json_path.parent)!r} does not exist")
-    runs = {name: application_run(name) for name in PAPER}
-    table = paper_table(runs=runs)
-    print(format_table(table))
-    if args.json:
-        json_path.write_text(json.dumps(_json_safe(table), indent=2, allow_nan=False) + "\n")
-        print(f"wrote {json_path}")
-    if not args.no_figures:
-        for path in write_figures(args.figures, runs):
-            print(f"wrote {path}")
-    return 0

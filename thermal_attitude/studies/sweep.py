@@ -1,51 +1,49 @@
-"""``thermal-attitude sweep``: parameter studies (grids and Monte Carlo) over any schema parameter.
+"""Parameter studies (grids and Monte Carlo) over any schema parameter.
 
 The paper's two studies are grids of one parameter: Fig 6 varies I_hub from
 125 to 12,500 kg m² (boom, reported against I_ratio = I_hub/(I_boom + I_tip))
 and Fig 11 varies the solar-panel length from 1 to 30 m.  Here any schema
-parameter can be varied on a cartesian grid (``--vary``) or drawn from a
-distribution (``--sample``, Monte Carlo).  Every point is one run of
+parameter can be varied on a cartesian grid (:func:`run_grid`) or drawn from a
+distribution (:func:`run_samples`, Monte Carlo).  Every point is one run of
 :func:`thermal_attitude.model.simulate.simulate` reduced to scalars by
-:func:`point_metrics`, the one definition of the metrics.
+:func:`thermal_attitude.studies.metrics.run_metrics`, the one definition of the metrics.
 
-Execution: by default the points are spread over local worker processes, one
-per core (``concurrent.futures.ProcessPoolExecutor`` started from a fork
-server, BLAS limited to one thread per worker); ``scheduler=ADDRESS`` sends the same
-per-point function to an existing Dask distributed cluster.  Each point is a
-pure, deterministic function of its parameters, and Monte Carlo draws are made
-up front in the calling process, so the result does not depend on where or in
-which order points run.
+Execution: the points go to a ``concurrent.futures.Executor`` in chunks.  By
+default it is a pool of local worker processes, one per core
+(``ProcessPoolExecutor`` started from a fork server, BLAS limited to one thread
+per worker); ``scheduler=ADDRESS`` uses the executor of a Dask client
+(``Client.get_executor``) on an existing cluster instead, with the same code
+path.  Each point is a pure, deterministic function of its parameters, and
+Monte Carlo draws are made up front in the calling process, so the result does
+not depend on where or in which order points run.
 """
 
 from __future__ import annotations
 
+import atexit
 import difflib
 import itertools
 import math
 import os
 import sys
 import zlib
-from collections.abc import Sequence
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
-from multiprocessing import get_all_start_methods, get_context
-from pathlib import Path
+from multiprocessing import forkserver, get_all_start_methods, get_context
 
 import numpy as np
 import yaml
 
 from ..model import params as P
-from ..model.coupled import appendage_inertia, dynamic_amplification
-from ..model.presets import coupled_model, thermal_model
+from ..model.presets import PRESETS, coupled_model, thermal_model
 from ..model.simulate import simulate
+from .metrics import run_metrics
 
 SAMPLES_PER_PERIOD = 50
 """Default output samples per period of the system fundamental (see :func:`sampling_step`)."""
-
-MEASURE_CYCLES = 20
-"""Cycles of the system mode over which ``f_measured_Hz`` is counted (after 5 τ)."""
 
 CHUNKS_PER_WORKER = 8
 """Target number of task chunks per worker (load balance against per-task overhead)."""
@@ -67,34 +65,14 @@ DASK_CONNECT_TIMEOUT = "10s"
 
 START_METHOD = "forkserver" if "forkserver" in get_all_start_methods() else "spawn"
 """How local workers start.  A fork server imports this module once (with the BLAS limits set) and forks
-each worker from it, so a pool starts in milliseconds instead of re-importing numpy and scipy per worker."""
+each worker from it, so a pool starts in milliseconds instead of re-importing numpy and scipy per worker.
+It is stopped when this process exits (:func:`_stop_fork_server`)."""
 
 NOT_VARIABLE = ("sim.dt", "sim.duration")
 """Set by the sweep's own duration and dt arguments, so they cannot be varied."""
 
-METRICS = {
-    "dt_s": "output and physics step used for this point, s (see sampling_step)",
-    "f_system_Hz": "fundamental frequency of the coupled hub + appendage system (eigenvalues of M, K), Hz",
-    "f_fixed_Hz": "fixed-base (cantilever) fundamental frequency, Hz",
-    "f_measured_Hz": "frequency counted from upward crossings of theta - theta_qs, 20 cycles after 5 tau, Hz",
-    "B": "Boley parameter sqrt(tau f_fixed) (Eq 21)",
-    "tau_s": "thermal time constant tau, s",
-    "I_ratio": "inertia ratio I_hub / (I_boom + I_tip) (Fig 6)",
-    "I_sc": "composite moment of inertia (Eq 9), kg m^2",
-    "theta_ss_deg": "steady quasistatic attitude angle (Eq 16) at flux S0, deg",
-    "theta_peak_deg": "max |theta| over the run, deg",
-    "jitter_pp_deg": "largest peak-to-peak of theta - theta_qs within one system period, deg",
-    "T_TID_peak_Nm": "max |T_TID| over the output samples (finite part, Eq 10), N m",
-    "tip_qs_m": "steady quasistatic tip displacement (Eq 14 at M_Tss), m",
-    "tip_pp_m": "largest peak-to-peak of tip - tip_qs(t) within one system period, m",
-    "theta_peak_over_qs": "theta_peak / |theta_ss|",
-    "tip_peak_over_qs": "max |tip| / |tip_qs|",
-    "amplification_eq22": "Boley's dynamic amplification 1 + 1/sqrt(1 + B^2) (Eq 22) at this B",
-}
-"""Every column :func:`point_metrics` returns, with its definition."""
 
-
-# --- the metrics -------------------------------------------------------------
+# --- one point -----------------------------------------------------------------
 
 
 def sampling_step(f_system: float, dt_max: float, samples_per_period: int = SAMPLES_PER_PERIOD) -> float:
@@ -112,126 +90,14 @@ def sampling_step(f_system: float, dt_max: float, samples_per_period: int = SAMP
     return dt_max / k
 
 
-def running_max(x: np.ndarray, window: int) -> np.ndarray:
-    """max(x[i : i + window]) for i = 0 … len(x) − window, in O(len(x)) (van Herk / Gil–Werman blocks)."""
-    n = x.size
-    blocks = np.full(-(-n // window) * window, -np.inf)
-    blocks[:n] = x
-    blocks = blocks.reshape(-1, window)
-    prefix = np.maximum.accumulate(blocks, axis=1).ravel()
-    suffix = np.maximum.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
-    return np.maximum(suffix[: n - window + 1], prefix[window - 1 : n])
-
-
-def max_peak_to_peak(x: np.ndarray, window: int) -> float:
-    """Largest max − min of ``x`` over any ``window`` consecutive samples (the whole run if shorter)."""
-    x = np.asarray(x, dtype=float)
-    if window >= x.size:
-        return float(np.ptp(x))
-    return float(np.max(running_max(x, window) + running_max(-x, window)))
-
-
-def measured_frequency(t: np.ndarray, x: np.ndarray, t_start: float, f_expected: float,
-                       cycles: int = MEASURE_CYCLES) -> float:
-    """Frequency of ``x``, an oscillation about zero, from its upward zero crossings, Hz.
-
-    The window is [t_start, t_start + cycles/f_expected].  Crossing times are
-    interpolated linearly between samples; the frequency is the number of
-    periods between the first and last upward crossing over their time span.
-    Zero crossings of A(t) sin(ωt) are exact for any amplitude envelope, so a
-    decaying oscillation is measured without bias (removing a window mean
-    would bias it).  NaN when the window holds fewer than two upward crossings.
-    """
-    mask = (t >= t_start) & (t <= t_start + cycles / f_expected)
-    seg, ts = x[mask], t[mask]
-    up = np.flatnonzero((seg[:-1] < 0.0) & (seg[1:] >= 0.0))
-    if up.size < 2:
-        return math.nan
-    tc = ts[up] - seg[up] * (ts[up + 1] - ts[up]) / (seg[up + 1] - seg[up])
-    return float((up.size - 1) / (tc[-1] - tc[0]))
-
-
-def point_metrics(params: dict, duration: float, dt: float) -> dict[str, float]:
-    """Scalar response of one parameter set: one ``simulate(params, duration, dt)`` run reduced (see :data:`METRICS`).
-
-    Definitions (θ is the hub attitude, θ_qs = g M_T(t)/I_sc its quasistatic
-    part, Eq 15):
-
-    * ``theta_ss_deg`` — Eq 16, θ_ss = g M_Tss / I_sc with M_Tss = c_M ΔT_ss(S0):
-      the steady pointing error, from the model, not from the run.
-    * ``theta_peak_deg`` — max |θ| over the run; ``theta_peak_over_qs`` =
-      max |θ| / |θ_ss| (the "peak/quasistatic" ratio of the Fig 11 discussion,
-      which tends to 2 as B → 0).
-    * ``jitter_pp_deg`` — the largest peak-to-peak of θ − θ_qs within any
-      window of one system period 1/f_system.  The paper's jitter is the
-      "maximum peak-to-peak amplitude" of the oscillation about the
-      quasistatic response (Figs 5, 10); a one-period window measures exactly
-      that for decaying oscillations (the panel's decay within 600 s) and
-      keeps the slow, non-oscillatory lag of θ behind θ_qs (of order
-      θ_ss/(ωτ)², decaying with τ) out of the jitter figure.  No start-up
-      interval is excluded: the largest swing is the first one.
-    * ``tip_qs_m`` — Eq 14 at M_Tss, −M_Tss L²/(2EI); ``tip_pp_m`` as the
-      jitter, on tip − v_qs(L, t); ``tip_peak_over_qs`` = max |tip| / |tip_qs|
-      (Boley's ratio of Eq 22).
-    * ``T_TID_peak_Nm`` — max |T_TID| (Eq 10) over the output samples.  When
-      the flux steps, Ṁ_T jumps and M̈_T carries an impulse: the hub receives
-      an angular impulse in zero time.  The outputs are the finite part of
-      T_TID between jumps, so that impulse is excluded by construction; the
-      sample at the step instant is the right limit.  T_TID includes the
-      higher modes, so its peak converges with dt more slowly than θ: for the
-      panel, against dt = 0.5 ms, −0.9 % at dt = 0.05 s and −3e-5 at
-      0.02–0.005 s.
-    * ``f_measured_Hz`` — upward zero crossings of θ − θ_qs counted over
-      20 system periods starting at 5τ, when the lag of θ behind θ_qs has
-      decayed (:func:`measured_frequency`): the
-      disturbance frequency, to be compared with ``f_system_Hz``; NaN if the
-      run is too short.
-    """
-    thermal = thermal_model(params)
-    model = coupled_model(params, thermal)
-    return _metrics(params, model, thermal, duration, dt)
-
-
-def _metrics(params: dict, model, thermal, duration: float, dt: float) -> dict[str, float]:
-    """:func:`point_metrics` for an already built model and thermal model."""
-    out = simulate(params, duration=duration, dt=dt)
-    M_Tss = thermal.c_M * thermal.dT_steady(params["thermal.S0"])
-    theta_ss, tip_qs = float(model.theta_ss(M_Tss)), float(model.tip_qs(M_Tss))
-    f_system = model.f_system
-    window = max(2, int(round(1.0 / (f_system * dt))))
-    jitter = out["theta"] - out["theta_qs"]
-    tip_dyn = out["tip"] - model.tip_qs(out["M_T"])
-    I_boom, I_tip = appendage_inertia(model.hub, model.app)
-    theta_peak = float(np.max(np.abs(out["theta"])))
-    tip_peak = float(np.max(np.abs(out["tip"])))
-    return {
-        "dt_s": float(dt),
-        "f_system_Hz": float(f_system),
-        "f_fixed_Hz": float(model.f_fixed_base),
-        "f_measured_Hz": measured_frequency(out["t"], jitter, 5.0 * model.tau, f_system),
-        "B": float(model.boley),
-        "tau_s": float(model.tau),
-        "I_ratio": float(model.hub.I_hub / (I_boom + I_tip)),
-        "I_sc": float(model.I_sc),
-        "theta_ss_deg": math.degrees(theta_ss),
-        "theta_peak_deg": math.degrees(theta_peak),
-        "jitter_pp_deg": math.degrees(max_peak_to_peak(jitter, window)),
-        "T_TID_peak_Nm": float(np.max(np.abs(out["T_TID"]))),
-        "tip_qs_m": tip_qs,
-        "tip_pp_m": max_peak_to_peak(tip_dyn, window),
-        "theta_peak_over_qs": theta_peak / abs(theta_ss),
-        "tip_peak_over_qs": tip_peak / abs(tip_qs),
-        "amplification_eq22": float(dynamic_amplification(model.boley)),
-    }
-
 
 def evaluate_point(params: dict, duration: float, dt_max: float,
                    samples_per_period: int = SAMPLES_PER_PERIOD) -> dict[str, float]:
-    """:func:`point_metrics` at the step :func:`sampling_step` chooses for this point's f_system."""
+    """:func:`~thermal_attitude.studies.metrics.run_metrics` of one run at the step :func:`sampling_step` chooses."""
     thermal = thermal_model(params)
     model = coupled_model(params, thermal)
     dt = sampling_step(model.f_system, dt_max, samples_per_period)
-    return _metrics(params, model, thermal, duration, dt)
+    return run_metrics(params, model, thermal, simulate(params, duration=duration, dt=dt))
 
 
 def _evaluate_chunk(tasks: list[tuple]) -> list[dict[str, float]]:
@@ -446,6 +312,8 @@ def single_threaded_blas():
                 os.environ[k] = v
 
 
+
+
 def execute(tasks: list[tuple], scheduler: str | None = None, workers: int | None = None,
             progress: bool = False) -> list[dict]:
     """Evaluate (params, duration, dt_max, samples_per_period) tasks; results in task order.
@@ -459,16 +327,54 @@ def execute(tasks: list[tuple], scheduler: str | None = None, workers: int | Non
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
         raise ValueError(f"workers must be an integer >= 0, got {workers!r}")
     with tqdm(total=len(tasks), disable=not progress, file=sys.stderr, unit="pt", desc="sweep") as bar:
-        if scheduler:
-            return _run_dask(tasks, scheduler, bar)
-        n = default_workers() if workers is None else workers
-        if n == 0:
+        if not scheduler and workers == 0:
             results = []
             for task in tasks:
                 results.append(evaluate_point(*task))
                 bar.update(1)
             return results
-        return _run_local(tasks, n, bar)
+        with _executor(scheduler, default_workers() if workers is None else workers) as (executor, parallel, died):
+            return _run_chunks(executor, chunk(tasks, parallel), bar, died)
+
+
+@contextmanager
+def _executor(scheduler: str | None, workers: int) -> Iterator[tuple[Executor, int, tuple]]:
+    """(executor, parallelism, (exception type of a dead worker, message)): a Dask client's or a local pool."""
+    if scheduler:
+        from dask.distributed import Client
+        from distributed.scheduler import KilledWorker
+
+        try:
+            client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise OSError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        with client:  # closes this client; the cluster is left running
+            yield (client.get_executor(pure=False), max(1, sum(client.nthreads().values())),
+                   (KilledWorker, "Dask workers died running the sweep"))
+        return
+    with single_threaded_blas():
+        yield (ProcessPoolExecutor(workers, mp_context=_context()), workers,
+               (BrokenProcessPool, "a sweep worker process died"))
+
+
+def _run_chunks(executor: Executor, chunks: list[list], bar, died: tuple) -> list[dict]:
+    """The chunks on the executor, results in order; on any error or interrupt the queued chunks are cancelled."""
+    futures = {executor.submit(_evaluate_chunk, c): i for i, c in enumerate(chunks)}
+    results: list = [None] * len(chunks)
+    try:
+        for fut in as_completed(futures):
+            i = futures[fut]
+            results[i] = fut.result()
+            bar.update(len(chunks[i]))
+    except BaseException as exc:
+        for fut in futures:
+            fut.cancel()
+        executor.shutdown(wait=False)
+        if isinstance(exc, died[0]):
+            raise OSError(f"{died[1]} ({exc})") from None
+        raise
+    executor.shutdown()
+    return [r for part in results for r in part]
 
 
 def _context():
@@ -476,55 +382,20 @@ def _context():
     context = get_context(START_METHOD)
     if START_METHOD == "forkserver":
         context.set_forkserver_preload([__name__])
-    return context
+        return context
 
 
-def _run_local(tasks: list[tuple], workers: int, bar) -> list[dict]:
-    """The chunks on a pool of spawned processes; on any error or interrupt the queued chunks are cancelled."""
-    chunks = chunk(tasks, workers)
-    results: list = [None] * len(chunks)
-    with single_threaded_blas():
-        pool = ProcessPoolExecutor(min(workers, len(chunks)), mp_context=_context())
-        try:
-            pending = {pool.submit(_evaluate_chunk, c): i for i, c in enumerate(chunks)}
-            todo = set(pending)
-            while todo:
-                done, todo = wait(todo, return_when=FIRST_EXCEPTION)
-                for fut in done:
-                    results[pending[fut]] = fut.result()
-                    bar.update(len(chunks[pending[fut]]))
-        except BrokenProcessPool as exc:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise OSError(f"a sweep worker process died ({exc})") from None
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown()
-    return [r for part in results for r in part]
+def _stop_fork_server() -> None:
+    """Stop the fork server now rather than when the last inherited descriptor of its "alive" pipe closes.
+
+    The standard library offers no public call for this; ``ForkServer._stop`` closes that pipe and reaps
+    the server (what CPython's own tests use).  Registered with atexit; a no-op when no server runs.
+    """
+    forkserver._forkserver._stop()
 
 
-def _run_dask(tasks: list[tuple], address: str, bar) -> list[dict]:
-    """The chunks on an existing Dask cluster (this client is closed after; the cluster is left running)."""
-    from dask.distributed import Client, as_completed
-    from distributed.scheduler import KilledWorker
-
-    try:
-        client = Client(address, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise OSError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
-    with client:
-        parallel = max(1, sum(client.nthreads().values()))
-        chunks = chunk(tasks, parallel)
-        futures = client.map(_evaluate_chunk, chunks, pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: list = [None] * len(chunks)
-        try:
-            for fut in as_completed(futures, loop=client.loop):
-                results[index[fut.key]] = fut.result()
-                bar.update(len(chunks[index[fut.key]]))
-        except KilledWorker as exc:
-            raise OSError(f"Dask workers died running the sweep ({exc})") from None
-    return [r for part in results for r in part]
+if START_METHOD == "forkserver":
+    atexit.register(_stop_fork_server)
 
 
 def _check_run(duration: float, dt: float, samples_per_period: int) -> None:
@@ -583,116 +454,7 @@ Fig 11: panel length 1–30 m."""
 
 def paper_study(name: str, duration: float = 600.0, dt: float = 0.01, **kwargs) -> list[dict]:
     """Run one of :data:`PAPER_STUDIES` through :func:`run_grid` (kwargs: scheduler, workers, progress)."""
-    from ..model.presets import PRESETS
-
     if name not in PAPER_STUDIES:
         raise ValueError(f"unknown study {name!r}; one of {', '.join(PAPER_STUDIES)}")
     preset, vary = PAPER_STUDIES[name]
     return run_grid(PRESETS[preset], vary, duration, dt, **kwargs)
-
-
-# --- output and command line -------------------------------------------------------
-
-
-def output_path(out: str) -> Path:
-    """The output path, checked before any work: .csv or .parquet, in an existing directory."""
-    path = Path(out)
-    if path.suffix not in (".csv", ".parquet"):
-        raise ValueError(f"--out must end in .csv or .parquet, got {out!r}")
-    if not path.parent.is_dir():
-        raise ValueError(f"--out: directory {str(path.parent)!r} does not exist")
-    return path
-
-
-def write_rows(rows: list[dict], out: str) -> None:
-    """Write the rows as CSV or Parquet (by suffix), one column per key."""
-    import pyarrow as pa
-
-    path = output_path(out)
-    table = pa.Table.from_pylist(rows)
-    if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
-
-        pq.write_table(table, path)
-    else:
-        import pyarrow.csv as pacsv
-
-        pacsv.write_csv(table, path)
-
-
-def register(sub) -> None:
-    """Add the ``sweep`` subcommand."""
-    ap = sub.add_parser("sweep", help="parameter grid sweep or Monte Carlo study to CSV or Parquet",
-                        description="Grid sweep (--vary) or Monte Carlo study (--sample) of the dynamic response.")
-    ap.add_argument("config", help="parameter YAML (node_name: ros__parameters: layout)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a base parameter")
-    ap.add_argument("--vary", action="append", default=[], metavar="KEY=START:STOP:COUNT[:log]",
-                    help="grid axis (repeat for a cartesian grid); or KEY=V1,V2,...")
-    ap.add_argument("--sample", action="append", default=[], metavar="KEY=DIST:A:B",
-                    help="Monte Carlo: normal:MEAN:SD, uniform:LOW:HIGH, lognormal:MEDIAN:SIGMA (repeatable)")
-    ap.add_argument("--samples", type=int, default=1000, help="Monte Carlo sample count (default 1000)")
-    ap.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (default 0)")
-    ap.add_argument("--duration", type=float, help="seconds of sim time per point (default: sim.duration)")
-    ap.add_argument("--dt", type=float, help="largest output step, s (default: sim.dt)")
-    ap.add_argument("--samples-per-period", type=int, default=SAMPLES_PER_PERIOD,
-                    help=f"min samples per system period; sets dt per point (default {SAMPLES_PER_PERIOD})")
-    ap.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process)")
-    ap.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://host:8786")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar (it is off when stderr is not a TTY)")
-    ap.add_argument("--out", required=True, help="output .csv or .parquet")
-    ap.set_defaults(func=run)
-
-
-def run(args) -> int:
-    """Run the sweep or Monte Carlo study, write the table, print a summary."""
-    from ..cli.simulate import load_config
-
-    output_path(args.out)
-    if bool(args.vary) == bool(args.sample):
-        raise ValueError("give either --vary (grid) or --sample (Monte Carlo), not both or neither")
-    base = load_config(args.config, args.set)
-    duration = base["sim.duration"] if args.duration is None else args.duration
-    dt = base["sim.dt"] if args.dt is None else args.dt
-    common = dict(scheduler=args.scheduler, workers=args.workers, samples_per_period=args.samples_per_period,
-                  progress=sys.stderr.isatty() and not args.no_progress)
-    if args.vary:
-        vary = _unique(parse_vary(v) for v in args.vary)
-        rows = run_grid(base, vary, duration, dt, **common)
-        write_rows(rows, args.out)
-        print(f"wrote {len(rows)} grid points x {len(rows[0])} columns to {args.out}")
-        _print_table(rows, list(vary))
-    else:
-        dists = _unique(parse_sample(s) for s in args.sample)
-        rows = run_samples(base, dists, args.samples, args.seed, duration, dt, **common)
-        write_rows(rows, args.out)
-        print(f"wrote {len(rows)} samples x {len(rows[0])} columns to {args.out} (seed {args.seed})")
-        _print_percentiles(percentiles(rows))
-    return 0
-
-
-def _unique(pairs) -> dict:
-    out = {}
-    for key, value in pairs:
-        if key in out:
-            raise ValueError(f"parameter {key!r} given twice")
-        out[key] = value
-    return out
-
-
-SUMMARY = ("f_system_Hz", "B", "theta_ss_deg", "theta_peak_deg", "jitter_pp_deg", "theta_peak_over_qs")
-"""Columns printed for a grid of at most 60 points."""
-
-
-def _print_table(rows: list[dict], keys: list[str]) -> None:
-    if len(rows) > 60:
-        return
-    cols = keys + list(SUMMARY)
-    print("  ".join(f"{c:>14}" for c in cols))
-    for r in rows:
-        print("  ".join(f"{r[c]:>14.6g}" if isinstance(r[c], float) else f"{r[c]!s:>14}" for c in cols))
-
-
-def _print_percentiles(table: dict) -> None:
-    print(f"{'':>16}" + "".join(f"{'p' + format(q, 'g'):>12}" for q in PERCENTILES))
-    for key, row in table.items():
-        print(f"{key:>16}" + "".join(f"{row[q]:>12.6g}" for q in PERCENTILES))
