@@ -1,5 +1,6 @@
 # Two commands for a new user (README "Quick start"):  make run   and   make test
 # Both create .venv first if needed; the second time the venv step is a stamp-file check (no pip call).
+# make test-fast: the tests that need no DDS, no browser and no colcon.
 
 PYTHON  ?= python3.11
 VENV    := .venv
@@ -9,7 +10,7 @@ VENV_HASH := $(shell cat requirements.txt setup.py setup.cfg | sha256sum | cut -
 STAMP   := $(VENV)/.installed-$(VENV_HASH)
 LINT_PATHS := $(wildcard thermal_attitude test bench docs)
 
-.PHONY: venv run test lint system-deps
+.PHONY: venv run test test-fast lint system-deps
 .DEFAULT_GOAL := run
 
 venv: $(STAMP)
@@ -39,9 +40,20 @@ system-deps:
 	  else echo "warning: install $$missing (apt-get) for the browser and viewer tests" >&2; fi; \
 	fi
 
+# pytest with one BLAS thread per process; the 15 slowest tests are listed at the end.
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --durations=15
+# The fast tier: no test that starts nodes (ros), drives chromium (browser) or takes long (slow, incl. colcon).
+FAST_MARKERS := not ros and not browser and not slow
+
 # Lint, then the whole test suite.
 test: lint system-deps
-	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q
+	$(PYTEST)
 
+# Lint, then the fast tier.
+test-fast: lint
+	$(PYTEST) -m "$(FAST_MARKERS)"
+
+# ruff, and the import-direction contracts of pyproject.toml ([tool.importlinter]).
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINT_PATHS)
+	$(BIN)/lint-imports --no-cache

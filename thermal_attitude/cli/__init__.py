@@ -3,6 +3,9 @@
 Each subcommand lives in its own module, which provides ``register(sub)``
 (adds its parser, sets ``func``).  Errors a user can fix (bad config, bad
 file) are printed as one line and exit with status 2.
+
+Owns: the ``thermal-attitude`` subcommands, the table writer and ``make run`` (:mod:`.demo`).
+May import: every other package; nothing here imports it.
 """
 
 from __future__ import annotations
