@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
-
 from ..model import params as P
+from ..model.params import load_config
 from ..model.simulate import simulate
+from .tables import table_path, write_table
 
 
 def register(sub) -> None:
@@ -19,32 +17,10 @@ def register(sub) -> None:
     ap.add_argument("--dt", type=float, help="physics and output step, s (default: sim.dt)")
     ap.add_argument("--method", choices=("exact", "central_difference"), default="exact")
     ap.add_argument("--out", help="output .csv or .parquet")
-    ap.add_argument("--mcap", metavar="PATH", help="also record the plant's telemetry topics to this .mcap file, "
-                    "at node.publish_rate like the plant (compression: log.compression)")
+    ap.add_argument("--mcap", metavar="PATH", help="also record the plant's telemetry topics to this .mcap file "
+                    "(compression: log.compression)")
     ap.add_argument("--topics", nargs="+", metavar="TOPIC", help="with --mcap: record only these topics")
     ap.set_defaults(func=run)
-
-
-def load_config(path: str, overrides: list[str]) -> dict:
-    """YAML parameters with ``key=value`` overrides applied, validated."""
-    _, values = P.load_yaml(path)
-    return P.validate(dict(P.parse_override(o) for o in overrides), base=values)
-
-
-def write_table(columns: dict[str, np.ndarray], out: str) -> None:
-    """Write equal-length columns as CSV or Parquet (by suffix)."""
-    path = Path(out)
-    if path.suffix == ".parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
-    elif path.suffix == ".csv":
-        names = list(columns)
-        data = np.column_stack([columns[k] for k in names])
-        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-    else:
-        raise ValueError(f"--out must end in .csv or .parquet, got {out!r}")
 
 
 def run(args) -> int:
@@ -53,6 +29,8 @@ def run(args) -> int:
         raise ValueError("give --out and/or --mcap")
     if args.topics and not args.mcap:
         raise ValueError("--topics needs --mcap")
+    if args.out:
+        table_path(args.out)
     p, out = _simulate(args)
     if args.out:
         write_table(out, args.out)
