@@ -79,9 +79,10 @@ def real_time(dt: float, seconds: float) -> list[dict]:
         spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
         spinner.start()
         time.sleep(seconds)
-        pacer = plant._pacer  # noqa: SLF001 - the bench reads the pacer's record directly
+        runtime = plant._rt  # noqa: SLF001 - the bench reads the runtime's pacer record directly
+        pacer = runtime.pacer
         late = list(pacer._late)  # noqa: SLF001
-        steps, overruns, lag = plant._plant.k, pacer.overruns, pacer.lag(plant._plant.k)  # noqa: SLF001
+        steps, overruns, lag = runtime.k, pacer.overruns, pacer.lag(runtime.k)
         plant.close()
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=5.0)

@@ -7,13 +7,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import procs
+
+pytestmark = pytest.mark.ros
 
 CHILD_REPORT = """
 import os, rclpy, thermal_attitude
 from rclpy.utilities import get_default_context
 
-pytestmark = pytest.mark.ros
 rclpy.init()
 node = rclpy.create_node("isolation_probe")
 node.get_logger().info("isolation probe")

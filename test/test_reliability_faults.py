@@ -91,6 +91,7 @@ def newest(box) -> int:
 
 
 def assert_every_sample_and_batch_theta(box) -> None:
+    box = list(box)  # a snapshot: the probe's executor keeps appending
     stamps = [s for _, s, _ in box]
     assert stamps == [k * PERIOD_NS for k in range(len(stamps))], "every sample, in order, none skipped or repeated"
     _, base = P.load_yaml(CONFIG / "boom.yaml")
@@ -216,7 +217,6 @@ from sensor_msgs.msg import Imu
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
 
-pytestmark = pytest.mark.ros
 rclpy.init()
 node = rclpy.create_node("doomed_subscriber")
 count = [0]

@@ -33,7 +33,7 @@ std_msgs/Float64 (W/m²), ``illumination`` std_msgs/Float64 (0–1, flux =
 illumination × thermal.S0), ``eclipse`` std_msgs/Bool (true holds the flux at
 0), ``control_torque`` geometry_msgs/WrenchStamped (torque.z, N m).  The
 stamp of a control torque is checked against the plant's sim time
-(:func:`torque_stamp`): out-of-order, far-future and malformed stamps are
+(:func:`thermal_attitude.runtime.inbox.checked_stamp`): out-of-order, far-future and malformed stamps are
 rejected like bad values.
 
 This module imports message classes only (no rclpy), so MCAP logging and the
@@ -198,23 +198,26 @@ def torque_value(msg: WrenchStamped, max_torque: float) -> float:
     return float(w.torque.z)
 
 
-def torque_stamp(msg: WrenchStamped, newest_ns: int, sim_time_ns: int, max_lead: float) -> int:
-    """Header stamp (ns) of a ``control_torque`` message, checked against the plant's clock (sim time).
+INPUT_SETTERS = {"sun_flux": "set_sun_flux", "illumination": "set_illumination", "eclipse": "set_eclipse",
+                 "control_torque": "set_torque"}
+"""Input topic → the plant setter its value goes to (:mod:`thermal_attitude.runtime.planar`)."""
+STAMPED_INPUTS = frozenset({"control_torque"})
+"""Inputs whose header stamp is checked against the plant's sim time (and awaited in lockstep)."""
 
-    ValueError for a malformed stamp (sec < 0 or nanosec >= 1e9), a stamp
-    older than ``newest_ns``, the newest one accepted so far (out of order;
-    an equal stamp is accepted: a later command for the same sample replaces
-    the earlier one), or a stamp more than ``max_lead`` seconds ahead of
-    ``sim_time_ns`` (far future: a command from another clock or another run).
-    """
-    s = msg.header.stamp
-    if s.sec < 0 or s.nanosec >= 1_000_000_000:
-        raise ValueError(f"control_torque: malformed stamp sec = {s.sec}, nanosec = {s.nanosec}")
-    t = stamp_ns(msg.header)
-    if t < newest_ns:
-        raise ValueError(f"control_torque: stamp {t * 1e-9:.9f} s is older than the last accepted one, "
-                         f"{newest_ns * 1e-9:.9f} s (out of order)")
-    if t > sim_time_ns + round(max_lead * 1e9):
-        raise ValueError(f"control_torque: stamp {t * 1e-9:.9g} s is more than node.max_stamp_lead = {max_lead:g} s "
-                         f"ahead of the plant's sim time {sim_time_ns * 1e-9:.9g} s; stamp commands with sim time")
-    return t
+
+def read_input(topic: str, msg, values: dict):
+    """The checked value of an input message under the ``node.*`` limits of ``values``; ValueError if bad."""
+    if topic == "sun_flux":
+        return flux_value(msg, values["node.max_flux"])
+    if topic == "illumination":
+        return illumination_value(msg)
+    if topic == "eclipse":
+        return eclipse_value(msg)
+    if topic == "control_torque":
+        return torque_value(msg, values["node.max_torque"])
+    raise ValueError(f"{topic!r} is not an input topic; inputs: {', '.join(INPUT_TOPICS)}")
+
+
+def input_stamp(topic: str, msg) -> tuple[int, int] | None:
+    """(sec, nanosec) of a stamped input's header (checked by the runtime), None for an unstamped one."""
+    return (msg.header.stamp.sec, msg.header.stamp.nanosec) if topic in STAMPED_INPUTS else None

@@ -11,8 +11,10 @@
 * :class:`ParameterGate` validates each set request as a whole (atomic: the
   new set is the current one with all requested changes, checked by
   ``params.validate`` and then by the node's own ``prepare``); a rejection
-  carries the reason and changes nothing.  Accepted sets are handed to the
-  node's ``apply`` after rclpy has stored them.
+  carries the reason (the name, the real range) and changes nothing, and is
+  counted and logged whether the schema, the node or rclpy rejects it.
+  Whole numbers are accepted for float parameters, as at start-up.
+  Accepted sets are handed to the node's ``apply`` after rclpy has stored them.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from array import array
 from collections.abc import Callable, Iterable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.parameter import Parameter
 
 from ..model import params as P
 
@@ -86,24 +90,67 @@ def declare(node, schema: dict[str, P.Param], values: dict, read_only: Iterable[
 
 
 class ParameterGate:
-    """Atomic validation of parameter changes for one node.
+    """Atomic validation of parameter changes for one node, and the count of every rejected set.
 
     ``prepare(new_values, changed_names)`` may raise ValueError (the set is
     rejected with its message) and returns whatever ``apply(prepared)``
     needs; ``apply`` runs once the set is stored.  ``values`` is always the
     accepted set.
+
+    :meth:`set` stands in front of rclpy's own checks (the node's
+    ``set_parameters_atomically``, which the parameter services call, goes
+    through it, see :class:`GatedParameters`): a whole number for a float
+    parameter becomes a float, as at start-up; a set with an unknown name,
+    a value out of the schema's range or of the wrong type, or a read-only
+    name is rejected here with a reason that names it and states the real
+    range.  Every rejected set, whoever rejects it, is counted in
+    ``rejected`` and logged.
     """
 
-    def __init__(self, node, schema: dict[str, P.Param], values: dict, prepare: Callable, apply: Callable):
+    def __init__(self, node, schema: dict[str, P.Param], values: dict, prepare: Callable, apply: Callable,
+                 read_only: Iterable[str] = ()):
         self.schema = schema
         self.values = dict(values)
         self.rejected = 0
         self.last_rejection = ""
         self._node = node
+        self._read_only = frozenset(read_only)
         self._prepare, self._apply = prepare, apply
         self._pending = None
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
+
+    def set(self, parameter_list, rclpy_set: Callable) -> SetParametersResult:
+        """Check ``parameter_list`` against the schema, then set it through ``rclpy_set``; the result."""
+        parameter_list = [self._as_float(p) for p in parameter_list]
+        try:
+            self._check(parameter_list)
+            result = rclpy_set(parameter_list)
+        except (ValueError, ParameterException) as exc:
+            result = SetParametersResult(successful=False, reason=str(exc))
+        if not result.successful:
+            self.rejected += 1
+            self.last_rejection = result.reason
+            self._node.get_logger().warning(f"parameter change rejected: {result.reason}")
+        return result
+
+    def _as_float(self, parameter: Parameter) -> Parameter:
+        param = self.schema.get(parameter.name)
+        if param is not None and param.kind is float and parameter.type_ == Parameter.Type.INTEGER:
+            return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+        return parameter
+
+    def _check(self, parameter_list) -> None:
+        changes = {p.name: python_value(p.value) for p in parameter_list if p.name not in ROS_OWNED}
+        unknown = sorted(set(changes) - set(self.schema))
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {', '.join(unknown)} (not declared by "
+                             f"{self._node.get_fully_qualified_name()}; see docs/parameters.md)")
+        read_only = sorted(set(changes) & self._read_only)
+        if read_only:
+            raise ValueError(f"parameter(s) {', '.join(read_only)} are read-only (start-up only: set them in the"
+                             " parameter file or with -p)")
+        P.validate(changes, base=self.values, schema=self.schema)
 
     def _on_set(self, parameters) -> SetParametersResult:
         changes = {p.name: python_value(p.value) for p in parameters if p.name not in ROS_OWNED}
@@ -113,9 +160,6 @@ class ParameterGate:
             new_values = P.validate(changes, base=self.values, schema=self.schema)
             prepared = self._prepare(new_values, frozenset(changes))
         except ValueError as exc:
-            self.rejected += 1
-            self.last_rejection = str(exc)
-            self._node.get_logger().warning(f"parameter change rejected: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
         self._pending = (new_values, prepared)
         return SetParametersResult(successful=True)
@@ -127,3 +171,15 @@ class ParameterGate:
         self._pending = None
         self.values = new_values
         self._apply(prepared)
+
+
+class GatedParameters:
+    """Node mixin: the parameter services' sets go through the node's :class:`ParameterGate` (``self._gate``).
+
+    rclpy's parameter services call ``node.set_parameters_atomically``; this
+    override hands the request to the gate, which checks it against the
+    schema before rclpy's own checks run, and counts every rejection.
+    """
+
+    def set_parameters_atomically(self, parameter_list):
+        return self._gate.set(parameter_list, super().set_parameters_atomically)

@@ -1,9 +1,13 @@
 """``plant``: the thermally disturbed spacecraft as a ROS 2 node, the time source of a GNC loop.
 
-A loop thread (not an rclpy timer) owns the :class:`~thermal_attitude.model.plant.Plant`.
-It steps the physics at ``sim.dt`` and publishes every ``round(1/(rate dt))``
-steps.  It is paced by absolute deadlines (:mod:`.pacing`): real time
+The node is a thin adapter over the ROS-free :class:`~thermal_attitude.runtime.runner.Runtime`,
+whose stepping thread (not an rclpy timer) owns the plant: it steps the physics
+at ``sim.dt``, applies inputs at step boundaries, serves the services and hands
+every ``round(1/(rate dt))``-th step to the node, which publishes it.  It is
+paced by absolute deadlines (:mod:`~thermal_attitude.runtime.pacing`): real time
 (``node.real_time_factor`` = 1), a factor faster or slower, or unlimited (0).
+The node keeps the publishers, subscriptions, services, parameters,
+diagnostics and the recording sinks.
 Sim time is exactly k dt; every header stamp and /clock carry it.  /clock is
 published at each telemetry sample unless ``node.publish_clock`` says otherwise.
 
@@ -67,24 +71,22 @@ and eclipse off, or flux 0; ``~/run`` (std_srvs/SetBool): step or pause.
 
 from __future__ import annotations
 
-import collections
 import math
-import queue
 import sys
-import threading
 import time
-from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
 from ..model import params as P
 from ..model.plant import Plant
-from ..runtime.pacing import Pacer
+from ..runtime.planar import PlanarPlant
+from ..runtime.runner import Runtime
 from . import messages as M
 from . import parameters as ros_params
 from .qos import qos
@@ -98,14 +100,27 @@ START_ONLY = frozenset(
 """Parameters read at start-up only (declared read-only)."""
 PHYSICS = frozenset(name for name in P.SCHEMA if name.split(".")[0] in ("hub", "appendage", "thermal")) | {"sim.dt"}
 """Parameters that rebuild the model."""
-SERVICE_TIMEOUT = 10.0
-"""Wall seconds a service waits for the loop to apply its request."""
 SHAPE_POINTS = 33
 """Stations of the deflected shape sent to the Rerun mirror."""
 MCAP_POLL_PERIOD = 0.25
 """Wall seconds between checks that close an MCAP chunk open longer than its flush interval."""
-STALL_WARNING = 0.5
-"""Wall seconds of lag behind the real-time schedule that the plant reports with a warning."""
+CLOCK_ACK_TIMEOUT = 1.0
+"""Wall seconds the unlimited-mode plant waits for reliable /clock subscribers to acknowledge its history."""
+USAGE = """\
+usage: plant [--help] [--ros-args --params-file FILE [-p NAME:=VALUE ...] [-r __ns:=/NS]]
+
+The thermally disturbed spacecraft plant, the time source of a GNC loop.
+
+  --params-file FILE   a parameter file, e.g. config/boom.yaml or config/solar_panel.yaml
+                       (share/thermal_attitude/config/ after colcon build; key '/**/plant:' applies in any namespace)
+key parameters:
+  sim.dt                  physics step [s]
+  node.publish_rate       telemetry rate [Hz]; 1/(rate dt) must be a whole number
+  node.real_time_factor   1 = real time, 0 = unlimited (fast mode, publishes /clock)
+  node.lockstep           after each sample, wait for the control_torque stamped with it
+  appendage.*, hub.*, thermal.*   the spacecraft (a change rebuilds the model)
+reference: docs/parameters.md (every parameter, unit and range); topics: thermal_attitude/ros/messages.py
+"""
 
 
 def publish_every(values: dict) -> int:
@@ -121,15 +136,22 @@ def publish_every(values: dict) -> int:
     return n
 
 
-def build_plant(values: dict) -> Plant:
-    """The model for a validated set; ValueError if it cannot be built or its propagator is not finite."""
+def build_plant(values: dict) -> PlanarPlant:
+    """The plant for a validated set; ValueError if it cannot be built or its propagator is not finite."""
     try:
         plant = Plant(values)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
         raise ValueError(f"cannot build the model: {exc}") from None
     if not (np.all(np.isfinite(plant.propagator.Phi)) and np.all(np.isfinite(plant.propagator.Gamma))):
         raise ValueError("cannot build the model: the discrete propagator is not finite for these parameters")
-    return plant
+    return PlanarPlant(plant)
+
+
+def model_summary(plant: PlanarPlant) -> str:
+    """I_sc (Eq 9) and the coupled and fixed-base fundamental frequencies, for sizing gains."""
+    m = plant.plant.model
+    return (f"I_sc = {m.I_sc:.6g} kg m^2, coupled (free hub) frequency {m.f_system:.6g} Hz,"
+            f" fixed-base frequency {m.f_fixed_base:.6g} Hz, tau = {m.tau:.6g} s")
 
 
 def clock_enabled(values: dict) -> bool:
@@ -138,88 +160,58 @@ def clock_enabled(values: dict) -> bool:
     return mode == "always" or (mode == "auto" and values["node.real_time_factor"] != 1.0)
 
 
-@dataclass
-class _Request:
-    """A service request handed to the loop; the executor thread waits on ``done``."""
-
-    action: str
-    value: bool = False
-    done: threading.Event = field(default_factory=threading.Event)
-    message: str = ""
-
-
-@dataclass
-class _Counters:
-    """What /diagnostics reports; written by the loop and the executor, read by the loop."""
-
-    steps: int = 0
-    samples: int = 0
-    accepted: dict = field(default_factory=lambda: dict.fromkeys(M.INPUT_TOPICS, 0))
-    rejected: dict = field(default_factory=lambda: dict.fromkeys(M.INPUT_TOPICS, 0))
-    last_rejection: str = ""
-    lockstep_timeouts: int = 0
-    torque_timeouts: int = 0
-    loop_errors: int = 0
-    last_loop_error: str = ""
-    sink_errors: int = 0
-
-
-class PlantNode(Node):
+class PlantNode(ros_params.GatedParameters, Node):
     """The ``plant`` node (see the module docstring)."""
 
     def __init__(self, *, context=None):
         super().__init__(NODE_NAME, context=context)
         values = ros_params.startup_values(self, P.SCHEMA)
-        self._n_pub = publish_every(values)
-        self._plant = build_plant(values)
+        n_pub = publish_every(values)
+        plant = build_plant(values)
         ros_params.declare(self, P.SCHEMA, values, read_only=START_ONLY)
-        self._values = values
-        self._count = _Counters()
-        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
-        self._param_sets: collections.deque = collections.deque()  # accepted sets, applied at a sample boundary
-        self._deferred: list = []  # inputs that arrived during a lockstep wait, for the next step
-        self._published = None  # (epoch, k) of the last sample sent
-        self._stop, self._wake = threading.Event(), threading.Event()
-        self._t_offset = 0.0  # sim time of plant.k = 0 (moves on at a model rebuild)
-        self._epoch = 0  # bumps at every reset / rebuild
-        self._S_src, self._eclipse, self._t_S = 0.0, False, 0.0
-        self._torque_stamp = -1  # newest accepted control_torque stamp, ns (order check, lockstep)
-        self._t_torque: float | None = None  # sim time the torque was last refreshed (None: timeout disarmed)
         self._log_t0 = 0  # ns added to sim time for MCAP log time (grows at each reset)
-        self._control_latency: list[float] = []  # sim s from a torque's stamp to its application
-        self._running = values["node.autostart"]
-        self._pacer = Pacer(values["sim.dt"], values["node.real_time_factor"], values["node.max_lag"])
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
+        self._overruns_reported = 0
+        self._clock_unacked = 0  # /clock samples sent since reliable subscribers last acknowledged all
+        self._clock_ack_timeouts = self._sink_errors = 0
         self._mcap = self._rerun = None
         self._shape_sampler = None
         self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
-        self._open_sinks(values)
+        self._open_sinks(values, plant)
+        logger = self.get_logger()
+        self._rt = Runtime(
+            plant, values, n_pub, M.INPUT_TOPICS, on_sample=self._publish, on_input=self._log_input,
+            on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
+            on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
+            on_error=lambda text: logger.error(f"plant loop error: {text}", throttle_duration_sec=5.0),
+        )
         self._make_interfaces(values)
-        self._gate = ros_params.ParameterGate(self, P.SCHEMA, values, self._prepare, self._apply_params)
-        self._thread = threading.Thread(target=self._loop, name="plant-loop", daemon=True)
-        self._thread.start()
+        self._gate = ros_params.ParameterGate(self, P.SCHEMA, values, self._prepare, self._apply_params,
+                                              read_only=START_ONLY)
+        self._rt.start()
         mode = "unlimited" if values["node.real_time_factor"] == 0 else f"x{values['node.real_time_factor']:g}"
-        self.get_logger().info(
-            f"plant ready: dt = {values['sim.dt']:g} s, telemetry every {self._n_pub} steps, pacing {mode},"
-            f" /clock {'on' if clock_enabled(values) else 'off'}, {'running' if self._running else 'paused'}"
+        logger.info(f"{model_summary(plant)}")
+        logger.info(
+            f"plant ready: dt = {values['sim.dt']:g} s, telemetry every {n_pub} steps, pacing {mode},"
+            f" /clock {'on' if clock_enabled(values) else 'off'}, {'running' if self._rt.running else 'paused'}"
         )
 
     # --- set-up -----------------------------------------------------------------------------------------------------
 
+    def _clock_qos(self, values: dict):
+        return qos(M.TELEMETRY, "reliable", max(10, values["node.telemetry_depth"]))
+
     def _make_interfaces(self, values: dict) -> None:
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
         self._pubs = {name: self.create_publisher(M.TOPICS[name][0], name, telemetry) for name in M.OUTPUT_TOPICS}
-        clock_depth = max(10, values["node.telemetry_depth"])
-        self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, qos(M.TELEMETRY, "reliable", clock_depth))
+        self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, self._clock_qos(values))
         self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND))
         command = qos(M.COMMAND)
-        handlers = {"sun_flux": self._on_sun_flux, "illumination": self._on_illumination,
-                    "eclipse": self._on_eclipse, "control_torque": self._on_control_torque}
-        self._subs = [self.create_subscription(M.TOPICS[name][0], name, handlers[name], command)
+        self._subs = [self.create_subscription(M.TOPICS[name][0], name, partial(self._on_input, name), command)
                       for name in M.INPUT_TOPICS]
         self.create_service(Trigger, "~/reset", self._srv_reset)
-        self.create_service(SetBool, "~/set_sunlight", self._srv_set_sunlight)
-        self.create_service(SetBool, "~/run", self._srv_run)
+        self.create_service(SetBool, "~/set_sunlight", partial(self._srv_bool, "sunlight"))
+        self.create_service(SetBool, "~/run", partial(self._srv_bool, "run"))
         if self._mcap is not None:
             self.create_timer(MCAP_POLL_PERIOD, self._poll_mcap)
 
@@ -240,11 +232,11 @@ class PlantNode(Node):
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
         out = {self._names[name]: telemetry for name in M.OUTPUT_TOPICS}
         out.update({self._names[name]: qos(M.COMMAND) for name in M.INPUT_TOPICS})
-        out[self._names[M.CLOCK_TOPIC]] = qos(M.TELEMETRY, "reliable", max(10, values["node.telemetry_depth"]))
+        out[self._names[M.CLOCK_TOPIC]] = self._clock_qos(values)
         out[self._names[M.DIAGNOSTICS_TOPIC]] = qos(M.COMMAND)
         return out
 
-    def _open_sinks(self, values: dict) -> None:
+    def _open_sinks(self, values: dict, plant: PlanarPlant) -> None:
         """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
         topics = self._recorded_topics(values)
         if values["log.mcap_path"]:
@@ -262,222 +254,60 @@ class PlantNode(Node):
                 self._rerun = RerunMirror(
                     values["rerun.mode"], path=values["rerun.path"] or None, url=values["rerun.url"] or None,
                     grpc_port=values["rerun.grpc_port"], web_port=values["rerun.web_port"],
-                    bind=values["rerun.bind"], model=self._plant.model,
+                    bind=values["rerun.bind"], model=plant.plant.model,
                 )
             except (OSError, ValueError) as exc:
                 if self._mcap is not None:
                     self._mcap.close()
                 raise ValueError(f"rerun.mode {values['rerun.mode']!r}: {exc}") from None
 
-    # --- inputs (executor thread) -------------------------------------------------------------------------------------
+    # --- inputs and services (executor thread) ----------------------------------------------------------------------
 
-    def _reject(self, topic: str, exc: Exception) -> None:
-        self._count.rejected[topic] += 1
-        self._count.last_rejection = str(exc)
+    def _reject(self, topic: str, exc: ValueError) -> None:
         self.get_logger().warning(f"input rejected, state unchanged: {exc}", throttle_duration_sec=5.0)
 
-    def _accept(self, topic: str, action, *args) -> None:
-        self._count.accepted[topic] += 1
-        self._inbox.put((action, args))
-        self._wake.set()
-
-    def _on_sun_flux(self, msg) -> None:
-        try:
-            S = M.flux_value(msg, self._values["node.max_flux"])
-        except ValueError as exc:
-            return self._reject("sun_flux", exc)
-        self._accept("sun_flux", self._set_source_flux, S, "sun_flux", msg)
-
-    def _on_illumination(self, msg) -> None:
-        try:
-            x = M.illumination_value(msg)
-        except ValueError as exc:
-            return self._reject("illumination", exc)
-        self._accept("illumination", self._set_source_flux, None, "illumination", msg, x)
-
-    def _on_eclipse(self, msg) -> None:
-        self._accept("eclipse", self._set_eclipse, M.eclipse_value(msg), msg)
-
-    def _on_control_torque(self, msg) -> None:
-        try:
-            u = M.torque_value(msg, self._values["node.max_torque"])
-            stamp = M.torque_stamp(msg, self._torque_stamp, round(self._sim_time() * 1e9),
-                                   self._values["node.max_stamp_lead"])
-        except ValueError as exc:
-            return self._reject("control_torque", exc)
-        self._accept("control_torque", self._set_torque, u, msg)
-        self._torque_stamp = stamp
-        self._wake.set()  # after the stamp: _await_control clears, checks, then waits
-
-    # --- services (executor thread) -----------------------------------------------------------------------------------
-
-    def _request(self, action: str, value: bool = False) -> _Request:
-        req = _Request(action, value)
-        self._inbox.put((self._serve, (req,)))
-        self._wake.set()
-        if not req.done.wait(SERVICE_TIMEOUT):
-            req.message = "queued; applies at the next step boundary"
-        return req
+    def _on_input(self, topic: str, msg) -> None:
+        self._rt.offer(topic, M.INPUT_SETTERS[topic], partial(M.read_input, topic, msg, self._rt.values),
+                       stamp=M.input_stamp(topic, msg), tag=msg)
 
     def _srv_reset(self, request, response):
-        response.message = self._request("reset").message
-        response.success = True
+        response.message, response.success = self._rt.request("reset"), True
         return response
 
-    def _srv_set_sunlight(self, request, response):
-        response.message = self._request("sunlight", bool(request.data)).message
-        response.success = True
+    def _srv_bool(self, action: str, request, response):
+        response.message, response.success = self._rt.request(action, bool(request.data)), True
         return response
-
-    def _srv_run(self, request, response):
-        response.message = self._request("run", bool(request.data)).message
-        response.success = True
-        return response
-
-    # --- parameters (executor thread) ---------------------------------------------------------------------------------
 
     def _prepare(self, values: dict, changed: frozenset):
-        """Check a complete new set; build the new model if physics changed (ValueError rejects the set)."""
+        """Check a complete new set; build the new plant if physics changed (ValueError rejects the set)."""
         n_pub = publish_every(values)
         plant = build_plant(values) if changed & PHYSICS else None
         return values, n_pub, plant
 
     def _apply_params(self, prepared) -> None:
-        self._param_sets.append(prepared)
-        self._wake.set()
+        self._rt.reconfigure(*prepared)
 
-    # --- the loop (loop thread) ---------------------------------------------------------------------------------------
+    # --- runtime callbacks (stepping thread) --------------------------------------------------------------------------
 
-    def _loop(self) -> None:
-        self._published = None
-        paced = None  # the epoch the pacing schedule belongs to (None: restart it)
-        while not self._stop.is_set():
-            try:
-                self._drain()
-                self._maybe_diagnostics()
-                p = self._plant
-                if self._running and p.k % self._n_pub == 0 and self._published != (self._epoch, p.k):
-                    stamp = self._publish()
-                    self._published = (self._epoch, p.k)
-                    if self._values["node.lockstep"]:
-                        self._await_control(stamp)
-                if not self._running or self._held():
-                    paced = None
-                    self._idle()
-                    continue
-                if paced != self._epoch:  # start, resume, reset or rebuild: step k is due now
-                    self._pacer.restart(p.k)
-                    paced = self._epoch
-                p.step()
-                self._count.steps += 1
-                self._pace(p.k)
-            except Exception as exc:  # the plant must keep running; report and carry on
-                if not rclpy.ok(context=self.context):
-                    return
-                self._count.loop_errors += 1
-                self._count.last_loop_error = f"{type(exc).__name__}: {exc}"
-                self.get_logger().error(f"plant loop error: {self._count.last_loop_error}", throttle_duration_sec=5.0)
-                self._stop.wait(0.1)
+    def _on_reset(self, t: float) -> None:
+        self._log_t0 = self._log_time() + round(self._rt.plant.dt * 1e9)
 
-    def _pace(self, k: int) -> None:
-        """Wait until step k is due; report a stall (catch-up or resync, see the module docstring)."""
-        resyncs = self._pacer.resyncs
-        self._pacer.wait(k, self._stop)
-        late = self._pacer.last_late
-        if self._pacer.resyncs != resyncs:
-            self.get_logger().warning(
-                f"pacing: {late:.3g} s behind real time at t = {self._sim_time():.9g} s > node.max_lag ="
-                f" {self._values['node.max_lag']:g} s: schedule restarted, sim time now trails the wall clock by"
-                f" {self._pacer.skipped:.3g} s more than at the start (no step skipped)", throttle_duration_sec=5.0)
-        elif late > STALL_WARNING:
-            self.get_logger().warning(
-                f"pacing: {late:.3g} s behind real time at t = {self._sim_time():.9g} s: catching up"
-                " (node.max_lag = 0)", throttle_duration_sec=5.0)
-
-    def _await_control(self, stamp: int) -> None:
-        """Lockstep: hold step k until the control torque computed from sample k is in, then apply it.
-
-        Only control torques act over step k (their sample is already out);
-        other inputs that came in meanwhile wait for the next step boundary,
-        so that every sample shows the flux that acts from its instant on.
-        """
-        deadline = time.monotonic() + self._values["node.lockstep_timeout"]
-        while True:
-            self._wake.clear()
-            if self._torque_stamp >= stamp:
-                break
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0 or self._stop.is_set():
-                self._count.lockstep_timeouts += 1
-                return
-            self._wake.wait(remaining)
-        for action, args in self._take_inbox():  # only the torque acts now; the rest waits for the next step
-            if action == self._set_torque:
-                action(*args)
-            else:
-                self._deferred.append((action, args))
-
-    def _idle(self) -> None:
-        """Wait for a command (or the next diagnostics time) while paused or held."""
-        due = self._window[0] + self._values["node.diagnostics_period"]
-        self._wake.wait(max(0.0, min(0.1, due - time.monotonic())))
-        self._wake.clear()
-
-    def _held(self) -> bool:
-        stop = self._values["node.stop_time"]
-        return stop > 0.0 and self._sim_time() >= stop - 0.5 * self._plant.dt
-
-    def _sim_time(self) -> float:
-        return self._t_offset + self._plant.t
-
-    def _drain(self) -> None:
-        """Apply queued inputs, service requests and parameter sets; then the flux they imply."""
-        deferred, self._deferred = self._deferred, []
-        for action, args in deferred + self._take_inbox():
-            action(*args)
-        while self._param_sets and self._plant.k % self._n_pub == 0:  # on the sample grid only
-            self._reconfigure(*self._param_sets.popleft())
-        self._expire_torque()
-        S = self._flux_in_use()
-        if S != self._plant.S:
-            self._plant.set_flux(S)
-            self._t_S = self._sim_time()
-
-    def _expire_torque(self) -> None:
-        """node.torque_timeout: zero a torque that was not refreshed within that much sim time."""
-        limit = self._values["node.torque_timeout"]
-        if limit <= 0.0 or self._t_torque is None:
-            return
-        age = self._sim_time() - self._t_torque
-        if age < limit - 0.5 * self._plant.dt:
-            return
-        self._t_torque = None
-        self._count.torque_timeouts += 1
-        self.get_logger().warning(
-            f"control torque {self._plant.u:g} N m not refreshed for {age:.6g} s (node.torque_timeout ="
-            f" {limit:g} s): set to 0 at t = {self._sim_time():.9g} s", throttle_duration_sec=5.0)
-        self._plant.set_torque(0.0)
-
-    def _take_inbox(self) -> list:
-        items = []
-        while True:
-            try:
-                items.append(self._inbox.get_nowait())
-            except queue.Empty:
-                return items
-
-    def _flux_in_use(self) -> float:
-        return 0.0 if self._eclipse else self._S_src
+    def _on_rebuild(self, t: float) -> None:
+        self.get_logger().info(f"model rebuilt at t = {t:.9g} s; state reset to rest; {model_summary(self._rt.plant)}")
 
     def _log_time(self, stamp: int | None = None) -> int:
         """MCAP log time (ns) of sim time ``stamp`` (ns; default now): increasing across resets."""
-        return self._log_t0 + (round(self._sim_time() * 1e9) if stamp is None else stamp)
+        return self._log_t0 + (round(self._rt.t * 1e9) if stamp is None else stamp)
 
     def _log(self, topic: str, msg, stamp: int | None = None) -> None:
         """Record ``msg`` on the resolved name of ``topic`` (publish_time = the sim-time stamp)."""
         if self._mcap is not None:
-            stamp = round(self._sim_time() * 1e9) if stamp is None else stamp
+            stamp = round(self._rt.t * 1e9) if stamp is None else stamp
             self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
+
+    def _log_input(self, item) -> None:
+        if item.tag is not None:
+            self._log(item.topic, item.tag)
 
     def _poll_mcap(self) -> None:
         """Executor timer: let the open chunk reach the disk while the loop is idle (paused, held)."""
@@ -485,116 +315,74 @@ class PlantNode(Node):
         if mcap is not None:
             self._sink("mcap", mcap.poll)
 
-    def _log_input(self, topic: str, msg) -> None:
-        self._log(topic, msg)
-
-    def _set_source_flux(self, S, topic: str, msg, illumination: float | None = None) -> None:
-        self._S_src = self._values["thermal.S0"] * illumination if S is None else S
-        self._log_input(topic, msg)
-
-    def _set_eclipse(self, eclipse: bool, msg) -> None:
-        self._eclipse = eclipse
-        self._log_input("eclipse", msg)
-
-    def _set_torque(self, u: float, msg) -> None:
-        self._plant.set_torque(u)
-        self._t_torque = self._sim_time()
-        self._control_latency.append(self._sim_time() - M.stamp_ns(msg.header) * 1e-9)
-        self._log_input("control_torque", msg)
-
-    def _serve(self, req: _Request) -> None:
-        if req.action == "reset":
-            self._log_t0 = self._log_time() + round(self._plant.dt * 1e9)
-            self._plant.reset()
-            self._t_offset, self._t_S = 0.0, 0.0
-            self._torque_stamp, self._t_torque = -1, None
-            self._S_src, self._eclipse = 0.0, False
-            self._epoch += 1
-            req.message = "reset: rest state, t = 0 s, dark, no torque"
-        elif req.action == "sunlight":
-            self._S_src = self._values["thermal.S0"] if req.value else 0.0
-            self._eclipse = False
-            req.message = f"sunlight {'on' if req.value else 'off'}: S = {self._S_src:g} W/m^2 from t = " \
-                          f"{self._sim_time():.9g} s"
-        elif req.action == "run":
-            self._running = req.value
-            req.message = f"{'running' if req.value else 'paused'} at t = {self._sim_time():.9g} s"
-        req.done.set()
-
-    def _reconfigure(self, values: dict, n_pub: int, plant: Plant | None) -> None:
-        old = self._values
-        self._values, self._n_pub = values, n_pub
-        if plant is not None:
-            self._t_offset = self._sim_time()
-            plant.set_torque(self._plant.u)
-            plant.set_flux(self._flux_in_use())
-            already_sent = self._published == (self._epoch, self._plant.k)
-            self._plant, self._t_S = plant, self._t_offset
-            self._epoch += 1
-            if already_sent:  # paused or held: the sample at this instant went out before the rebuild
-                self._published = (self._epoch, 0)
-            self.get_logger().info(f"model rebuilt at t = {self._t_offset:.9g} s; state reset to rest")
-        if plant is not None or any(old[k] != values[k] for k in ("node.real_time_factor", "node.max_lag")):
-            self._pacer.configure(values["sim.dt"], values["node.real_time_factor"], values["node.max_lag"])
-            self._pacer.restart(self._plant.k)
-
-    def _publish(self) -> int:
-        p = self._plant
-        t = self._sim_time()
+    def _publish(self, t: float, out: dict) -> None:
+        values = self._rt.values
         stamp = round(t * 1e9)
-        out = p.outputs()
-        out["t"], out["t_S"] = t, self._t_S
-        msgs = M.to_messages(out, stamp, self._values["node.frame_id"], self._values["node.reference_frame_id"])
-        if clock_enabled(self._values):
-            clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
-            self._clock_pub.publish(clock)
-            self._log(M.CLOCK_TOPIC, clock, stamp)
+        msgs = M.to_messages(out, stamp, values["node.frame_id"], values["node.reference_frame_id"])
+        if clock_enabled(values):
+            self._publish_clock(stamp, values)
         for name, msg in msgs.items():
             self._pubs[name].publish(msg)
-        self._count.samples += 1
         for name, msg in msgs.items():
             self._log(name, msg, stamp)
         if self._rerun is not None:
-            sampler = self._shape_sampler
-            if sampler is None or sampler.model is not p.model:
-                from ..viz.rerun_view import ShapeSampler
+            self._mirror(t, out)
 
-                sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
-            shape = sampler(p.z) if self._rerun.wants_shape(t) else None
-            self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
-        return stamp
+    def _publish_clock(self, stamp: int, values: dict) -> None:
+        """/clock; unlimited: every depth/2 samples, wait until reliable subscribers hold all of its history."""
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
+        self._clock_pub.publish(clock)
+        self._log(M.CLOCK_TOPIC, clock, stamp)
+        if values["node.real_time_factor"] != 0.0:
+            return
+        self._clock_unacked += 1
+        if self._clock_unacked >= self._clock_pub.qos_profile.depth // 2:
+            self._clock_unacked = 0
+            if not self._clock_pub.wait_for_all_acked(Duration(seconds=CLOCK_ACK_TIMEOUT)):
+                self._clock_ack_timeouts += 1
+
+    def _mirror(self, t: float, out: dict) -> None:
+        p = self._rt.plant.plant
+        sampler = self._shape_sampler
+        if sampler is None or sampler.model is not p.model:
+            from ..viz.rerun_view import ShapeSampler
+
+            sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
+        shape = sampler(p.z) if self._rerun.wants_shape(t) else None
+        self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
 
     def _sink(self, name: str, call, *args) -> None:
         """Call a logging sink; a failing sink is reported and switched off, the plant carries on."""
         try:
             call(*args)
         except Exception as exc:  # a sink must never stop the plant
-            self._count.sink_errors += 1
+            self._sink_errors += 1
             self.get_logger().error(f"{name} output failed and is switched off: {type(exc).__name__}: {exc}")
             if name == "mcap":
                 self._mcap = None
             else:
                 self._rerun = None
 
-    # --- diagnostics (loop thread) ------------------------------------------------------------------------------------
+    # --- diagnostics (stepping thread) --------------------------------------------------------------------------------
 
     def _maybe_diagnostics(self) -> None:
         now = time.monotonic()
         wall0, steps0, samples0, sim0 = self._window
         span = now - wall0
-        if span < self._values["node.diagnostics_period"]:
+        if span < self._rt.values["node.diagnostics_period"]:
             return
-        c = self._count
-        sim = self._sim_time()
-        self._window = (now, c.steps, c.samples, sim)
-        n_late, p50, p99, worst = self._pacer.take_lateness()
-        overruns_before = getattr(self, "_overruns_reported", 0)
-        self._overruns_reported = self._pacer.overruns
-        array = self._diagnostics(
-            span=span, steps=c.steps - steps0, samples=c.samples - samples0, sim_span=sim - sim0,
-            lateness=(n_late, p50, p99, worst), new_overruns=self._pacer.overruns - overruns_before,
-        )
+        s = self._rt.stats
+        sim = self._rt.t
+        self._window = (now, s.steps, s.samples, sim)
+        pacer = self._rt.pacer
+        lateness = pacer.take_lateness()
+        new_overruns, self._overruns_reported = pacer.overruns - self._overruns_reported, pacer.overruns
+        array = DiagnosticArray(status=[
+            self._timing_status(span, s.steps - steps0, s.samples - samples0, sim - sim0, lateness, new_overruns),
+            self._inputs_status(),
+        ])
+        array.header = M.header(round(sim * 1e9), "")
         self._diag_pub.publish(array)
         self._log(M.DIAGNOSTICS_TOPIC, array)
 
@@ -606,55 +394,61 @@ class PlantNode(Node):
         return {"rerun_sent_rows": mirror.sent_rows, "rerun_dropped_rows": mirror.dropped,
                 "rerun_error": mirror.error or ""}
 
-    def _diagnostics(self, *, span, steps, samples, sim_span, lateness, new_overruns) -> DiagnosticArray:
-        c, v = self._count, self._values
+    def _status(self, part: str) -> DiagnosticStatus:
+        return DiagnosticStatus(name=f"{self.get_name()}: {part}", hardware_id=self.get_fully_qualified_name())
+
+    def _timing_status(self, span, steps, samples, sim_span, lateness, new_overruns) -> DiagnosticStatus:
+        rt, s, v = self._rt, self._rt.stats, self._rt.values
         rtf = v["node.real_time_factor"]
-        state = ("held at stop_time" if self._held() else "running") if self._running else "paused"
+        state = ("held at stop_time" if rt.held() else "running") if rt.running else "paused"
         n_late, p50, p99, worst = lateness
-        timing = DiagnosticStatus(name=f"{self.get_name()}: timing", hardware_id=self.get_fully_qualified_name())
-        timing.level = DiagnosticStatus.ERROR if c.loop_errors else (
+        timing = self._status("timing")
+        timing.level = DiagnosticStatus.ERROR if s.loop_errors else (
             DiagnosticStatus.WARN if new_overruns else DiagnosticStatus.OK)
         timing.message = f"{state}; achieved x{sim_span / span:.3g} of " + ("unlimited" if rtf == 0 else f"x{rtf:g}")
         timing.values = _key_values(
-            sim_time_s=f"{self._sim_time():.9g}", state=state, target_real_time_factor=f"{rtf:g}",
+            sim_time_s=f"{rt.t:.9g}", state=state, target_real_time_factor=f"{rtf:g}",
             achieved_real_time_factor=f"{sim_span / span:.6g}", achieved_step_rate_hz=f"{steps / span:.6g}",
             achieved_publish_rate_hz=f"{samples / span:.6g}", publish_rate_sim_hz=f"{v['node.publish_rate']:g}",
             lateness_samples=n_late, lateness_p50_ms=f"{p50 * 1e3:.4g}", lateness_p99_ms=f"{p99 * 1e3:.4g}",
-            lateness_max_ms=f"{worst * 1e3:.4g}", overruns_total=self._pacer.overruns,
-            overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=self._pacer.resyncs,
-            resync_skipped_s=f"{self._pacer.skipped:.6g}", samples_total=c.samples, loop_errors=c.loop_errors,
-            last_loop_error=c.last_loop_error, sink_errors=c.sink_errors, **self._rerun_values(),
+            lateness_max_ms=f"{worst * 1e3:.4g}", overruns_total=rt.pacer.overruns,
+            overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=rt.pacer.resyncs,
+            resync_skipped_s=f"{rt.pacer.skipped:.6g}", samples_total=s.samples, loop_errors=s.loop_errors,
+            last_loop_error=s.last_loop_error, sink_errors=self._sink_errors,
+            clock_ack_timeouts=self._clock_ack_timeouts,
+            **self._rerun_values(),
         )
-        latency, self._control_latency = self._control_latency, []
+        return timing
+
+    def _inputs_status(self) -> DiagnosticStatus:
+        rt, s = self._rt, self._rt.stats
+        counts, p = rt.inbox.counts, rt.plant
+        latency, s.control_latency = s.control_latency, []
         lat = np.percentile(latency, [50.0, 99.0]) if latency else (math.nan, math.nan)
-        rejected = sum(c.rejected.values())
-        inputs = DiagnosticStatus(name=f"{self.get_name()}: inputs", hardware_id=self.get_fully_qualified_name())
-        inputs.level = DiagnosticStatus.WARN if rejected or c.torque_timeouts else DiagnosticStatus.OK
+        rejected = sum(counts.rejected.values())
+        age = rt.torque_age()
+        inputs = self._status("inputs")
+        inputs.level = DiagnosticStatus.WARN if rejected or s.torque_timeouts else DiagnosticStatus.OK
         inputs.message = (f"{rejected} input(s) rejected" if rejected else "all inputs accepted") + (
-            f"; {c.torque_timeouts} torque timeout(s)" if c.torque_timeouts else "")
+            f"; {s.torque_timeouts} torque timeout(s)" if s.torque_timeouts else "")
         inputs.values = _key_values(
-            rejected_total=rejected, **{f"rejected_{k}": n for k, n in c.rejected.items()},
-            **{f"accepted_{k}": n for k, n in c.accepted.items()}, last_rejection=c.last_rejection,
+            rejected_total=rejected, **{f"rejected_{k}": n for k, n in counts.rejected.items()},
+            **{f"accepted_{k}": n for k, n in counts.accepted.items()}, last_rejection=counts.last_rejection,
             parameter_sets_rejected=self._gate.rejected, last_parameter_rejection=self._gate.last_rejection,
-            flux_w_m2=f"{self._plant.S:.9g}", flux_since_s=f"{self._t_S:.9g}", eclipse=self._eclipse,
-            control_torque_n_m=f"{self._plant.u:.9g}", control_latency_samples=len(latency),
+            flux_w_m2=f"{p.plant.S:.9g}", flux_since_s=f"{p.t_S:.9g}", eclipse=p.eclipse,
+            control_torque_n_m=f"{p.torque:.9g}", control_latency_samples=len(latency),
             control_latency_p50_s=f"{lat[0]:.6g}", control_latency_p99_s=f"{lat[1]:.6g}",
             control_latency_max_s=f"{max(latency) if latency else math.nan:.6g}",
-            lockstep_timeouts=c.lockstep_timeouts, torque_timeouts=c.torque_timeouts,
-            torque_age_s=f"{self._sim_time() - self._t_torque:.6g}" if self._t_torque is not None else "",
+            lockstep_timeouts=s.lockstep_timeouts, torque_timeouts=s.torque_timeouts,
+            torque_age_s="" if age is None else f"{age:.6g}",
         )
-        array = DiagnosticArray(status=[timing, inputs])
-        array.header.stamp = self.get_clock().now().to_msg()
-        return array
+        return inputs
 
     # --- shutdown -----------------------------------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Stop the loop thread, then close the MCAP file and the Rerun mirror."""
-        self._stop.set()
-        self._wake.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=5.0)
+        """Stop the stepping thread, then close the MCAP file and the Rerun mirror."""
+        self._rt.stop()
         for sink in (self._mcap, self._rerun):
             if sink is not None:
                 try:
@@ -669,14 +463,14 @@ def _key_values(**items) -> list[KeyValue]:
 
 
 GIL_SWITCH_INTERVAL = 0.0005
-"""s; the loop thread and the executor thread share the GIL.  Python's default 5 ms lets a busy executor
+"""s; the stepping thread and the executor thread share the GIL.  Python's default 5 ms lets a busy executor
 delay a due step by up to 5 ms; 0.5 ms halved the p99 step lateness at 100 Hz (bench/bench_pacing.py)."""
 
 
 def main(args=None) -> int:
     """Console script ``plant``."""
     sys.setswitchinterval(GIL_SWITCH_INTERVAL)
-    return run(PlantNode, args, prog=NODE_NAME)
+    return run(PlantNode, args, prog=NODE_NAME, usage=USAGE)
 
 
 if __name__ == "__main__":
