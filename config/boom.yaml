@@ -1,6 +1,6 @@
 # boom preset of Johnston & Thornton (Table 1); every name is documented in README.md.
 # Regenerate with: python -m thermal_attitude.model.params config
-plant:
+/**/plant:
   ros__parameters:
     hub:
       I_hub: 1250.0

@@ -41,7 +41,7 @@ def test_config_file_is_the_generated_one_with_every_key(name):
 @pytest.mark.parametrize("name", ["boom", "solar_panel"])
 def test_config_yaml_equals_preset(name):
     node, values = P.load_yaml(CONFIG / f"{name}.yaml")
-    assert node == "plant"
+    assert node == "/**/plant"
     preset = P.validate(PRESETS[name])
     model_keys = [k for k in preset if k.split(".")[0] in ("hub", "appendage", "thermal")]
     assert {k: values[k] for k in model_keys} == {k: preset[k] for k in model_keys}

@@ -255,7 +255,7 @@ def nest(flat: dict) -> dict:
     return tree
 
 
-def dump_yaml(values: dict, node_name: str = "plant", header: str = "") -> str:
+def dump_yaml(values: dict, node_name: str = "/**/plant", header: str = "") -> str:
     """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order."""
     ordered = {name: values[name] for name in SCHEMA}
     comment = "".join(f"# {line}\n" for line in header.splitlines())

@@ -62,6 +62,12 @@ def startup_values(node, schema: dict[str, P.Param]) -> dict:
     return P.validate(values, schema=schema)
 
 
+def usage_lines(schema: dict[str, P.Param]) -> str:
+    """One ``name  description [unit], default`` line per parameter, for a node's ``--help``."""
+    return "\n".join(f"  {name:<20} {p.description}{f' [{p.unit}]' if p.unit else ''}, default {p.default!r}"
+                     for name, p in schema.items())
+
+
 def descriptor(name: str, param: P.Param, read_only: bool = False) -> ParameterDescriptor:
     """ParameterDescriptor for one schema entry."""
     unit = f" [{param.unit}]" if param.unit else ""

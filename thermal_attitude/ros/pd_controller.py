@@ -41,6 +41,16 @@ SCHEMA: dict[str, P.Param] = {
                                choices=("best_effort", "reliable")),
 }
 """The controller's parameters."""
+USAGE = f"""\
+usage: pd_controller [--help] [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] [-p use_sim_time:=true]]
+
+A PD attitude controller: imu in, control_torque out (u = -kp (theta - theta_ref) - kd theta_dot).
+
+  --params-file FILE   a parameter file keyed '/**/pd_controller:' (or -p for each parameter)
+parameters:
+{ros_params.usage_lines(SCHEMA)}
+reference: docs/parameters.md; gains for the boom preset: the plant logs I_sc at start-up
+"""
 
 
 def pd_torque(theta: float, theta_dot: float, values: dict) -> float:
@@ -51,14 +61,15 @@ def pd_torque(theta: float, theta_dot: float, values: dict) -> float:
     return max(-limit, min(limit, u))
 
 
-class PdController(Node):
+class PdController(ros_params.GatedParameters, Node):
     """The ``pd_controller`` node (see the module docstring)."""
 
     def __init__(self):
         super().__init__(NODE_NAME)
         values = ros_params.startup_values(self, SCHEMA)
         ros_params.declare(self, SCHEMA, values, read_only=["imu_reliability"])
-        self._gate = ros_params.ParameterGate(self, SCHEMA, values, lambda v, changed: v, self._apply)
+        self._gate = ros_params.ParameterGate(self, SCHEMA, values, lambda v, changed: v, self._apply,
+                                              read_only=["imu_reliability"])
         self._values = values
         self._skipped = 0
         self._pub = self.create_publisher(WrenchStamped, "control_torque", qos(M.COMMAND))
@@ -81,7 +92,7 @@ class PdController(Node):
 
 def main(args=None) -> int:
     """Console script ``pd_controller``."""
-    return run(PdController, args, prog=NODE_NAME)
+    return run(PdController, args, prog=NODE_NAME, usage=USAGE)
 
 
 if __name__ == "__main__":

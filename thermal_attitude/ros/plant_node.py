@@ -8,8 +8,19 @@ paced by absolute deadlines (:mod:`~thermal_attitude.runtime.pacing`): real time
 (``node.real_time_factor`` = 1), a factor faster or slower, or unlimited (0).
 The node keeps the publishers, subscriptions, services, parameters,
 diagnostics and the recording sinks.
-Sim time is exactly k dt; every header stamp and /clock carry it.  /clock is
-published at each telemetry sample unless ``node.publish_clock`` says otherwise.
+Sim time is exactly k dt; every header stamp, /clock and /diagnostics carry it.
+/clock is published at each telemetry sample unless ``node.publish_clock``
+says otherwise.  What a /clock subscriber is guaranteed: the ticks it
+receives are strictly increasing multiples of the sample period (until a
+``~/reset``, which restarts at 0), and, the writer being reliable with
+history max(10, node.telemetry_depth), the last tick before the plant pauses
+or holds always arrives.  In unlimited mode a subscriber whose callback
+falls more than its own queue depth behind the plant loses the oldest ticks
+of its queue: DDS reliability holds between the writer's and the reader's
+histories, not up to the application, so no publisher setting can prevent
+it.  Every tick arrives when the subscriber keeps up: at a finite
+``node.real_time_factor`` it can follow, or in ``node.lockstep``, where the
+plant waits for the controller's answer to each sample.
 
 Inputs arrive on executor callbacks.  They are checked (a NaN, ±inf,
 negative or absurd value is rejected with a throttled warning and counted in
@@ -78,7 +89,6 @@ from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
@@ -104,8 +114,6 @@ SHAPE_POINTS = 33
 """Stations of the deflected shape sent to the Rerun mirror."""
 MCAP_POLL_PERIOD = 0.25
 """Wall seconds between checks that close an MCAP chunk open longer than its flush interval."""
-CLOCK_ACK_TIMEOUT = 1.0
-"""Wall seconds the unlimited-mode plant waits for reliable /clock subscribers to acknowledge its history."""
 USAGE = """\
 usage: plant [--help] [--ros-args --params-file FILE [-p NAME:=VALUE ...] [-r __ns:=/NS]]
 
@@ -172,8 +180,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._log_t0 = 0  # ns added to sim time for MCAP log time (grows at each reset)
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
         self._overruns_reported = 0
-        self._clock_unacked = 0  # /clock samples sent since reliable subscribers last acknowledged all
-        self._clock_ack_timeouts = self._sink_errors = 0
+        self._sink_errors = 0
         self._mcap = self._rerun = None
         self._shape_sampler = None
         self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
@@ -320,7 +327,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         stamp = round(t * 1e9)
         msgs = M.to_messages(out, stamp, values["node.frame_id"], values["node.reference_frame_id"])
         if clock_enabled(values):
-            self._publish_clock(stamp, values)
+            self._publish_clock(stamp)
         for name, msg in msgs.items():
             self._pubs[name].publish(msg)
         for name, msg in msgs.items():
@@ -328,19 +335,11 @@ class PlantNode(ros_params.GatedParameters, Node):
         if self._rerun is not None:
             self._mirror(t, out)
 
-    def _publish_clock(self, stamp: int, values: dict) -> None:
-        """/clock; unlimited: every depth/2 samples, wait until reliable subscribers hold all of its history."""
+    def _publish_clock(self, stamp: int) -> None:
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
         self._clock_pub.publish(clock)
         self._log(M.CLOCK_TOPIC, clock, stamp)
-        if values["node.real_time_factor"] != 0.0:
-            return
-        self._clock_unacked += 1
-        if self._clock_unacked >= self._clock_pub.qos_profile.depth // 2:
-            self._clock_unacked = 0
-            if not self._clock_pub.wait_for_all_acked(Duration(seconds=CLOCK_ACK_TIMEOUT)):
-                self._clock_ack_timeouts += 1
 
     def _mirror(self, t: float, out: dict) -> None:
         p = self._rt.plant.plant
@@ -415,7 +414,6 @@ class PlantNode(ros_params.GatedParameters, Node):
             overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=rt.pacer.resyncs,
             resync_skipped_s=f"{rt.pacer.skipped:.6g}", samples_total=s.samples, loop_errors=s.loop_errors,
             last_loop_error=s.last_loop_error, sink_errors=self._sink_errors,
-            clock_ack_timeouts=self._clock_ack_timeouts,
             **self._rerun_values(),
         )
         return timing

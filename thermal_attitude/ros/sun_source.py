@@ -40,6 +40,17 @@ SCHEMA: dict[str, P.Param] = {
                       choices=("flux", "illumination")),
 }
 """The sun source's parameters (orbit entries shared with the plant schema's sun.* and thermal.S0)."""
+USAGE = f"""\
+usage: sun_source [--help] [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] [-p use_sim_time:=true]]
+
+Sun flux (or illumination) and eclipse on a circular orbit, for the plant's inputs.
+
+  --params-file FILE   a parameter file keyed '/**/sun_source:' (or -p for each parameter)
+parameters:
+{ros_params.usage_lines(SCHEMA)}
+  use_sim_time         true: the orbit follows the plant's /clock
+reference: docs/parameters.md; the orbit model: thermal_attitude/model/flux.py (OrbitSun)
+"""
 
 
 def orbit(values: dict) -> OrbitSun:
@@ -56,7 +67,7 @@ def illumination(sun: OrbitSun, t: float) -> float:
     return min(1.0, max(0.0, sun.illumination(t)))
 
 
-class SunSource(Node):
+class SunSource(ros_params.GatedParameters, Node):
     """The ``sun_source`` node (see the module docstring)."""
 
     def __init__(self):
@@ -106,7 +117,7 @@ class SunSource(Node):
 
 def main(args=None) -> int:
     """Console script ``sun_source``."""
-    return run(SunSource, args, prog=NODE_NAME)
+    return run(SunSource, args, prog=NODE_NAME, usage=USAGE)
 
 
 if __name__ == "__main__":
