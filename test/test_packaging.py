@@ -169,3 +169,84 @@ def test_ros2_run_plant_from_the_install_tree_simulates_and_records(colcon_insta
     assert "plant ready" in output, output
     stamps = [m.log_time * 1e-9 for m in McapReader(bag).messages(topics=["/theta"])]
     assert stamps[0] == 0.0 and abs(stamps[-1] - 2.0) < 1e-9, (stamps[:3], stamps[-3:])
+
+
+# --- launch files and package.xml (the launch packages are not installable here: checked statically) -------------
+
+LAUNCH_FILES = sorted((REPO_ROOT / "launch").glob("*.launch.py"))
+ROSDEP_KEYS = {  # imported top-level module -> rosdep key (checked against ros/rosdistro rosdep/*.yaml), None = pip
+    "rclpy": "rclpy", "std_msgs": "std_msgs", "geometry_msgs": "geometry_msgs", "sensor_msgs": "sensor_msgs",
+    "std_srvs": "std_srvs", "diagnostic_msgs": "diagnostic_msgs", "rosgraph_msgs": "rosgraph_msgs",
+    "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces", "rosidl_parser": "rosidl_parser",
+    "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
+    "tqdm": "python3-tqdm", "mcap_ros2": "mcap-ros2-support", "launch": "launch", "launch_ros": "launch_ros",
+    "mcap": None, "rerun": None, "rerun_cli": None, "zstandard": None, "lz4": None, "pyarrow": None, "dask": None,
+    "distributed": None,
+}
+PIP_NAMES = {"mcap": "mcap", "rerun": "rerun-sdk", "rerun_cli": "rerun-sdk", "zstandard": "zstandard", "lz4": "lz4",
+             "pyarrow": "pyarrow", "dask": "dask", "distributed": "dask"}
+
+
+def _imports(path: Path) -> set[str]:
+    """Top-level modules that a file imports (absolute imports only)."""
+    import ast
+
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def _launch_calls(path: Path) -> tuple[set[str], set[str]]:
+    """(executables of every launch_ros Node, file names of every share-relative path) named in a launch file."""
+    import ast
+
+    executables, files = set(), set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "Node":
+            executables.update(k.value.value for k in node.keywords if k.arg == "executable")
+        if isinstance(node, ast.List) and all(isinstance(e, ast.Constant) for e in node.elts[1:]):
+            parts = [e.value for e in node.elts[1:]]
+            if parts and str(parts[-1]).endswith(".yaml"):
+                files.add("/".join(parts))
+    return executables, files
+
+
+def test_launch_files_exist_and_import_only_launch_and_launch_ros():
+    assert {p.name for p in LAUNCH_FILES} == {"gnc_loop.launch.py", "plant.launch.py"}
+    for path in LAUNCH_FILES:
+        assert _imports(path) <= {"launch", "launch_ros"}, (path.name, _imports(path))
+
+
+def test_launch_files_are_installed_and_name_installed_executables_and_parameter_files(colcon_install):
+    install, _ = colcon_install
+    share, lib = install / PACKAGE / "share" / PACKAGE, install / PACKAGE / "lib" / PACKAGE
+    for path in LAUNCH_FILES:
+        assert (share / "launch" / path.name).read_bytes() == path.read_bytes(), path.name
+        executables, files = _launch_calls(path)
+        assert executables and files, f"{path.name}: nothing found to check"
+        for exe in executables:
+            assert os.access(lib / exe, os.X_OK), f"{path.name}: executable {exe} not installed"
+        for name in files:
+            assert (share / name).is_file(), f"{path.name}: {name} not installed"
+    assert _launch_calls(REPO_ROOT / "launch" / "gnc_loop.launch.py")[0] == {"plant", "sun_source", "pd_controller"}
+
+
+def test_package_xml_declares_every_runtime_dependency_by_its_rosdep_key():
+    import xml.etree.ElementTree as ET
+
+    exec_depends = {e.text for e in ET.parse(REPO_ROOT / "package.xml").getroot().iter("exec_depend")}
+    stdlib = set(sys.stdlib_module_names) | {PACKAGE}
+    sources = [*(REPO_ROOT / PACKAGE).rglob("*.py"), *LAUNCH_FILES]
+    imported = set().union(*(_imports(p) for p in sources)) - stdlib
+    assert imported <= set(ROSDEP_KEYS), f"no rosdep decision for {sorted(imported - set(ROSDEP_KEYS))}"
+    missing = {ROSDEP_KEYS[m] for m in imported if ROSDEP_KEYS[m]} - exec_depends
+    assert not missing, f"package.xml lacks exec_depend {sorted(missing)}"
+    requirements = (REPO_ROOT / "requirements.txt").read_text().lower()
+    for module in imported:
+        if ROSDEP_KEYS[module] is None:
+            assert f"\n{PIP_NAMES[module]}" in requirements, f"{module}: no rosdep key, so requirements.txt pins it"
