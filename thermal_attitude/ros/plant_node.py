@@ -22,18 +22,19 @@ it.  Every tick arrives when the subscriber keeps up: at a finite
 ``node.real_time_factor`` it can follow, or in ``node.lockstep``, where the
 plant waits for the controller's answer to each sample.
 
-Inputs arrive on executor callbacks.  They are checked (a NaN, ±inf,
-negative or absurd value is rejected with a throttled warning and counted in
-/diagnostics; the state is not touched) and queued.  The loop applies them
-at the next step boundary, before the sample of that step is computed, so
-the input acts over step k exactly as in the batch :func:`simulate`.  The sim
+Inputs arrive on executor callbacks.  They are checked on arrival (a NaN,
+±inf, negative or absurd value is rejected with a throttled warning and
+counted in /diagnostics; the state is not touched) and queued in the
+runtime's inbox, which applies them at the next step boundary, before the
+sample of that step is computed, so the input acts over that step exactly as
+in the batch :func:`simulate` (docs/ros_node.md, "Input timing").  The sim
 time at which the flux took its current value is published as
 ``sun_flux_applied.vector.y``.  The flux in use is 0 while ``eclipse`` is true,
 else the last ``sun_flux`` (or ``illumination`` × thermal.S0).
 
 Policies (reliability):
 
-* Control-torque stamps are sim time (:func:`messages.torque_stamp`): a stamp
+* Control-torque stamps are sim time (:func:`thermal_attitude.runtime.inbox.checked_stamp`): a stamp
   older than the newest accepted one (out of order), more than
   ``node.max_stamp_lead`` ahead of the plant's sim time (far future: a
   wall-clock stamp, or a command from before a ``~/reset``), negative, or
@@ -66,7 +67,8 @@ time plus an offset that grows at each ``~/reset`` by the sim time reached
 plus one step, so it keeps increasing across resets; header stamps (and
 publish_time) restart at 0.
 
-Parameters are the whole :data:`thermal_attitude.model.params.SCHEMA`.  A change of
+Parameters are the whole :data:`thermal_attitude.model.params.SCHEMA` (every rejected set is
+counted and logged; whole numbers are accepted for floats: :mod:`.parameters`).  A change of
 any physics parameter (hub.*, appendage.*, thermal.*, sim.dt) rebuilds the
 model at the next telemetry sample (so the sample grid is kept); the state
 goes back to rest (θ = 0, q = 0, ΔT = 0, H = 0) while sim time and the held
