@@ -8,7 +8,7 @@ torque is a 3-vector.
 
 from __future__ import annotations
 
-import threading
+import time
 
 import numpy as np
 import pytest
@@ -36,14 +36,14 @@ def runtime(values: dict, samples: list | None = None, **callbacks) -> Runtime:
 
 
 def run_threaded(rt: Runtime, until, timeout: float = 60.0) -> None:
-    """Start the stepping thread, wait for ``until()``, stop it."""
-    done = threading.Event()
+    """Start the stepping thread, poll ``until()`` (the thread is held or paused when it holds), stop it."""
+    deadline = time.monotonic() + timeout
     rt.start()
     try:
         while not until():
-            assert not done.wait(0.01) and rt.stats.loop_errors == 0, rt.stats.last_loop_error
-            timeout -= 0.01
-            assert timeout > 0, "timed out"
+            assert rt.stats.loop_errors == 0, rt.stats.last_loop_error
+            assert time.monotonic() < deadline, "timed out"
+            time.sleep(0.01)
     finally:
         rt.stop()
 
