@@ -435,7 +435,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             rejected_total=rejected, **{f"rejected_{k}": n for k, n in counts.rejected.items()},
             **{f"accepted_{k}": n for k, n in counts.accepted.items()}, last_rejection=counts.last_rejection,
             parameter_sets_rejected=self._gate.rejected, last_parameter_rejection=self._gate.last_rejection,
-            flux_w_m2=f"{p.plant.S:.9g}", flux_since_s=f"{p.t_S:.9g}", eclipse=p.eclipse,
+            flux_w_m2=f"{p.S:.9g}", flux_since_s=f"{p.t_S:.9g}", eclipse=p.eclipse,
             control_torque_n_m=f"{p.torque:.9g}", control_latency_samples=len(latency),
             control_latency_p50_s=f"{lat[0]:.6g}", control_latency_p99_s=f"{lat[1]:.6g}",
             control_latency_max_s=f"{max(latency) if latency else math.nan:.6g}",

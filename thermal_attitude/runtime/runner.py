@@ -1,6 +1,6 @@
 """The plant runtime: one stepping thread that owns the plant, its inputs, its pacing and its services.
 
-The runtime steps a plant (:mod:`.planar` says what a plant must offer) in
+The runtime steps a plant (:mod:`.sunlit` says what a plant must offer) in
 whole steps of ``dt`` and calls ``on_sample(t, outputs)`` every ``n_pub``
 steps (the sample at step k is computed after the inputs due at step k are
 applied).  Everything that changes the plant goes through it:
