@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Bool, Float64
@@ -98,3 +99,29 @@ def test_pd_law():
     assert pd_torque(1.0, 0.0, g) == -10.0 and pd_torque(-1.0, 0.0, g) == 10.0, "clipped to max_torque"
     near_pi = P.validate({"theta_ref": -math.pi + 0.01}, base=g, schema=PD_SCHEMA)
     assert pd_torque(math.pi - 0.01, 0.0, near_pi) == pytest.approx(344.0 * 0.02), "error wrapped across ±π"
+
+
+def test_quaternion_pd_law_against_the_axis_angle_of_the_error_rotation():
+    from scipy.spatial.transform import Rotation
+
+    from thermal_attitude.ros.pd_controller import quaternion_torque, target_quaternion
+
+    g = P.validate({"law": "quaternion", "max_torque": 1e9}, schema=PD_SCHEMA)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        r, r_ref = Rotation.random(random_state=rng), Rotation.random(random_state=rng)
+        omega = rng.normal(size=3) * 0.01
+        q = np.roll(r.as_quat(), 1)  # scalar first
+        q_ref = target_quaternion(np.roll(r_ref.as_quat(), 1))
+        err = (r_ref.inv() * r).as_rotvec()  # B relative to the target, axis * angle in (-pi, pi]
+        angle = np.linalg.norm(err)
+        expected = -2.0 * g["kp"] * np.sin(angle / 2) * err / angle - g["kd"] * omega
+        assert np.allclose(quaternion_torque(q, omega, g, q_ref), expected, rtol=1e-12, atol=1e-12)
+        assert np.allclose(quaternion_torque(-q, omega, g, q_ref), expected, rtol=1e-12, atol=1e-12), "q and -q"
+    small = Rotation.from_rotvec([0.0, 0.0, 1e-4])
+    u = quaternion_torque(np.roll(small.as_quat(), 1), np.zeros(3), g, target_quaternion([1, 0, 0, 0]))
+    assert u[2] == pytest.approx(pd_torque(1e-4, 0.0, g), rel=1e-8), "small angles: the planar law"
+    clipped = P.validate({"law": "quaternion", "max_torque": 1.0}, schema=PD_SCHEMA)
+    assert np.all(np.abs(quaternion_torque(q, omega * 1e6, clipped, q_ref)) <= 1.0)
+    with pytest.raises(ValueError, match="q_ref"):
+        target_quaternion([0.0, 0.0, 0.0, 0.0])

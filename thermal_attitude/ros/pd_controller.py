@@ -1,11 +1,23 @@
 """``pd_controller``: a minimal attitude controller closing the loop around the plant.
 
-On every ``imu`` message (sensor_msgs/Imu: θ from the orientation about z,
-θ̇ = angular_velocity.z) it publishes ``control_torque``
-(geometry_msgs/WrenchStamped, torque.z, N m, stamped with the measurement's
-stamp and frame)
+On every ``imu`` message it publishes ``control_torque``
+(geometry_msgs/WrenchStamped, N m, stamped with the measurement's stamp and
+frame).  ``law:=planar`` (the default, for the planar plant) reads θ from the
+orientation about z and θ̇ = angular_velocity.z, and sets torque.z:
 
     u = −kp (θ − θ_ref) − kd θ̇,   clipped to ±max_torque.
+
+``law:=quaternion`` (for the 3-axis plant) feeds back the attitude error
+q_e = q_refᴴ ⊗ q of B relative to the target attitude ``q_ref`` (scalar
+first, in N) and the body rate ω, on all three axes:
+
+    u = −2 kp sign(q_e,w) q_e,vec − kd ω,   each component clipped to ±max_torque.
+
+For a rotation θ about one axis, 2 sin(θ/2) replaces θ, so the planar gains
+carry over for small errors; sign(q_e,w) takes the shorter way round.  With
+positive gains and a rigid body this law is globally asymptotically stable
+(Wie, Space Vehicle Dynamics and Control, 7.3); hub attitude and hub torque
+are collocated, so the flexible modes do not change that.
 
 For a rigid hub of inertia I_sc this places the closed-loop poles at
 ω_n = √(kp / I_sc), ζ = kd / (2 √(kp I_sc)); the defaults (kp = 344 N m/rad,
@@ -20,6 +32,7 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
@@ -35,7 +48,10 @@ SCHEMA: dict[str, P.Param] = {
     "kp": P.Param(344.0, "N m/rad", "proportional gain", 0.0, 1e9),
     "kd": P.Param(963.0, "N m s/rad", "derivative gain", 0.0, 1e9),
     "theta_ref": P.Param(0.0, "rad", "commanded attitude about B3", -math.pi, math.pi),
-    "max_torque": P.Param(10.0, "N m", "torque saturation", 0.0, 1e9, True),
+    "max_torque": P.Param(10.0, "N m", "torque saturation (each component)", 0.0, 1e9, True),
+    "law": P.Param("planar", "", "planar: torque.z from theta about z; quaternion: 3-axis quaternion-error feedback",
+                   choices=("planar", "quaternion")),
+    "q_ref": P.Param([1.0, 0.0, 0.0, 0.0], "", "quaternion law: target attitude of B in N, scalar first (normalised)"),
     "imu_reliability": P.Param("best_effort", "", "QoS reliability of the imu subscription (start-up only);"
                                " 'reliable' needs the plant's node.telemetry_reliability = reliable",
                                choices=("best_effort", "reliable")),
@@ -61,6 +77,25 @@ def pd_torque(theta: float, theta_dot: float, values: dict) -> float:
     return max(-limit, min(limit, u))
 
 
+def target_quaternion(q_ref) -> np.ndarray:
+    """``q_ref`` as a unit quaternion (w, x, y, z); ValueError unless 4 finite numbers, not all zero."""
+    q = np.asarray(q_ref, dtype=float)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or not np.linalg.norm(q) > 1e-9:
+        raise ValueError(f"parameter 'q_ref': got {list(q_ref)!r}; expected 4 finite numbers (w, x, y, z), not all 0")
+    return q / np.linalg.norm(q)
+
+
+def quaternion_torque(q, omega, values: dict, q_ref: np.ndarray) -> np.ndarray:
+    """u = −2 kp sign(q_e,w) q_e,vec − kd ω with q_e = q_refᴴ ⊗ q (q scalar first), each component clipped."""
+    w0, v0 = q_ref[0], -q_ref[1:]  # the conjugate of q_ref
+    w1, v1 = q[0], np.asarray(q[1:], dtype=float)
+    e_w = w0 * w1 - v0 @ v1
+    e_v = w0 * v1 + w1 * v0 + np.cross(v0, v1)
+    u = -2.0 * values["kp"] * (1.0 if e_w >= 0.0 else -1.0) * e_v - values["kd"] * np.asarray(omega, dtype=float)
+    limit = values["max_torque"]
+    return np.clip(u, -limit, limit)
+
+
 class PdController(ros_params.GatedParameters, Node):
     """The ``pd_controller`` node (see the module docstring)."""
 
@@ -68,25 +103,33 @@ class PdController(ros_params.GatedParameters, Node):
         super().__init__(NODE_NAME)
         values = ros_params.startup_values(self, SCHEMA)
         ros_params.declare(self, SCHEMA, values, read_only=["imu_reliability"])
-        self._gate = ros_params.ParameterGate(self, SCHEMA, values, lambda v, changed: v, self._apply,
+        self._gate = ros_params.ParameterGate(self, SCHEMA, values, self._prepare, self._apply,
                                               read_only=["imu_reliability"])
-        self._values = values
+        self._values, self._q_ref = self._prepare(values, frozenset())
         self._skipped = 0
         self._pub = self.create_publisher(WrenchStamped, "control_torque", qos(M.COMMAND))
         self.create_subscription(Imu, "imu", self._on_imu, qos(M.TELEMETRY, values["imu_reliability"], 10))
 
-    def _apply(self, values: dict) -> None:
-        self._values = values
+    def _prepare(self, values: dict, changed: frozenset) -> tuple[dict, np.ndarray]:
+        return values, target_quaternion(values["q_ref"])
+
+    def _apply(self, prepared) -> None:
+        self._values, self._q_ref = prepared
 
     def _on_imu(self, msg: Imu) -> None:
-        theta, theta_dot = M.theta_from_quaternion(msg.orientation), msg.angular_velocity.z
-        if not (math.isfinite(theta) and math.isfinite(theta_dot)):
+        o, w = msg.orientation, msg.angular_velocity
+        q, omega = np.array([o.w, o.x, o.y, o.z]), np.array([w.x, w.y, w.z])
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(omega))):
             self._skipped += 1
             self.get_logger().warning(f"non-finite measurement skipped ({self._skipped} so far)",
                                       throttle_duration_sec=5.0)
             return
         out = WrenchStamped(header=msg.header)
-        out.wrench.torque.z = pd_torque(theta, theta_dot, self._values)
+        t = out.wrench.torque
+        if self._values["law"] == "planar":
+            t.z = pd_torque(M.theta_from_quaternion(o), w.z, self._values)
+        else:
+            t.x, t.y, t.z = quaternion_torque(q, omega, self._values, self._q_ref).tolist()
         self._pub.publish(out)
 
 
