@@ -23,7 +23,7 @@ from std_msgs.msg import Bool, Float64
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros.plant_node import build_plant, publish_every
+from thermal_attitude.runtime.planar import build_plant, publish_every
 from thermal_attitude.runtime.runner import Request, Runtime
 
 CONFIG = REPO_ROOT / "config"

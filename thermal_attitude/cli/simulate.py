@@ -64,6 +64,6 @@ def _simulate(args) -> tuple[dict, dict]:
 
 def _publish_every(p: dict, args) -> int:
     """Physics steps per recorded sample: the node's telemetry rate at the run's step."""
-    from ..ros.plant_node import publish_every
+    from ..runtime.planar import publish_every
 
     return publish_every(p | {"sim.dt": p["sim.dt"] if args.dt is None else args.dt})

@@ -96,8 +96,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
 from ..model import params as P
-from ..model.plant import Plant
-from ..runtime.planar import PlanarPlant
+from ..runtime.planar import PlanarPlant, build_plant, model_summary, publish_every
 from ..runtime.runner import Runtime
 from . import messages as M
 from . import parameters as ros_params
@@ -131,37 +130,6 @@ key parameters:
   appendage.*, hub.*, thermal.*   the spacecraft (a change rebuilds the model)
 reference: docs/parameters.md (every parameter, unit and range); topics: thermal_attitude/ros/messages.py
 """
-
-
-def publish_every(values: dict) -> int:
-    """Physics steps per telemetry sample, 1/(node.publish_rate sim.dt); ValueError unless a whole number ≥ 1."""
-    rate, dt = values["node.publish_rate"], values["sim.dt"]
-    ratio = 1.0 / (rate * dt)
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
-        raise ValueError(
-            f"node.publish_rate = {rate:g} Hz with sim.dt = {dt:g} s gives {ratio:.6g} steps per sample;"
-            " 1/(publish_rate * dt) must be a whole number >= 1"
-        )
-    return n
-
-
-def build_plant(values: dict) -> PlanarPlant:
-    """The plant for a validated set; ValueError if it cannot be built or its propagator is not finite."""
-    try:
-        plant = Plant(values)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        raise ValueError(f"cannot build the model: {exc}") from None
-    if not (np.all(np.isfinite(plant.propagator.Phi)) and np.all(np.isfinite(plant.propagator.Gamma))):
-        raise ValueError("cannot build the model: the discrete propagator is not finite for these parameters")
-    return PlanarPlant(plant)
-
-
-def model_summary(plant: PlanarPlant) -> str:
-    """I_sc (Eq 9) and the coupled and fixed-base fundamental frequencies, for sizing gains."""
-    m = plant.plant.model
-    return (f"I_sc = {m.I_sc:.6g} kg m^2, coupled (free hub) frequency {m.f_system:.6g} Hz,"
-            f" fixed-base frequency {m.f_fixed_base:.6g} Hz, tau = {m.tau:.6g} s")
 
 
 def clock_enabled(values: dict) -> bool:
