@@ -173,9 +173,9 @@ def test_fd_runs_carry_the_fd_delta_T_and_keep_angular_momentum_zero():
 
 
 def test_sweeps_run_the_fd_model():
-    """point_metrics calls simulate: with an FD model its θ_ss comes from the FD steady ΔT and the run follows it."""
+    """evaluate_point calls simulate: with an FD model its θ_ss comes from the FD steady ΔT and the run follows it."""
     fd, lag = params("boom"), params("boom", fd=False)
-    m_fd, m_lag = sweep.point_metrics(fd, 300.0, 0.01), sweep.point_metrics(lag, 300.0, 0.01)
+    m_fd, m_lag = sweep.evaluate_point(fd, 300.0, 0.01), sweep.evaluate_point(lag, 300.0, 0.01)
     th, model = thermal_model(fd), coupled_model(fd)
     assert_allclose(m_fd["theta_ss_deg"], math.degrees(model.theta_ss(th.c_M * th.dT_steady(S0))), rtol=1e-12)
     ratio = th.dT_steady(S0) / thermal_model(lag).dT_steady(S0)
