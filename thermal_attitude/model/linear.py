@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy import io as sio
 from scipy import signal
+from scipy.linalg import expm
 
 from .coupled import SCALAR_OUTPUTS, CoupledModel
 from .presets import coupled_model, thermal_model
@@ -230,6 +231,158 @@ def linearize(params: dict, S_op: float | None = None, dt: float | None = None) 
         dT_target_slope=np.array([slope]), inertia=np.array([[model.I_sc]]), f_system=model.system_frequencies,
         f_fixed_base=model.modes.omega / (2.0 * math.pi),
     )
+
+
+# --- the 3-axis engine ------------------------------------------------------------------------------------------
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v×], with [v×] w = v × w."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _target_jacobians(model, s_B: np.ndarray, S: float) -> tuple[np.ndarray, np.ndarray]:
+    """∂ΔT_target/∂S (n_dir,) and ∂ΔT_target/∂s_B (n_dir, 3) of the incidence law at sun s_B, flux S.
+
+    Panel, normal n, c = n·s: ΔT_target = sign(c) ΔT_ss(S|c|), so ∂/∂S = c ΔT_ss' and ∂/∂s = S ΔT_ss' n.
+    Boom, axis a, s_⊥ = s − (a·s)a = m û: ΔT_target,j = ΔT_ss(S m) û·b_j, so ∂/∂S = ΔT_ss' s_⊥·b_j and
+    ∂/∂s = S ΔT_ss' (û·b_j) û + ΔT_ss(S m)/m (b_j − (û·b_j) û), → S ΔT_ss'(0) b_j as m → 0.
+    """
+    n_dir = model.layout.n_dir
+    dS, ds = np.zeros(n_dir), np.zeros((n_dir, 3))
+    for i, (geo, th) in enumerate(zip(model.appendages, model.thermals, strict=True)):
+        d = model.layout.dirs[i].start
+        if geo.kind == "panel":
+            n = geo.directions[0]
+            c = float(n @ s_B)
+            slope = dT_steady_slope(th, S * abs(c))
+            dS[d], ds[d] = c * slope, S * slope * n
+            continue
+        a = geo.axis
+        perp = s_B - (a @ s_B) * a
+        m = float(np.linalg.norm(perp))
+        slope = dT_steady_slope(th, S * m)
+        for j, b in enumerate(geo.directions):
+            dS[d + j] = slope * float(perp @ b)
+            if m == 0.0:
+                ds[d + j] = S * slope * b
+            else:
+                u = perp / m
+                ub = float(u @ b)
+                ds[d + j] = S * slope * ub * u + th.dT_steady(S * m) / m * (b - ub * u)
+    return dS, ds
+
+
+def _spacecraft_names(model) -> tuple[tuple[str, ...], tuple[str, ...], list[str]]:
+    """State names and units of (z, φ) = (H, P_q, q, ΔT, φ), and the ΔT names (the engine's columns)."""
+    modes, dT_names = [], []
+    for geo in model.appendages:
+        for suffix in ([""] if geo.n_dir == 1 else ["1", "2"]):
+            modes += [(geo.name, suffix, n) for n in range(1, geo.app.N + 1)]
+            dT_names.append(f"{geo.name}.dT" + (f"_{suffix}" if suffix else ""))
+    states = ("H_x", "H_y", "H_z", *(f"{a}.Pq{s}_{n}" for a, s, n in modes), *(f"{a}.q{s}_{n}" for a, s, n in modes),
+              *dT_names, "phi_x", "phi_y", "phi_z")
+    units = (*("N m s",) * 3, *("kg m/s",) * len(modes), *("m",) * len(modes), *("K",) * len(dT_names),
+             *("rad",) * 3)
+    return states, units, dT_names
+
+
+def linearize_spacecraft(params: dict, S_op: float | None = None, dt: float | None = None) -> LinearPlant:
+    """Linearise the 3-axis engine about rest, with the flux S_OP held and the configured sun direction.
+
+    At rest ω × H is of second order, so the linear sub-flow (:meth:`SpacecraftModel.linear_flow`) with the
+    small-angle rotation vector φ (q = q₀ ⊗ (1, φ/2), φ̇ = ω) is the whole first-order dynamics, plus one term:
+    with the sun fixed in N, s_B = C(q)ᵀ s_N ≈ s_B0 + s_B0 × φ changes the thermal targets with the attitude
+    (zero when the sun is fixed in B).  The flux input S is the flux at normal incidence, ν S0.
+
+    Parameters
+    ----------
+    params : dict
+        A validated 3-axis parameter set (:func:`thermal_attitude.model.spacecraft.config.validate`).
+    S_op : float, optional
+        Operating flux, W/m²; default ``sun.S0``.
+    dt : float, optional
+        Step of the discrete pair, s; default ``sim.dt``.
+
+    Returns
+    -------
+    LinearPlant
+        States (H, P_q, q, ΔT, φ); inputs S, u_x, u_y, u_z; outputs φ, ω, the disturbance torque T, H (in N)
+        and per appendage the tip deflection and ΔT.
+    """
+    from .spacecraft.incidence import dcm
+    from .spacecraft.plant import build_model
+
+    S_op = float(params["sun.S0"] if S_op is None else S_op)
+    if not (math.isfinite(S_op) and S_op >= 0.0):
+        raise ValueError(f"operating flux S_OP must be finite and >= 0 W/m^2, got {S_op!r}")
+    dt = float(params["sim.dt"] if dt is None else dt)
+    model = build_model(params)
+    lay = model.layout
+    n, nd = lay.n_state, lay.n_dir
+    C0 = dcm(np.asarray(params["initial.quaternion"], dtype=float))
+    s = np.asarray(params["sun.direction"], dtype=float)
+    s_B = s if params["sun.frame"] == "body" else C0.T @ s
+    dS, ds = _target_jacobians(model, s_B, S_op)
+    A_f, B_f = model.linear_flow()  # on (z, φ), inputs w = (ΔT_target, u)
+    couple = ds @ _skew(s_B) if params["sun.frame"] == "inertial" else np.zeros((nd, 3))  # ∂ΔT_target/∂φ
+    to_w = np.zeros((nd + 3, n + 3 + 4))  # (x, S, u) → w
+    to_w[:nd, n : n + 3], to_w[:nd, n + 3], to_w[nd:, n + 4 :] = couple, dS, np.eye(3)
+    A = A_f + B_f @ to_w[:, : n + 3]
+    B = B_f @ to_w[:, n + 3 :]
+    # outputs as Y_x (x) + Y_w (w), then w through to_w
+    maps = model.output_maps
+    rows_x, rows_w, names, units = [], [], [], []
+
+    def add(label, unit, Yz, Yw, Yphi=None):
+        rows_x.append(np.concatenate((Yz, np.zeros(3) if Yphi is None else Yphi)))
+        rows_w.append(Yw)
+        names.append(label)
+        units.append(unit)
+
+    for k, ax in enumerate("xyz"):
+        add(f"phi_{ax}", "rad", np.zeros(n), np.zeros(nd + 3), np.eye(3)[k])
+    V_z, V_w = maps["V"]
+    Vd_z, Vd_w = maps["V_dot"]
+    for k, ax in enumerate("xyz"):
+        add(f"w{ax}", "rad/s", V_z[k], V_w[k])
+    T_z, T_w = model.J_sc @ Vd_z[:3], model.J_sc @ Vd_w[:3] - np.eye(nd + 3)[nd:]
+    for k, ax in enumerate("xyz"):
+        add(f"T{ax}", "N m", T_z[k], T_w[k])
+    for k, ax in enumerate("xyz"):
+        add(f"H{ax}", "N m s", np.concatenate((C0[k], np.zeros(n - 3))), np.zeros(nd + 3))
+    _, _, dT_names = _spacecraft_names(model)
+    for i, geo in enumerate(model.appendages):
+        tip = model.deflection_map(i, [geo.app.L])[0]
+        for k, ax in enumerate("xyz"):
+            add(f"{geo.name}.tip_{ax}", "m", tip[k], np.zeros(nd + 3))
+        for d in range(lay.dirs[i].start, lay.dirs[i].stop):
+            add(dT_names[d], "K", np.eye(n)[lay.dT.start + d], np.zeros(nd + 3))
+    Y_x, Y_w = np.array(rows_x), np.array(rows_w)
+    C = Y_x + Y_w @ to_w[:, : n + 3]
+    D = Y_w @ to_w[:, n + 3 :]
+    target_op, _ = model.table.targets(s_B, 1.0, S_op)
+    x_op = np.zeros(n + 3)
+    x_op[lay.dT] = target_op
+    w_op = np.concatenate((target_op, np.zeros(3)))
+    Ad, Bd = _zero_order_hold(A, B, dt)
+    states, state_units, _ = _spacecraft_names(model)
+    f_fixed = np.unique(np.concatenate([geo.modes.omega for geo in model.appendages])) / (2.0 * math.pi)
+    return LinearPlant(
+        A=A, B=B, C=C, D=D, Ad=Ad, Bd=Bd, dt=dt, states=states, state_units=state_units,
+        inputs=("S", "u_x", "u_y", "u_z"), input_units=("W/m^2", "N m", "N m", "N m"), outputs=tuple(names),
+        output_units=tuple(units), x_op=x_op, u_op=np.array([S_op, 0.0, 0.0, 0.0]), y_op=Y_x @ x_op + Y_w @ w_op,
+        dT_target_slope=dS, inertia=model.J_sc.copy(), f_system=model.system_frequencies, f_fixed_base=f_fixed,
+    )
+
+
+def _zero_order_hold(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Ad, Bd) with [Ad Bd; 0 I] = expm([A B; 0 0] dt)."""
+    n, m = B.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = A, B
+    E = expm(aug * dt)
+    return E[:n, :n], E[:n, n:]
 
 
 def to_scipy(lin: LinearPlant, discrete: bool = False) -> signal.StateSpace:
