@@ -20,6 +20,7 @@ from thermal_attitude.model.simulate import simulate
 
 BOOM = str(REPO_ROOT / "config" / "boom.yaml")
 PANEL = str(REPO_ROOT / "config" / "solar_panel.yaml")
+TWO_WING = str(REPO_ROOT / "config" / "two_wing.yaml")
 MATRICES = ("A", "B", "C", "D", "Ad", "Bd", "x_op", "u_op", "y_op", "f_system", "f_fixed_base")
 NAMES = ("states", "state_units", "inputs", "input_units", "outputs", "output_units")
 
@@ -94,7 +95,11 @@ def test_exported_file_reproduces_the_batch_sunrise(tmp_path):
     (["linearize", "broken.yaml", "--out", "plant.npz"], "invalid YAML"),
     (["linearize", BOOM, "--set", "appendage.EI=-1", "--out", "plant.npz"], "appendage.EI"),
     (["linearize", BOOM, "--out", "no_such_dir/plant.json"], "No such file"),
+    (["linearize", TWO_WING, "--flux", "nan", "--out", "plant.npz"], "S_OP must be finite"),
+    (["linearize", TWO_WING, "--set", "sun.direction=[1, 1, 0]", "--out", "plant.npz"], "sun.direction"),
+    (["linearize", TWO_WING, "--out", "plant.csv"], "--out must end in"),
     (["bode", BOOM, "--out", "bode.svg"], "--out must end in .png"),
+    (["bode", TWO_WING, "--out", "bode.png"], "bode plots the planar engine"),
     (["bode", BOOM, "--flux", "inf", "--out", "bode.png"], "S_OP must be finite"),
     (["bode", BOOM, "--orbits", "0", "--out", "bode.png"], "--orbits must be >= 1"),
 ])

@@ -8,6 +8,7 @@ from numpy.testing import assert_allclose
 from scipy import signal
 
 from procs import REPO_ROOT
+from thermal_attitude.cli import main
 from thermal_attitude.model import params as P
 from thermal_attitude.model.linear import linearize, linearize_spacecraft
 from thermal_attitude.model.spacecraft import config as SC
@@ -44,6 +45,20 @@ def test_one_appendage_at_rest_reduces_to_the_planar_export():
     for s in np.linalg.eigvals(lin2.A):
         assert np.min(np.abs(poles3 - s)) < 1e-9 * scale
     assert_allclose(lin3.f_fixed_base, lin2.f_fixed_base, rtol=1e-14)
+
+
+def test_linearize_command_exports_a_3_axis_config(tmp_path, capsys):
+    out = tmp_path / "two_wing.npz"
+    assert main(["linearize", str(CONFIG / "two_wing.yaml"), "--set", "sim.dt=0.05", "--out", str(out)]) == 0
+    assert "inputs S, u_x, u_y, u_z" in capsys.readouterr().out
+    lin = linearize_spacecraft(spacecraft("two_wing", **{"sim.dt": 0.05}))
+    with np.load(out) as d:
+        for k in ("A", "B", "C", "D", "Ad", "Bd", "x_op", "y_op", "inertia"):
+            assert_allclose(d[k], getattr(lin, k), rtol=0, atol=0, err_msg=k)
+        assert list(d["outputs"]) == list(lin.outputs) and list(d["states"]) == list(lin.states)
+        assert float(d["dt"]) == 0.05
+    for name in ("phi_x", "phi_y", "phi_z", "wx", "wy", "wz", "Tx", "Ty", "Tz", "wing_pos.tip_z", "wing_neg.tip_x"):
+        assert name in lin.outputs
 
 
 def test_torque_changes_the_inertial_momentum_as_its_integral():

@@ -16,8 +16,8 @@ from scipy import signal
 from ..model import params as P
 from ..model.flux import OrbitSun
 from ..model.linear import LinearPlant, linearize
+from ..model.params import load_config
 from ..model.simulate import simulate
-from .simulate import load_config
 
 CHANNELS = (("S", "theta"), ("u", "theta"), ("S", "T_TID"))
 """(input, output) of the three Bode columns."""
@@ -120,6 +120,10 @@ def run(args) -> int:
     out = Path(args.out)
     if out.suffix != ".png":
         raise ValueError(f"--out must end in .png, got {args.out!r}")
+    from ..model.spacecraft import is_spacecraft
+
+    if is_spacecraft(P.read_yaml(args.config)[1]):
+        raise ValueError(f"{args.config}: bode plots the planar engine; export a 3-axis config with linearize")
     p = load_config(args.config, args.set)
     lin = linearize(p, S_op=args.flux)
     title = f"{Path(args.config).stem} (S_OP = {lin.u_op[0]:g} W/m$^2$)"

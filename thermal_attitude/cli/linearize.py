@@ -3,24 +3,36 @@
 from __future__ import annotations
 
 from ..model import linear
-from .simulate import load_config
+from ..model import params as P
 
 
 def register(sub) -> None:
     """Add the ``linearize`` subcommand."""
     ap = sub.add_parser("linearize", help="export A, B, C, D (and the ZOH pair at sim.dt) to .npz, .mat or .json")
-    ap.add_argument("config", help="parameter YAML (node_name: ros__parameters: layout)")
+    ap.add_argument("config", help="parameter YAML (node_name: ros__parameters: layout); an appendage list "
+                    "selects the 3-axis engine")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
-    ap.add_argument("--flux", type=float, metavar="S_OP", help="operating sun flux, W/m^2 (default: thermal.S0)")
+    ap.add_argument("--flux", type=float, metavar="S_OP",
+                    help="operating sun flux, W/m^2 (default: thermal.S0, or sun.S0 for the 3-axis engine)")
     ap.add_argument("--out", required=True, help="output .npz (numpy.load), .mat (scipy.io.loadmat) or .json")
     ap.set_defaults(func=run)
+
+
+def linearize_config(path: str, overrides: list[str], S_op: float | None) -> linear.LinearPlant:
+    """The export of the engine a config selects: planar, or 3-axis about rest when it lists appendages."""
+    from ..model import spacecraft
+
+    if not spacecraft.is_spacecraft(P.read_yaml(path)[1]):  # reads the config only (no numba import)
+        return linear.linearize(P.load_config(path, overrides), S_op=S_op)
+    p = spacecraft.validate(dict(P.parse_override(o) for o in overrides), base=spacecraft.load_yaml(path)[1])
+    return linear.linearize_spacecraft(p, S_op=S_op)
 
 
 def run(args) -> int:
     """Linearise and write the file."""
     linear.check_format(args.out)
-    lin = linear.linearize(load_config(args.config, args.set), S_op=args.flux)
+    lin = linearize_config(args.config, args.set, args.flux)
     linear.save(lin, args.out)
-    print(f"wrote {len(lin.states)} states, inputs {', '.join(lin.inputs)}, outputs {', '.join(lin.outputs)} "
+    print(f"wrote {len(lin.states)} states, inputs {', '.join(lin.inputs)}, {len(lin.outputs)} outputs "
           f"(S_OP = {lin.u_op[0]:g} W/m^2, dt = {lin.dt:g} s) to {args.out}")
     return 0
