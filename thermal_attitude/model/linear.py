@@ -23,6 +23,9 @@ impulse); with the momentum-like states P the system stays proper and the
 jump appears through the feedthrough D of ``theta_dot``.  The discrete pair
 (Ad, Bd) is the exact zero-order hold at ``sim.dt``, the same matrices the
 exact propagator steps.
+
+:func:`linearize_spacecraft` does the same for the 3-axis engine
+(:mod:`thermal_attitude.model.spacecraft`, imported there only) about rest.
 """
 
 from __future__ import annotations
