@@ -39,6 +39,19 @@ def test_control_state_space_has_the_names_and_matrices():
     assert_allclose(sys_d.B, lin.Bd, rtol=0, atol=0)
 
 
+def test_control_state_space_of_the_3_axis_engine():
+    from thermal_attitude.model.linear import linearize_spacecraft
+    from thermal_attitude.model.spacecraft import config as SC
+
+    lin = linearize_spacecraft(SC.load_yaml(REPO_ROOT / "config" / "wings_and_boom.yaml")[1])
+    sys_c = to_control(lin)
+    assert sys_c.input_labels == ["S", "u_x", "u_y", "u_z"]
+    assert "mag_boom_tip_y" in sys_c.output_labels and "phi_z" in sys_c.output_labels  # python-control forbids "."
+    f = 0.37
+    G = sys_c["wing_pos_tip_z", "u_x"](2j * math.pi * f)
+    assert G == pytest.approx(lin.frequency_response("u_x", "wing_pos.tip_z", [f])[0], rel=1e-9)
+
+
 def test_quasistatic_attitude_per_unit_flux_is_eq16():
     """S → θ at a frequency far below the thermal corner: θ_ss/S = g c_M (dΔT_ss/dS)/I_sc, g of Eq 16."""
     p = boom()

@@ -410,12 +410,13 @@ def to_scipy(lin: LinearPlant, discrete: bool = False) -> signal.StateSpace:
 def to_control(lin: LinearPlant, discrete: bool = False):
     """The plant as a python-control ``control.StateSpace`` with named states, inputs and outputs.
 
-    python-control is an optional dependency, imported here only.
+    python-control is an optional dependency, imported here only.  It allows no ``.`` in signal names, so
+    the 3-axis ``<name>.tip_x`` is ``<name>_tip_x`` there.
 
     Parameters
     ----------
     lin : LinearPlant
-        From :func:`linearize`.
+        From :func:`linearize` or :func:`linearize_spacecraft`.
     discrete : bool
         False: continuous; True: the zero-order-hold pair with ``dt``.
 
@@ -425,9 +426,12 @@ def to_control(lin: LinearPlant, discrete: bool = False):
     """
     import control
 
+    def names(labels):
+        return [label.replace(".", "_") for label in labels]
+
     A, B = (lin.Ad, lin.Bd) if discrete else (lin.A, lin.B)
-    return control.ss(A, B, lin.C, lin.D, lin.dt if discrete else 0, states=list(lin.states),
-                      inputs=list(lin.inputs), outputs=list(lin.outputs), name="thermal_attitude")
+    return control.ss(A, B, lin.C, lin.D, lin.dt if discrete else 0, states=names(lin.states),
+                      inputs=names(lin.inputs), outputs=names(lin.outputs), name="thermal_attitude")
 
 
 def check_format(path: str | Path) -> Path:
