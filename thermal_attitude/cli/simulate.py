@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import numpy as np
-
 from ..model import params as P
+from ..model.params import load_config
 from ..model.simulate import simulate
+from .tables import table_path, write_table
 
 
 def register(sub) -> None:
@@ -25,42 +23,26 @@ def register(sub) -> None:
     ap.set_defaults(func=run)
 
 
-def load_config(path: str, overrides: list[str]) -> dict:
-    """YAML parameters with ``key=value`` overrides applied, validated."""
-    _, values = P.load_yaml(path)
-    return P.validate(dict(P.parse_override(o) for o in overrides), base=values)
-
-
-def write_table(columns: dict[str, np.ndarray], out: str) -> None:
-    """Write equal-length columns as CSV or Parquet (by suffix)."""
-    path = Path(out)
-    if path.suffix == ".parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), path)
-    elif path.suffix == ".csv":
-        names = list(columns)
-        data = np.column_stack([columns[k] for k in names])
-        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-    else:
-        raise ValueError(f"--out must end in .csv or .parquet, got {out!r}")
-
-
 def run(args) -> int:
     """Run the simulation and write the table and/or the MCAP recording."""
     if not args.out and not args.mcap:
         raise ValueError("give --out and/or --mcap")
     if args.topics and not args.mcap:
         raise ValueError("--topics needs --mcap")
+    if args.out:
+        table_path(args.out)
     p, out = _simulate(args)
     if args.out:
         write_table(out, args.out)
         print(f"wrote {len(out['t'])} rows x {len(out)} columns to {args.out}")
     if args.mcap:
         from ..io.mcap_writer import log_simulation
+        from ..io.telemetry import flux_since
 
-        rec = log_simulation(out, args.mcap, p, topics=args.topics, compression=p["log.compression"])
+        n_pub = _publish_every(p, args)
+        out["t_S"] = flux_since(out["t"], out["S"])  # at every step, as the node tracks it
+        samples = {k: v[::n_pub] for k, v in out.items()}  # the node publishes every n_pub-th step
+        rec = log_simulation(samples, args.mcap, p, topics=args.topics, compression=p["log.compression"])
         print(f"wrote {rec['messages']} messages ({rec['bytes']} bytes) to {args.mcap}")
     return 0
 
@@ -71,8 +53,17 @@ def _simulate(args) -> tuple[dict, dict]:
 
     if not spacecraft.is_spacecraft(P.read_yaml(args.config)[1]):  # reads the config only (no numba import)
         p = load_config(args.config, args.set)
+        if args.mcap:
+            _publish_every(p, args)  # a rate that does not divide the step fails before the run, not after it
         return p, simulate(p, duration=args.duration, dt=args.dt, method=args.method)
     if args.method != "exact" or args.mcap:
         raise ValueError("a 3-axis config runs with --method exact and without --mcap")
     p = spacecraft.validate(dict(P.parse_override(o) for o in args.set), base=spacecraft.load_yaml(args.config)[1])
     return p, spacecraft.simulate(p, duration=args.duration, dt=args.dt)
+
+
+def _publish_every(p: dict, args) -> int:
+    """Physics steps per recorded sample: the node's telemetry rate at the run's step."""
+    from ..runtime.planar import publish_every
+
+    return publish_every(p | {"sim.dt": p["sim.dt"] if args.dt is None else args.dt})
