@@ -2,7 +2,7 @@
 # at R_sc = 1 m, the sun fixed in B along +B2 (normal to the boom, on its +B2 face), so that the incident flux
 # and the bending equal the planar boom preset's: 2 atan2(qz, qw), wz and Tz are its theta, theta_dot and T_TID.
 # Every name is documented in docs/spacecraft.md.
-plant:
+/**/plant:
   ros__parameters:
     hub:
       J_hub: [1000.0, 0.0, 0.0, 0.0, 1000.0, 0.0, 0.0, 0.0, 1250.0]

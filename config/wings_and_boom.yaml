@@ -1,12 +1,12 @@
 # Two solar-array wings on +-B2 and a 3 m magnetometer boom along -B1 (the paper's Bi-STEM tube with a 0.5 kg
 # magnetometer at its tip), on the hub and wings of two_wing.yaml.  The sun is fixed in N; sunrise at t = 0.  Every name is documented in docs/spacecraft.md.
-plant:
+/**/plant:
   ros__parameters:
     hub:
       J_hub: [900.0, 0.0, 0.0, 0.0, 700.0, 0.0, 0.0, 0.0, 1100.0]
     appendages:
       names: [wing_pos, wing_neg, mag_boom]
-      wing_pos: &wing
+      wing_pos:
         kind: panel
         root: [0.0, 1.0, 0.0]
         axis: [0.0, 1.0, 0.0]
@@ -29,10 +29,27 @@ plant:
           t_core: 0.009525
           t_face: 0.000254
       wing_neg:
-        <<: *wing
+        kind: panel
         root: [0.0, -1.0, 0.0]
         axis: [0.0, -1.0, 0.0]
         normal: [-0.28, 0.0, 0.96]
+        L: 7.5
+        rhoA: 1.77
+        EI: 817.0
+        m_tip: 0.0
+        zeta: 0.001
+        N_modes: 5
+        thermal:
+          model: honeycomb_panel
+          alpha_cte: 2.3e-05
+          absorptivity: 0.79
+          emissivity: 0.81
+          emissivity_lower: 0.86
+          rho: 36.8
+          k: 1.5
+          c: 921.0
+          t_core: 0.009525
+          t_face: 0.000254
       mag_boom:
         kind: boom
         root: [-1.0, 0.0, 0.0]
