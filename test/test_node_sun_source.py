@@ -94,3 +94,21 @@ def test_eclipse_exit_follows_the_shadow_geometry(probe):
     assert abs(mid[2] - 0.5) < 0.02, f"illumination {mid[2]} at the middle of the penumbra"
     ramp_values = [x for t, _, x in samples if first_con <= t < full_con]
     assert all(b >= a for a, b in zip(ramp_values, ramp_values[1:], strict=False)), "the penumbra ramp rises"
+
+
+def test_sun_vector_points_at_the_sun_of_the_shadow_model(probe):
+    """At beta = 30 deg the sun is (cos 30°, 0, sin 30°) in N; at orbit midnight the shadow axis is −s."""
+    from geometry_msgs.msg import Vector3Stamped
+
+    node = start_node("sun_source", *params(beta_deg=30.0, publish_rate=50.0, start_phase_deg=180.0,
+                                            shadow="cylindrical", frame_id="N"))
+    box = probe.record("sun_vector", Vector3Stamped, qos(M.COMMAND))
+    eclipse = probe.record("eclipse", Bool, qos(M.COMMAND))
+    probe.wait_recording(node)
+    wait_until(lambda: len(box) >= 3 and eclipse, 30, "three sun vectors", node)
+    v = box[-1].vector
+    assert (v.x, v.y, v.z) == pytest.approx((math.cos(math.radians(30.0)), 0.0, 0.5), abs=1e-15)
+    assert box[-1].header.frame_id == "N" and M.stamp_ns(box[-1].header) > 0
+    # orbit midnight (u = 180 deg): the satellite is at r = a(-1, 0, 0); its distance from the shadow axis
+    # through the Earth's centre along -s is a |r_hat x s| = a sin 30 deg = 3.4e6 m < R_E: eclipsed
+    assert eclipse[-1].data is True

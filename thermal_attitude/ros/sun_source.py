@@ -5,7 +5,13 @@ Publishes, at ``publish_rate`` on the node's clock (sim time with
 
 * ``sun_flux`` std_msgs/Float64, S = S0 × illumination (W/m²), or, with
   ``output:=illumination``, ``illumination`` std_msgs/Float64 (0–1);
-* ``eclipse`` std_msgs/Bool: true in the umbra (illumination 0).
+* ``eclipse`` std_msgs/Bool: true in the umbra (illumination 0);
+* ``sun_vector`` geometry_msgs/Vector3Stamped, the unit vector towards the
+  sun in the inertial frame N (``frame_id``), stamped with the node clock.
+  N is the orbit's frame: the orbit lies in the N1–N2 plane, orbit noon on
+  the N1 side, so the sun is (cos β, 0, sin β), the direction that the
+  shadow model uses (the satellite–sun angle ψ has cos ψ = cos β cos u).
+  Over an orbit the sun's own motion (about 1°/day) is neglected.
 
 The orbit time is the node's clock time (sim time), or the wall time since
 start-up without sim time.  ``shadow:=cylindrical`` gives sharp eclipse
@@ -16,8 +22,10 @@ rejected with its reason.
 
 from __future__ import annotations
 
+import math
 import sys
 
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from std_msgs.msg import Bool, Float64
 
@@ -38,6 +46,7 @@ SCHEMA: dict[str, P.Param] = {
     "publish_rate": P.Param(10.0, "Hz", "rate of the flux and eclipse messages (node clock)", 0.0, 1e4, True),
     "output": P.Param("flux", "", "publish sun_flux (W/m^2) or illumination (0-1), with eclipse",
                       choices=("flux", "illumination")),
+    "frame_id": P.Param("inertial", "", "inertial frame N of sun_vector (the plant's node.reference_frame_id)"),
 }
 """The sun source's parameters (orbit entries shared with the plant schema's sun.* and thermal.S0)."""
 USAGE = f"""\
@@ -56,6 +65,12 @@ reference: docs/parameters.md; the orbit model: thermal_attitude/model/flux.py (
 def orbit(values: dict) -> OrbitSun:
     """The orbit of a validated parameter set."""
     return OrbitSun(values["altitude"], values["beta_deg"], values["S0"], values["start_phase_deg"], values["shadow"])
+
+
+def sun_direction(sun: OrbitSun) -> tuple[float, float, float]:
+    """Unit vector towards the sun in the orbit's inertial frame N: (cos β, 0, sin β)."""
+    beta = math.radians(sun.beta_deg)
+    return math.cos(beta), 0.0, math.sin(beta)
 
 
 def illumination(sun: OrbitSun, t: float) -> float:
@@ -80,6 +95,7 @@ class SunSource(ros_params.GatedParameters, Node):
         self._flux_pub = self.create_publisher(Float64, "sun_flux", command)
         self._illumination_pub = self.create_publisher(Float64, "illumination", command)
         self._eclipse_pub = self.create_publisher(Bool, "eclipse", command)
+        self._sun_vector_pub = self.create_publisher(Vector3Stamped, "sun_vector", command)
         sim = self.get_parameter("use_sim_time").value
         self._t0 = 0 if sim else self.get_clock().now().nanoseconds
         self._timer = self.create_timer(1.0 / values["publish_rate"], self._tick)
@@ -99,6 +115,9 @@ class SunSource(ros_params.GatedParameters, Node):
         else:
             self._illumination_pub.publish(Float64(data=x))
         self._eclipse_pub.publish(Bool(data=x == 0.0))
+        msg = Vector3Stamped(header=M.header(self.get_clock().now().nanoseconds, self._values["frame_id"]))
+        msg.vector.x, msg.vector.y, msg.vector.z = sun_direction(self._orbit)
+        self._sun_vector_pub.publish(msg)
 
     def _prepare(self, values: dict, changed: frozenset):
         try:
