@@ -3,6 +3,9 @@
 Each subcommand lives in its own module, which provides ``register(sub)``
 (adds its parser, sets ``func``).  Errors a user can fix (bad config, bad
 file) are printed as one line and exit with status 2.
+
+Owns: the ``thermal-attitude`` subcommands, the table writer and ``make run`` (:mod:`.demo`).
+May import: every other package; nothing here imports it.
 """
 
 from __future__ import annotations
@@ -13,10 +16,12 @@ import sys
 
 SUBCOMMANDS = {
     "simulate": "thermal_attitude.cli.simulate",
-    "paper": "thermal_attitude.studies.paper",
+    "paper": "thermal_attitude.cli.paper",
     "info": "thermal_attitude.io.info",
-    "view": "thermal_attitude.viz.rerun_view",
-    "sweep": "thermal_attitude.studies.sweep",
+    "view": "thermal_attitude.viz.view",
+    "sweep": "thermal_attitude.cli.sweep",
+    "linearize": "thermal_attitude.cli.linearize",
+    "bode": "thermal_attitude.cli.bode",
 }
 
 
