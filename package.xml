@@ -25,12 +25,13 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>rosidl_parser</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <!-- No rosdep key (install with pip, see requirements.txt): rerun-sdk, mcap (with mcap-ros2-support),
-       zstandard, lz4, pyarrow, dask[distributed]. -->
+       zstandard, lz4, pyarrow, dask[distributed], control (optional: model.linear.to_control). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -179,11 +179,13 @@ ROSDEP_KEYS = {  # imported top-level module -> rosdep key (checked against ros/
     "std_srvs": "std_srvs", "diagnostic_msgs": "diagnostic_msgs", "rosgraph_msgs": "rosgraph_msgs",
     "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces", "rosidl_parser": "rosidl_parser",
     "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
-    "tqdm": "python3-tqdm", "mcap_ros2": "mcap-ros2-support", "launch": "launch", "launch_ros": "launch_ros",
-    "mcap": None, "rerun": None, "rerun_cli": None, "zstandard": None, "lz4": None, "pyarrow": None, "dask": None,
+    "tqdm": "python3-tqdm", "numba": "python3-numba", "mcap_ros2": "mcap-ros2-support", "launch": "launch",
+    "launch_ros": "launch_ros", "control": None, "mcap": None, "rerun": None, "rerun_cli": None, "zstandard": None,
+    "lz4": None, "pyarrow": None, "dask": None,
     "distributed": None,
 }
-PIP_NAMES = {"mcap": "mcap", "rerun": "rerun-sdk", "rerun_cli": "rerun-sdk", "zstandard": "zstandard", "lz4": "lz4",
+PIP_NAMES = {"control": "control", "mcap": "mcap", "rerun": "rerun-sdk", "rerun_cli": "rerun-sdk",
+             "zstandard": "zstandard", "lz4": "lz4",
              "pyarrow": "pyarrow", "dask": "dask", "distributed": "dask"}
 
 

@@ -49,8 +49,10 @@ def overrides(node) -> dict:
     }
 
 
-def startup_values(node, schema: dict[str, P.Param]) -> dict:
+def startup_values(node, schema: dict[str, P.Param], validate: Callable | None = None) -> dict:
     """The validated full parameter set from the node's start-up overrides (ValueError on any problem).
+
+    ``validate(values)`` completes and checks the set (default: :func:`params.validate` with ``schema``).
 
     An empty list in a params file or ``-p name:=[]`` reaches rclpy without a type (NOT_SET, None);
     for a list parameter of the schema that is the empty list.
@@ -59,7 +61,7 @@ def startup_values(node, schema: dict[str, P.Param]) -> dict:
     for name, value in values.items():
         if value is None and name in schema and schema[name].kind is list:
             values[name] = []
-    return P.validate(values, schema=schema)
+    return P.validate(values, schema=schema) if validate is None else validate(values)
 
 
 def usage_lines(schema: dict[str, P.Param]) -> str:
@@ -114,8 +116,9 @@ class ParameterGate:
     """
 
     def __init__(self, node, schema: dict[str, P.Param], values: dict, prepare: Callable, apply: Callable,
-                 read_only: Iterable[str] = ()):
+                 read_only: Iterable[str] = (), validate: Callable | None = None):
         self.schema = schema
+        self._validate = validate or (lambda changes, base: P.validate(changes, base=base, schema=schema))
         self.values = dict(values)
         self.rejected = 0
         self.last_rejection = ""
@@ -156,14 +159,14 @@ class ParameterGate:
         if read_only:
             raise ValueError(f"parameter(s) {', '.join(read_only)} are read-only (start-up only: set them in the"
                              " parameter file or with -p)")
-        P.validate(changes, base=self.values, schema=self.schema)
+        self._validate(changes, self.values)
 
     def _on_set(self, parameters) -> SetParametersResult:
         changes = {p.name: python_value(p.value) for p in parameters if p.name not in ROS_OWNED}
         if not changes:
             return SetParametersResult(successful=True)
         try:
-            new_values = P.validate(changes, base=self.values, schema=self.schema)
+            new_values = self._validate(changes, self.values)
             prepared = self._prepare(new_values, frozenset(changes))
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))

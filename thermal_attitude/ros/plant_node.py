@@ -95,22 +95,15 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
-from ..model import params as P
-from ..runtime.planar import PlanarPlant, build_plant, model_summary, publish_every
+from ..runtime.planar import publish_every
 from ..runtime.runner import Runtime
+from . import engines
 from . import messages as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run
 
 NODE_NAME = "plant"
-START_ONLY = frozenset(
-    ["node.telemetry_reliability", "node.telemetry_depth", "log.mcap_path", "log.compression", "log.topics"]
-    + [name for name in P.SCHEMA if name.startswith("rerun.")]
-)
-"""Parameters read at start-up only (declared read-only)."""
-PHYSICS = frozenset(name for name in P.SCHEMA if name.split(".")[0] in ("hub", "appendage", "thermal")) | {"sim.dt"}
-"""Parameters that rebuild the model."""
 SHAPE_POINTS = 33
 """Stations of the deflected shape sent to the Rerun mirror."""
 MCAP_POLL_PERIOD = 0.25
@@ -120,15 +113,18 @@ usage: plant [--help] [--ros-args --params-file FILE [-p NAME:=VALUE ...] [-r __
 
 The thermally disturbed spacecraft plant, the time source of a GNC loop.
 
-  --params-file FILE   a parameter file, e.g. config/boom.yaml or config/solar_panel.yaml
+  --params-file FILE   a parameter file: config/boom.yaml, config/solar_panel.yaml (planar, the paper's model),
+                       or one with an appendage list, e.g. config/two_wing.yaml (3-axis)
                        (share/thermal_attitude/config/ after colcon build; key '/**/plant:' applies in any namespace)
 key parameters:
   sim.dt                  physics step [s]
   node.publish_rate       telemetry rate [Hz]; 1/(rate dt) must be a whole number
   node.real_time_factor   1 = real time, 0 = unlimited (fast mode, publishes /clock)
   node.lockstep           after each sample, wait for the control_torque stamped with it
-  appendage.*, hub.*, thermal.*   the spacecraft (a change rebuilds the model)
-reference: docs/parameters.md (every parameter, unit and range); topics: thermal_attitude/ros/messages.py
+  appendage.*, hub.*, thermal.*   the planar spacecraft (a change rebuilds the model)
+  hub.J_hub, appendages.*         the 3-axis spacecraft (docs/spacecraft.md)
+reference: docs/parameters.md (every parameter, unit and range), docs/ros_node.md;
+topics: thermal_attitude/ros/messages.py (planar), thermal_attitude/ros/spacecraft_messages.py (3-axis)
 """
 
 
@@ -143,31 +139,33 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def __init__(self, *, context=None):
         super().__init__(NODE_NAME, context=context)
-        values = ros_params.startup_values(self, P.SCHEMA)
+        self._engine = engine = engines.select(ros_params.overrides(self))
+        values = ros_params.startup_values(self, engine.schema, engine.validate)
         n_pub = publish_every(values)
-        plant = build_plant(values)
-        ros_params.declare(self, P.SCHEMA, values, read_only=START_ONLY)
+        plant = engine.build(values)
+        ros_params.declare(self, engine.schema, values, read_only=engine.start_only)
         self._log_t0 = 0  # ns added to sim time for MCAP log time (grows at each reset)
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
         self._overruns_reported = 0
         self._sink_errors = 0
         self._mcap = self._rerun = None
         self._shape_sampler = None
-        self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
+        self._names = {name: self.resolve_topic_name(name)
+                       for name in (*engine.outputs, *engine.inputs, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values, plant)
         logger = self.get_logger()
         self._rt = Runtime(
-            plant, values, n_pub, M.INPUT_TOPICS, on_sample=self._publish, on_input=self._log_input,
+            plant, values, n_pub, tuple(engine.inputs), on_sample=self._publish, on_input=self._log_input,
             on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
             on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
             on_error=lambda text: logger.error(f"plant loop error: {text}", throttle_duration_sec=5.0),
         )
         self._make_interfaces(values)
-        self._gate = ros_params.ParameterGate(self, P.SCHEMA, values, self._prepare, self._apply_params,
-                                              read_only=START_ONLY)
+        self._gate = ros_params.ParameterGate(self, engine.schema, values, self._prepare, self._apply_params,
+                                              read_only=engine.start_only, validate=engine.validate)
         self._rt.start()
         mode = "unlimited" if values["node.real_time_factor"] == 0 else f"x{values['node.real_time_factor']:g}"
-        logger.info(f"{model_summary(plant)}")
+        logger.info(f"{engine.name} engine: {engine.summary(plant)}")
         logger.info(
             f"plant ready: dt = {values['sim.dt']:g} s, telemetry every {n_pub} steps, pacing {mode},"
             f" /clock {'on' if clock_enabled(values) else 'off'}, {'running' if self._rt.running else 'paused'}"
@@ -180,12 +178,12 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _make_interfaces(self, values: dict) -> None:
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
-        self._pubs = {name: self.create_publisher(M.TOPICS[name][0], name, telemetry) for name in M.OUTPUT_TOPICS}
+        self._pubs = {name: self.create_publisher(cls, name, telemetry) for name, cls in self._engine.outputs.items()}
         self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, self._clock_qos(values))
         self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND))
         command = qos(M.COMMAND)
-        self._subs = [self.create_subscription(M.TOPICS[name][0], name, partial(self._on_input, name), command)
-                      for name in M.INPUT_TOPICS]
+        self._subs = [self.create_subscription(cls, name, partial(self._on_input, name), command)
+                      for name, cls in self._engine.inputs.items()]
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_sunlight", partial(self._srv_bool, "sunlight"))
         self.create_service(SetBool, "~/run", partial(self._srv_bool, "run"))
@@ -207,13 +205,13 @@ class PlantNode(ros_params.GatedParameters, Node):
     def _topic_qos(self, values: dict) -> dict:
         """Resolved topic name → the QoS the plant offers or subscribes with (for the MCAP channel metadata)."""
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
-        out = {self._names[name]: telemetry for name in M.OUTPUT_TOPICS}
-        out.update({self._names[name]: qos(M.COMMAND) for name in M.INPUT_TOPICS})
+        out = {self._names[name]: telemetry for name in self._engine.outputs}
+        out.update({self._names[name]: qos(M.COMMAND) for name in self._engine.inputs})
         out[self._names[M.CLOCK_TOPIC]] = self._clock_qos(values)
         out[self._names[M.DIAGNOSTICS_TOPIC]] = qos(M.COMMAND)
         return out
 
-    def _open_sinks(self, values: dict, plant: PlanarPlant) -> None:
+    def _open_sinks(self, values: dict, plant) -> None:
         """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
         topics = self._recorded_topics(values)
         if values["log.mcap_path"]:
@@ -225,6 +223,9 @@ class PlantNode(ros_params.GatedParameters, Node):
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
+            if self._engine is not engines.PLANAR:
+                raise ValueError(f"rerun.mode {values['rerun.mode']!r}: the live Rerun mirror draws the planar"
+                                 " plant only; record with log.mcap_path and convert with `thermal-attitude view`")
             from ..viz.mirror import RerunMirror
 
             try:
@@ -244,8 +245,10 @@ class PlantNode(ros_params.GatedParameters, Node):
         self.get_logger().warning(f"input rejected, state unchanged: {exc}", throttle_duration_sec=5.0)
 
     def _on_input(self, topic: str, msg) -> None:
-        self._rt.offer(topic, M.INPUT_SETTERS[topic], partial(M.read_input, topic, msg, self._rt.values),
-                       stamp=M.input_stamp(topic, msg), tag=msg)
+        e = self._engine
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec) if topic in e.stamped else None
+        self._rt.offer(topic, e.setters[topic], partial(e.read_input, topic, msg, self._rt.values), stamp=stamp,
+                       tag=msg)
 
     def _srv_reset(self, request, response):
         response.message, response.success = self._rt.request("reset"), True
@@ -258,7 +261,7 @@ class PlantNode(ros_params.GatedParameters, Node):
     def _prepare(self, values: dict, changed: frozenset):
         """Check a complete new set; build the new plant if physics changed (ValueError rejects the set)."""
         n_pub = publish_every(values)
-        plant = build_plant(values) if changed & PHYSICS else None
+        plant = self._engine.build(values) if changed & self._engine.rebuild else None
         return values, n_pub, plant
 
     def _apply_params(self, prepared) -> None:
@@ -270,7 +273,8 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._log_t0 = self._log_time() + round(self._rt.plant.dt * 1e9)
 
     def _on_rebuild(self, t: float) -> None:
-        self.get_logger().info(f"model rebuilt at t = {t:.9g} s; state reset to rest; {model_summary(self._rt.plant)}")
+        summary = self._engine.summary(self._rt.plant)
+        self.get_logger().info(f"model rebuilt at t = {t:.9g} s; state reset to rest; {summary}")
 
     def _log_time(self, stamp: int | None = None) -> int:
         """MCAP log time (ns) of sim time ``stamp`` (ns; default now): increasing across resets."""
@@ -295,7 +299,7 @@ class PlantNode(ros_params.GatedParameters, Node):
     def _publish(self, t: float, out: dict) -> None:
         values = self._rt.values
         stamp = round(t * 1e9)
-        msgs = M.to_messages(out, stamp, values["node.frame_id"], values["node.reference_frame_id"])
+        msgs = self._engine.to_messages(out, stamp, values)
         if clock_enabled(values):
             self._publish_clock(stamp)
         for name, msg in msgs.items():
@@ -404,7 +408,8 @@ class PlantNode(ros_params.GatedParameters, Node):
             **{f"accepted_{k}": n for k, n in counts.accepted.items()}, last_rejection=counts.last_rejection,
             parameter_sets_rejected=self._gate.rejected, last_parameter_rejection=self._gate.last_rejection,
             flux_w_m2=f"{p.S:.9g}", flux_since_s=f"{p.t_S:.9g}", eclipse=p.eclipse,
-            control_torque_n_m=f"{p.torque:.9g}", control_latency_samples=len(latency),
+            control_torque_n_m=" ".join(f"{u:.9g}" for u in np.atleast_1d(p.torque)),
+            control_latency_samples=len(latency),
             control_latency_p50_s=f"{lat[0]:.6g}", control_latency_p99_s=f"{lat[1]:.6g}",
             control_latency_max_s=f"{max(latency) if latency else math.nan:.6g}",
             lockstep_timeouts=s.lockstep_timeouts, torque_timeouts=s.torque_timeouts,
