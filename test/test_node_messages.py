@@ -9,6 +9,7 @@ import pytest
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Bool, Float64
 
+from procs import REPO_ROOT
 from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.model.presets import BOOM
@@ -125,3 +126,61 @@ def test_quaternion_pd_law_against_the_axis_angle_of_the_error_rotation():
     assert np.all(np.abs(quaternion_torque(q, omega * 1e6, clipped, q_ref)) <= 1.0)
     with pytest.raises(ValueError, match="q_ref"):
         target_quaternion([0.0, 0.0, 0.0, 0.0])
+
+
+def test_3_axis_inputs_are_checked():
+    from geometry_msgs.msg import Vector3Stamped
+
+    from thermal_attitude.ros import spacecraft_messages as SM
+
+    values = {"node.max_torque": 10.0, "node.reference_frame_id": "inertial", "sun.frame": "inertial",
+              "node.max_flux": 2e4}
+    s = Vector3Stamped(header=M.header(0, "inertial"))
+    s.vector.x, s.vector.y, s.vector.z = 0.0, 3.0, 4.0
+    assert np.allclose(SM.read_input("sun_vector", s, values), [0.0, 0.6, 0.8])
+    for x, frame, words in [(math.nan, "inertial", "not finite"), (0.0, "body", "frame_id"), (None, "", "direction")]:
+        bad = Vector3Stamped(header=M.header(0, frame))
+        if x is not None:
+            bad.vector.x, bad.vector.y = x, 1.0
+        with pytest.raises(ValueError, match=words):
+            SM.read_input("sun_vector", bad, values)
+    with pytest.raises(ValueError, match="fixed in B"):
+        SM.read_input("sun_vector", s, {**values, "sun.frame": "body"})
+    u = WrenchStamped()
+    u.wrench.torque.x, u.wrench.torque.y, u.wrench.torque.z = 1.0, -2.0, 3.0
+    assert np.array_equal(SM.read_input("control_torque", u, values), [1.0, -2.0, 3.0])
+    u.wrench.torque.y = 11.0
+    with pytest.raises(ValueError, match="exceeds"):
+        SM.read_input("control_torque", u, values)
+
+
+def test_3_axis_messages_carry_the_outputs():
+    from thermal_attitude.model import spacecraft
+    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.runtime.spacecraft import SpacecraftRuntimePlant
+
+    _, values = spacecraft.load_yaml(REPO_ROOT / "config" / "wings_and_boom.yaml")
+    p = SpacecraftRuntimePlant(spacecraft.SpacecraftPlant(values))
+    p.set_sunlight(True)
+    p.set_torque([0.1, 0.2, 0.3])
+    p.step(300)
+    out = p.outputs()
+    names = p.names
+    msgs = SM.to_messages(out, names, 3_000_000_000, "body", "inertial")
+    assert list(msgs) == list(SM.output_topics(names))
+    q = msgs["attitude"].quaternion
+    assert (q.w, q.x, q.y, q.z) == (out["qw"], out["qx"], out["qy"], out["qz"])
+    assert msgs["attitude"].header.frame_id == "inertial" and msgs["imu"].header.frame_id == "body"
+    w = msgs["imu"].angular_velocity
+    assert (w.x, w.y, w.z) == (out["wx"], out["wy"], out["wz"]) and msgs["imu"].orientation == q
+    assert msgs["disturbance_torque"].wrench.torque.z == out["Tz"] and msgs["angular_momentum"].vector.x == out["Hx"]
+    assert msgs["sun_flux_applied"].vector.x == out["S"] > 0
+    for name in names:
+        tip, dT = msgs[f"tip_deflection/{name}"].vector, msgs[f"delta_T/{name}"].vector
+        assert (tip.x, tip.y, tip.z) == (out[f"{name}.tip_x"], out[f"{name}.tip_y"], out[f"{name}.tip_z"])
+        if f"{name}.dT_1" in out:
+            assert (dT.x, dT.y) == (out[f"{name}.dT_1"], out[f"{name}.dT_2"])
+        else:
+            assert (dT.x, dT.y) == (out[f"{name}.dT"], 0.0)
+        assert dT.z == out[f"{name}.S"]
+    assert any(f"{n}.dT_1" in out for n in names) and any(f"{n}.dT" in out for n in names), "a boom and a panel"
