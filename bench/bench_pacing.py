@@ -4,7 +4,7 @@
    each step against its absolute deadline (p50, p99, max), missed slots and
    the final sim-to-wall lag, side by side with a plain rclpy timer of the
    same period in the same process and executor (its lateness against its
-   own schedule, and the slots it skipped).
+   own schedule, and the slots it skipped); once more at 1 kHz with the 3-axis two-wing config.
 2. Fast mode (real_time_factor 0, unlimited) in a child process with every
    topic published and received over DDS by this process: achieved real-time
    factor (from /clock) and delivered fraction per topic, next to the batch
@@ -57,14 +57,14 @@ def _timer_lateness(stamps: list[float], period: float) -> tuple[np.ndarray, int
     return offset - offset.min(), skipped  # the earliest call marks the schedule's phase
 
 
-def real_time(dt: float, seconds: float) -> list[dict]:
+def real_time(dt: float, seconds: float, config: Path = CONFIG, label: str = "") -> list[dict]:
     """PlantNode at rtf 1 and a plain rclpy timer of period dt, one executor, ``seconds`` of wall time."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
     from thermal_attitude.ros.plant_node import PlantNode
 
-    args = ["--ros-args", "--params-file", str(CONFIG), "-p", f"sim.dt:={dt}", "-p", "node.publish_rate:=50.0",
+    args = ["--ros-args", "--params-file", str(config), "-p", f"sim.dt:={dt}", "-p", "node.publish_rate:=50.0",
             "-p", "node.diagnostics_period:=3600.0"]
     context = rclpy.Context()
     rclpy.init(args=args, context=context)
@@ -93,8 +93,8 @@ def real_time(dt: float, seconds: float) -> list[dict]:
     p50, p99, worst = _percentiles(late)
     t_late, skipped = _timer_lateness(stamps, dt)
     q50, q99, qmax = _percentiles(t_late)
-    hz = f"{1 / dt:g} Hz"
-    scen = f"{seconds:g} s wall, dt = {dt:g} s, 50 Hz telemetry (10 topics) from the same process"
+    hz = f"{1 / dt:g} Hz{label}"
+    scen = f"{seconds:g} s wall, dt = {dt:g} s, 50 Hz telemetry ({len(plant._pubs)} topics) from the same process"
     return [
         row(f"real time {hz}: step lateness p50", p50 * 1e3, "ms", baseline="rclpy timer, same period",
             baseline_value=q50 * 1e3, ratio=q50 / p50 if p50 else None, note=scen),
@@ -109,6 +109,21 @@ def real_time(dt: float, seconds: float) -> list[dict]:
         row(f"real time {hz}: sim-to-wall lag at the end", lag * 1e3, "ms",
             note="absolute deadlines: the lag does not grow with run time (negative = waiting for the next step)"),
     ]
+
+
+def _anchor_free(path: Path) -> Path:
+    """A copy of a parameter file without YAML anchors and aliases (rcl's parser refuses them)."""
+    import tempfile
+
+    import yaml
+
+    class NoAliases(yaml.SafeDumper):
+        def ignore_aliases(self, data) -> bool:
+            return True
+
+    out = Path(tempfile.mkdtemp()) / path.name
+    out.write_text(yaml.dump(yaml.safe_load(path.read_text()), Dumper=NoAliases, sort_keys=False))
+    return out
 
 
 def _spin(executor) -> None:
@@ -201,6 +216,7 @@ def run(quick: bool = False) -> dict:
     sys.setswitchinterval(GIL_SWITCH_INTERVAL)  # as the plant's main() does; the rclpy timer shares it
     seconds = 10.0 if quick else 60.0
     results = real_time(0.01, seconds) + real_time(0.001, seconds)
+    results += real_time(0.001, seconds, _anchor_free(REPO / "config" / "two_wing.yaml"), " (3-axis two_wing)")
     span = 5.0 if quick else 10.0
     results += fast_mode(10.0, span, rtf=20.0) + fast_mode(10.0, span) + fast_mode(100.0, span)
     load = os.getloadavg()
