@@ -114,7 +114,7 @@ usage: plant [--help] [--ros-args --params-file FILE [-p NAME:=VALUE ...] [-r __
 The thermally disturbed spacecraft plant, the time source of a GNC loop.
 
   --params-file FILE   a parameter file: config/boom.yaml, config/solar_panel.yaml (planar, the paper's model),
-                       or one with an appendage list, e.g. config/two_wing.yaml (3-axis)
+                       or one with an appendage list, e.g. config/boom_3axis.yaml (3-axis)
                        (share/thermal_attitude/config/ after colcon build; key '/**/plant:' applies in any namespace)
 key parameters:
   sim.dt                  physics step [s]
