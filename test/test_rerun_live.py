@@ -26,13 +26,16 @@ from std_srvs.srv import SetBool
 
 import procs
 from thermal_attitude.model import params as P
+from thermal_attitude.model.presets import BOOM, coupled_model
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
+from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import drawing as D
 from thermal_attitude.viz import mirror as mir
 from thermal_attitude.viz import record as R
 from thermal_attitude.viz import servers
+from thermal_attitude.viz import view as V
 
 pytestmark = pytest.mark.ros
 
@@ -87,8 +90,12 @@ def test_serve_binds_loopback_by_default(capsys):
 @pytest.mark.slow
 def test_late_joiner_gets_a_bounded_backlog_and_the_static_styles(tmp_path):
     """The server keeps at most SERVER_MEMORY_LIMIT of history: a viewer joining after 1500 s at 50 Hz
-    receives the newest part up to the last sample (the oldest is dropped) and the static styles."""
-    mirror = mir.RerunMirror("serve", grpc_port=0, web_port=0)
+    receives the newest part, contiguous up to the last sample (the oldest is dropped), and the static styles.
+
+    The rows go out in micro batches of 10 ms (50 ms while logging runs faster than real time), so that each
+    batch spans well under the history the limit holds, as for a plant running live.
+    """
+    mirror = mir.RerunMirror("serve", grpc_port=0, web_port=0, flush_period=0.01)
     try:
         assert mirror.wait_ready(60), mirror.error
         x = np.linspace(0.0, 1.0, D.SHAPE_POINTS)
@@ -107,8 +114,30 @@ def test_late_joiner_gets_a_bounded_backlog_and_the_static_styles(tmp_path):
     first = got[0][0] * 1e-9
     assert 0.0 < first < t[-1], f"the backlog was bounded: the joiner's data starts at {first} s"
     k = np.searchsorted(R.to_ns(t), got[0])
+    np.testing.assert_array_equal(k, np.arange(k[0], t.size))  # every sample from the first kept to the last
     np.testing.assert_array_equal(got[1], np.cos(t[k]))
     assert _has_static(out, "torque/T_TID", "SeriesLines:names"), "static styles are never dropped"
+
+
+@pytest.mark.slow
+def test_a_served_batch_run_reaches_a_late_joiner_whole(tmp_path):
+    """A batch run arrives all at once, series after series: the serve mode keeps all of it (no series dropped)."""
+    p = P.validate(dict(BOOM, **{"sun.mode": "sunrise", "sun.sunrise_time": 0.0}))
+    out = simulate(p, duration=900.0)
+    mirror = V.log_simulation(out, coupled_model(p), mode="serve", grpc_port=0, web_port=0)
+    try:
+        assert mirror.wait_ready(60), mirror.error
+        wait_until(lambda: mirror.sent_rows == out["t"].size, 120, "the mirror to send the run")
+        saved = tmp_path / "joined.rrd"
+        saver = _save_from(mirror.url, saved)
+        wait_until(lambda: _saved(saved, "sun/S", out["t"].size), 180, "the whole run saved", saver)
+        procs.stop(saver)
+    finally:
+        mirror.close()
+    for s in B.SERIES:  # the first series sent included: nothing was dropped for memory
+        t_ns, values = R.read_series(saved, s.entity)
+        np.testing.assert_array_equal(t_ns, R.to_ns(out["t"]), err_msg=s.entity)
+        np.testing.assert_array_equal(values, out[s.key] * s.factor, err_msg=s.entity)
 
 
 def _has_static(path, entity: str, component: str) -> bool:

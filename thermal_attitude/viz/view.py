@@ -20,6 +20,9 @@ from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, SHAPE_POINTS, drawing_f
 from .mirror import DEFAULT_S0, SHAPE_PERIOD, RerunMirror
 from .record import Batch, Frames, to_ns
 
+BATCH_SERVER_MEMORY_LIMIT = "1GiB"
+"""The serve mode's history for a batch run: Rerun's own default, room for a whole run."""
+
 
 def flux_scale(S) -> float:
     """S0 for the flux plot from the logged flux: its maximum, or the default S0 if the run stayed dark."""
@@ -63,9 +66,13 @@ def log_simulation(out: dict, model=None, mode: str = "save", **mirror_kwargs) -
     ``path=`` for ``save``; ``S0`` defaults to the run's largest flux).  For
     ``save`` the file is complete on return and the mirror closed; for the
     live modes the open mirror is returned (close it when done; ``serve``
-    stops serving then).
+    stops serving then).  ``serve`` keeps the whole run for viewers that
+    join later (``server_memory_limit`` defaults to
+    :data:`BATCH_SERVER_MEMORY_LIMIT`): the run arrives all at once, series
+    after series, so a smaller limit would drop whole series.
     """
     mirror_kwargs.setdefault("S0", flux_scale(out.get("S", ())))
+    mirror_kwargs.setdefault("server_memory_limit", BATCH_SERVER_MEMORY_LIMIT)
     mirror = RerunMirror(mode, model=model, **mirror_kwargs)
     mirror.log_batch(simulation_batch(out, model, shape_period=mirror.shape_period))
     if mode == "save":
