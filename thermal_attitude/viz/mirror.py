@@ -41,8 +41,10 @@ import numpy as np
 
 from . import blueprint as B
 from . import servers
-from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, drawing_for
-from .record import Batch, EclipseDetector, Frames, send_batch, to_ns
+from .drawing import DEFAULT_THETA_SCALE
+from .layouts import layout_for
+from .record import Batch
+from .record3d import Batch3D
 
 MODES = ("spawn", "connect", "serve", "save")
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
@@ -68,10 +70,13 @@ log = logging.getLogger(__name__)
 class RerunMirror:
     """Mirror the plant to Rerun without ever blocking the caller (see the module docstring for the modes).
 
-    ``model`` (a CoupledModel) sizes the drawing (R_sc, L); ``scale`` and
+    ``model`` picks the engine's layout (:mod:`thermal_attitude.viz.layouts`):
+    a CoupledModel sizes the planar drawing (R_sc, L), whose ``scale`` and
     ``theta_scale`` exaggerate the displacements and the attitude needle
-    (:class:`~thermal_attitude.viz.drawing.Drawing`); ``S0`` (W/m²) scales the
-    flux plot.  ``flush_period`` (s, wall) is the micro-batch period (×5 in
+    (:class:`~thermal_attitude.viz.drawing.Drawing`), and ``S0`` (W/m²) scales
+    the flux plot; a SpacecraftModel gets the 3-D view, whose ``scale``
+    exaggerates the appendage deflections
+    (:class:`~thermal_attitude.viz.spacecraft3d.Scene3D`).  ``flush_period`` (s, wall) is the micro-batch period (×5 in
     fast mode), ``shape_period`` (s, sim) the spacing of drawing frames,
     ``max_queue`` the most rows held while the sender is behind (more are
     dropped and counted).  ``headless`` (spawn only) starts the viewer without
@@ -81,7 +86,7 @@ class RerunMirror:
     """
 
     def __init__(self, mode: str, *, path=None, url: str | None = None, grpc_port: int | None = None,
-                 web_port: int | None = None, bind: str = "127.0.0.1", model=None, scale: float = DEFAULT_SCALE,
+                 web_port: int | None = None, bind: str = "127.0.0.1", model=None, scale: float | None = None,
                  theta_scale: float = DEFAULT_THETA_SCALE, S0: float = DEFAULT_S0, flush_period: float = 0.1,
                  shape_period: float = SHAPE_PERIOD, max_queue: int = 200_000, headless: bool = False,
                  server_memory_limit: str = SERVER_MEMORY_LIMIT, application_id: str = B.APPLICATION_ID):
@@ -96,18 +101,17 @@ class RerunMirror:
         self.web_url: str | None = None
         self.headless = bool(headless)
         self.server_memory_limit = server_memory_limit
-        self.drawing = drawing_for(model, scale=scale, theta_scale=theta_scale)
-        self.S0 = float(S0)
+        self.layout = layout_for(model, scale=scale, theta_scale=theta_scale, S0=float(S0))
         self.flush_period, self.shape_period, self.max_queue = float(flush_period), float(shape_period), max_queue
         self.viewer_process: subprocess.Popen | None = None
         self.error: str | None = None
         self.sent_rows = 0
         self._dropped_full = self._dropped_bad = self._dropped_send = 0
         self._queue: collections.deque = collections.deque()
-        self._values = operator.itemgetter(*B.OUTPUT_KEYS)
+        self._keys = self.layout.keys
+        self._values = operator.itemgetter(*self._keys)
         self._next_shape_t = -math.inf
         self._last_t = 0.0  # sim time of the newest sample (the sender compares it with the wall clock)
-        self._eclipses = EclipseDetector()
         self._rec = rr.RecordingStream(application_id=application_id, recording_id=uuid.uuid4())
         self.ready = threading.Event()
         self._stop = threading.Event()
@@ -141,8 +145,13 @@ class RerunMirror:
 
     # -- caller side: cheap, never raises --
 
-    def log(self, t: float, outputs: dict, shape_x=None, shape_v=None) -> bool:
-        """Queue one sample (sim time t, s; the plant's outputs dict; optional shape v(shape_x)).
+    def log(self, t: float, outputs: dict, shape_x=None, shape_v=None, sun=None) -> bool:
+        """Queue one sample (sim time t, s; the plant's outputs dict; optional drawing frame).
+
+        The frame is v(shape_x) for the planar plant; for the 3-axis
+        spacecraft ``shape_v`` is {name: w (n, 3)} in B at the stations of
+        :class:`~thermal_attitude.viz.spacecraft3d.ShapeSampler3D`, and ``sun``
+        the unit sun vector in N (None: not drawn).
 
         Returns False (and counts the row as dropped) if the queue is full, the
         mirror is closed, or the sample is unusable; never raises.
@@ -156,13 +165,13 @@ class RerunMirror:
                 raise ValueError(t)
             shape = None
             if shape_v is not None and t >= self._next_shape_t - 1e-9:
-                shape = (shape_x, np.array(shape_v, dtype=float))
+                shape = self.layout.shape(shape_x, shape_v)
                 self._next_shape_t = t + self.shape_period
             try:
                 values = self._values(outputs)
             except KeyError:
-                values = tuple(outputs.get(k, math.nan) for k in B.OUTPUT_KEYS)
-            self._queue.append((t, values, shape))
+                values = tuple(outputs.get(k, math.nan) for k in self._keys)
+            self._queue.append((t, values, shape, None if sun is None else np.array(sun, dtype=float)))
             self._last_t = t
             return True
         except Exception:  # noqa: BLE001 - a bad sample must never reach the physics loop
@@ -173,8 +182,8 @@ class RerunMirror:
         """True if a sample at sim time t would carry a drawing frame (one every ``shape_period``)."""
         return t >= self._next_shape_t - 1e-9  # 1 ns slack: k dt sums are not exact in binary
 
-    def log_batch(self, batch: Batch) -> None:
-        """Queue a whole :class:`~thermal_attitude.viz.record.Batch` (batch runs, converted logs)."""
+    def log_batch(self, batch: Batch | Batch3D) -> None:
+        """Queue a whole :class:`~thermal_attitude.viz.record.Batch` or ``Batch3D`` (batch runs, converted logs)."""
         if self._closed:
             self._dropped_full += batch.rows
             return
@@ -216,7 +225,7 @@ class RerunMirror:
     def _run(self) -> None:
         try:
             self._open_sink()
-            B.send_static(self._rec, self.drawing)
+            self.layout.send_static(self._rec)
         except Exception as exc:  # noqa: BLE001 - reported through .error, the queue is then discarded
             self.error = f"{type(exc).__name__}: {exc}"
             log.warning("rerun mirror (%s): %s; samples will be dropped", self.mode, self.error)
@@ -231,7 +240,7 @@ class RerunMirror:
         self._finish()
 
     def _open_sink(self) -> None:
-        bp = B.blueprint(self.drawing, self.S0)
+        bp = self.layout.blueprint()
         if self.mode == "save":
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._rec.save(self.path, default_blueprint=bp)
@@ -289,37 +298,18 @@ class RerunMirror:
         if not items:
             return
         rows = [it for it in items if isinstance(it, tuple)]
-        batches = ([self._rows_to_batch(rows)] if rows else []) + [it for it in items if isinstance(it, Batch)]
+        batches = [it for it in items if not isinstance(it, tuple)]
+        batches = ([self.layout.rows_to_batch(rows)] if rows else []) + batches
         for batch in batches:
             if self.error is not None:
                 self._dropped_send += batch.rows
                 continue
             try:
-                self.sent_rows += send_batch(self._rec, batch, self.drawing, self._eclipses)
+                self.sent_rows += self.layout.send(self._rec, batch)
             except Exception as exc:  # noqa: BLE001 - never into the caller; counted instead
                 self._dropped_send += batch.rows
                 self.error = self.error or f"{type(exc).__name__}: {exc}"
                 log.warning("rerun mirror: send failed (%s); %d rows dropped", exc, batch.rows)
-
-    @staticmethod
-    def _rows_to_batch(rows: list) -> Batch:
-        t_ns = to_ns([r[0] for r in rows])
-        try:
-            values = np.array([r[1] for r in rows], dtype=float)
-        except (TypeError, ValueError):
-            values = np.array([[_number(v) for v in r[1]] for r in rows], dtype=float)
-        series = {k: (t_ns, values[:, i]) for i, k in enumerate(B.OUTPUT_KEYS)}
-        shaped = [i for i, r in enumerate(rows) if r[2] is not None]
-        if not shaped:
-            return Batch(series)
-        x = np.asarray(rows[shaped[0]][2][0], dtype=float)
-        shaped = [i for i in shaped if rows[i][2][1].shape == x.shape and np.array_equal(rows[i][2][0], x)]
-        if not shaped:
-            return Batch(series)
-        v = np.array([rows[i][2][1] for i in shaped])
-        col = B.OUTPUT_KEYS.index
-        return Batch(series, Frames(t_ns[shaped], values[shaped, col("theta")], x, v, values[shaped, col("S")],
-                                    values[shaped, col("T_TID")]))
 
     def _finish(self) -> None:
         try:
@@ -332,10 +322,3 @@ class RerunMirror:
             if self.mode == "serve" and self.viewer_process is not None:
                 servers.stop_process(self.viewer_process)
 
-
-def _number(value) -> float:
-    """An output value as float; non-numeric → NaN (a gap in the plot)."""
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan

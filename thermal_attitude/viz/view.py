@@ -19,6 +19,8 @@ from . import servers
 from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, SHAPE_POINTS, drawing_for, shape_from_stations
 from .mirror import DEFAULT_S0, SHAPE_PERIOD, RerunMirror
 from .record import Batch, Frames, to_ns
+from .record3d import columns_batch
+from .spacecraft3d import DEFAULT_SCALE_3D
 
 BATCH_SERVER_MEMORY_LIMIT = "1GiB"
 """The serve mode's history for a batch run: Rerun's own default, room for a whole run."""
@@ -59,22 +61,48 @@ def simulation_batch(out: dict, model=None, *, shape_period: float = SHAPE_PERIO
     return Batch(series, Frames(t_ns[idx], at("theta"), x, v, np.nan_to_num(at("S")), at("T_TID")))
 
 
-def log_simulation(out: dict, model=None, mode: str = "save", **mirror_kwargs) -> RerunMirror:
-    """Send a batch run (the dict of :func:`simulate`) to Rerun with the same blueprint as the live mirror.
+def sun_in_N(params: dict, out: dict) -> np.ndarray:
+    """The unit sun vector in N at every sample of a 3-axis run with a fixed ``sun.direction``.
 
-    ``mode`` and ``mirror_kwargs`` are those of :class:`RerunMirror` (e.g.
-    ``path=`` for ``save``; ``S0`` defaults to the run's largest flux).  For
-    ``save`` the file is complete on return and the mirror closed; for the
-    live modes the open mirror is returned (close it when done; ``serve``
-    stops serving then).  ``serve`` keeps the whole run for viewers that
-    join later (``server_memory_limit`` defaults to
-    :data:`BATCH_SERVER_MEMORY_LIMIT`): the run arrives all at once, series
-    after series, so a smaller limit would drop whole series.
+    Fixed in N (``sun.frame`` inertial) it is the same at every sample; fixed in B it turns with the
+    attitude, s_N = C(q) s_B.
+    """
+    from ..model.spacecraft.incidence import dcm
+
+    s = np.asarray(params["sun.direction"], dtype=float)
+    s = s / np.linalg.norm(s)
+    if params["sun.frame"] != "body":
+        return np.tile(s, (len(out["t"]), 1))
+    q = np.column_stack([np.asarray(out[c], dtype=float) for c in ("qw", "qx", "qy", "qz")])
+    return dcm(q) @ s
+
+
+def is_3axis(columns) -> bool:
+    """True for the output columns of a 3-axis run (they carry the full attitude quaternion)."""
+    return {"qw", "qx", "qy", "qz"} <= set(columns)
+
+
+def log_simulation(out: dict, model=None, mode: str = "save", sun=None, **mirror_kwargs) -> RerunMirror:
+    """Send a batch run (the dict of a planar or 3-axis ``simulate``) to Rerun, laid out as the live mirror.
+
+    ``model`` is the run's CoupledModel or SpacecraftModel.  ``sun`` (3-axis
+    runs): the unit sun vector in N, one (3,) or one per sample (K, 3), for
+    the 3-D drawing (see :func:`sun_in_N`).  ``mode`` and ``mirror_kwargs``
+    are those of :class:`RerunMirror` (e.g. ``path=`` for ``save``; ``S0``
+    defaults to the run's largest flux).  For ``save`` the file is complete
+    on return and the mirror closed; for the live modes the open mirror is
+    returned (close it when done; ``serve`` stops serving then).  ``serve``
+    keeps the whole run for viewers that join later (``server_memory_limit``
+    defaults to :data:`BATCH_SERVER_MEMORY_LIMIT`): the run arrives all at
+    once, series after series, so a smaller limit would drop whole series.
     """
     mirror_kwargs.setdefault("S0", flux_scale(out.get("S", ())))
     mirror_kwargs.setdefault("server_memory_limit", BATCH_SERVER_MEMORY_LIMIT)
     mirror = RerunMirror(mode, model=model, **mirror_kwargs)
-    mirror.log_batch(simulation_batch(out, model, shape_period=mirror.shape_period))
+    if is_3axis(out):
+        mirror.log_batch(columns_batch(out, mirror.layout.scene, shape_period=mirror.shape_period, sun_N=sun))
+    else:
+        mirror.log_batch(simulation_batch(out, model, shape_period=mirror.shape_period))
     if mode == "save":
         mirror.close()
         if mirror.error:
@@ -90,8 +118,9 @@ def register(sub) -> None:
     ap.add_argument("--open", action="store_true", help="open the .rrd in a spawned native viewer")
     ap.add_argument("--config", help="parameter YAML of the run (sizes the drawing, gives θ_qs for MCAP logs)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter")
-    ap.add_argument("--scale", type=float, default=DEFAULT_SCALE,
-                    help="exaggeration of the spacecraft's displacements (rotation and bending) in the drawing")
+    ap.add_argument("--scale", type=float, default=None,
+                    help=f"exaggeration of the displacements in the drawing (planar: rotation and bending, default "
+                         f"{DEFAULT_SCALE:g}; 3-axis: the deflections, default {DEFAULT_SCALE_3D:g})")
     ap.add_argument("--theta-scale", type=float, default=DEFAULT_THETA_SCALE,
                     help="exaggeration of θ on the drawing's attitude needle")
     ap.add_argument("--bind", default="127.0.0.1", help="address of the spawned viewer's server (--open)")
@@ -99,14 +128,22 @@ def register(sub) -> None:
 
 
 def _load_config(config: str | None, overrides: list[str]):
-    """(validated parameters, CoupledModel) of ``--config`` with ``--set`` overrides, or (None, None)."""
+    """(validated parameters, model) of ``--config`` with ``--set`` overrides, or (None, None).
+
+    The model is a CoupledModel, or a SpacecraftModel for a config with an appendage list.
+    """
     from ..model import params as P
+    from ..model import spacecraft
     from ..model.presets import coupled_model
 
     if config is None:
         if overrides:
             raise ValueError("--set needs --config")
         return None, None
+    if spacecraft.is_spacecraft(P.read_yaml(config)[1]):
+        params = spacecraft.validate(dict(P.parse_override(o) for o in overrides),
+                                     base=spacecraft.load_yaml(config)[1])
+        return params, spacecraft.build_model(params)
     _, values = P.load_yaml(config)
     params = P.validate(dict(P.parse_override(o) for o in overrides), base=values)
     return params, coupled_model(params)
@@ -223,9 +260,16 @@ def run_view(args) -> int:
     if not src.exists():
         raise OSError(f"{src}: no such file or directory")
     params, model = _load_config(args.config, args.set)
-    drawing_for(model, scale=args.scale, theta_scale=args.theta_scale)  # validates the scales
     if src.suffix in (".csv", ".parquet"):
-        batch = simulation_batch(read_table(src), model)
+        table = read_table(src)
+        if is_3axis(table):
+            return _view_3axis(args, src, table, params, model)
+        if hasattr(model, "appendages"):
+            raise ValueError(f"{src} is a planar run, but --config {args.config} is a 3-axis spacecraft")
+    scale = DEFAULT_SCALE if args.scale is None else args.scale
+    drawing_for(model, scale=scale, theta_scale=args.theta_scale)  # validates the scales
+    if src.suffix in (".csv", ".parquet"):
+        batch = simulation_batch(table, model)
     else:
         batch = mcap_batch(read_mcap(src, warn=_warn), model)
     if model is None:
@@ -233,7 +277,22 @@ def run_view(args) -> int:
               (", and θ_qs is not shown" if "theta_qs" not in batch.series else ""), file=sys.stderr)
     S0 = params["thermal.S0"] if params is not None else flux_scale(batch.series.get("S", (None, ()))[1])
     out = Path(args.out) if args.out else src.with_suffix(".rrd")
-    mirror = RerunMirror("save", path=out, model=model, scale=args.scale, theta_scale=args.theta_scale, S0=S0)
+    mirror = RerunMirror("save", path=out, model=model, scale=scale, theta_scale=args.theta_scale, S0=S0)
+    return _finish(args, mirror, batch, out)
+
+
+def _view_3axis(args, src: Path, table: dict, params, model) -> int:
+    """A 3-axis table: the drawing needs the appendages' geometry, which only the config holds."""
+    if not hasattr(model, "appendages"):
+        raise ValueError(f"{src} is a 3-axis run: give its --config (the appendages' geometry is not in the log)")
+    out = Path(args.out) if args.out else src.with_suffix(".rrd")
+    mirror = RerunMirror("save", path=out, model=model, scale=args.scale)
+    return _finish(args, mirror, columns_batch(table, mirror.layout.scene, shape_period=mirror.shape_period,
+                                               sun_N=sun_in_N(params, table)), out)
+
+
+def _finish(args, mirror: RerunMirror, batch, out: Path) -> int:
+    """Send the batch, close the file, report; open it in a viewer with ``--open``."""
     mirror.log_batch(batch)
     mirror.close()
     if mirror.error:
