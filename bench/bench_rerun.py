@@ -12,6 +12,9 @@
    worst case, since nothing else is done per sample.
 3. Where the time goes: the caller-side cost of ``log`` and the sender
    thread's CPU per row (``time.thread_time``), against one plant step.
+4. The same costs for the 3-axis spacecraft (``config/two_wing.yaml``, the
+   3-D layout, a :class:`ShapeSampler3D` frame every 100 ms of sim time),
+   against one ``SpacecraftPlant`` step with its outputs.
 """
 
 from __future__ import annotations
@@ -187,6 +190,33 @@ def per_sample_costs(n: int, tmp: Path) -> dict[str, float]:
     return {"step": step * 1e6, "log": log * 1e6, "send": send * 1e6}
 
 
+def per_sample_costs_3axis(n: int, tmp: Path) -> dict[str, float]:
+    """µs per sample for the 3-axis mirror: plant step + outputs; log() with the 3-D frame; the sender per row."""
+    from thermal_attitude.model import spacecraft as SC
+    from thermal_attitude.viz.spacecraft3d import ShapeSampler3D
+
+    plant = SC.SpacecraftPlant(SC.validate({}, base=SC.load_yaml(HERE.parent / "config" / "two_wing.yaml")[1]))
+    plant.set_illumination(1.0)
+    sampler = ShapeSampler3D(plant.model)
+    t0 = time.thread_time()
+    for _ in range(n):
+        plant.step()
+        out = plant.outputs()
+    step = (time.thread_time() - t0) / n
+    mirror = mir.RerunMirror("save", path=tmp / "cost3.rrd", model=plant.model, flush_period=1e6)
+    mirror.wait_ready()
+    t0 = time.thread_time()
+    for k in range(n):
+        t = k * 0.01
+        mirror.log(t, out, None, sampler(plant.z) if mirror.wants_shape(t) else None, sun=plant.sun_vector)
+    log = (time.thread_time() - t0) / n
+    t0 = time.thread_time()
+    mirror._drain()
+    send = (time.thread_time() - t0) / n
+    mirror.close()
+    return {"step": step * 1e6, "log": log * 1e6, "send": send * 1e6}
+
+
 def run(quick: bool) -> dict:
     """Benchmark entry point (see bench/run_all.py)."""
     cfg = settings(quick)
@@ -194,6 +224,7 @@ def run(quick: bool) -> dict:
         tmp = Path(tmp)
         loop = loop_times(cfg, tmp)
         costs = per_sample_costs(cfg["steps"], tmp)
+        costs3 = per_sample_costs_3axis(cfg["steps"] // 10, tmp)
     nodes = node_rates(cfg)
     off = statistics.median(r["rtf"] for r in nodes["off"])
     on = statistics.median(r["rtf"] for r in nodes["save"])
@@ -220,6 +251,10 @@ def run(quick: bool) -> dict:
             row("mirror cost per sample: caller (log + shape)", costs["log"], "us", baseline="one plant step",
                 baseline_value=costs["step"], ratio=costs["step"] / costs["log"], goal=None,
                 note=f"sender thread: {costs['send']:.2f} us/row (micro-batches, thread CPU time)"),
+            row("3-axis mirror cost per sample: caller (log + 3-D frame)", costs3["log"], "us",
+                baseline="one SpacecraftPlant step + outputs (two_wing)", baseline_value=costs3["step"],
+                ratio=costs3["step"] / costs3["log"], goal=None,
+                note=f"sender thread: {costs3['send']:.2f} us/row (micro-batches, thread CPU time)"),
         ],
     }
 

@@ -216,3 +216,11 @@ def test_view_converts_a_3axis_table(tmp_path, suffix):
     no_config = _cli("view", table, "-o", tmp_path / "bare.rrd")
     assert no_config.returncode == 2 and "--config" in no_config.stderr
     assert len(no_config.stderr.strip().splitlines()) == 1, no_config.stderr
+
+
+def test_view_refuses_a_planar_log_with_a_3axis_config(tmp_path):
+    table = tmp_path / "planar.csv"
+    assert _cli("simulate", CONFIG / "boom.yaml", "--duration", "2", "--out", table).returncode == 0
+    done = _cli("view", table, "--config", CONFIG / "two_wing.yaml", "-o", tmp_path / "x.rrd")
+    assert done.returncode == 2 and "is a 3-axis spacecraft" in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr

@@ -264,8 +264,9 @@ def run_view(args) -> int:
         table = read_table(src)
         if is_3axis(table):
             return _view_3axis(args, src, table, params, model)
-        if hasattr(model, "appendages"):
-            raise ValueError(f"{src} is a planar run, but --config {args.config} is a 3-axis spacecraft")
+    if hasattr(model, "appendages"):
+        raise ValueError(f"--config {args.config} is a 3-axis spacecraft: view reads its runs from simulate's "
+                         ".csv/.parquet")
     scale = DEFAULT_SCALE if args.scale is None else args.scale
     drawing_for(model, scale=scale, theta_scale=args.theta_scale)  # validates the scales
     if src.suffix in (".csv", ".parquet"):
