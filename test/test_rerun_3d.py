@@ -141,6 +141,11 @@ def test_blueprint_has_the_3d_view_with_its_factor_and_plots_per_axis_and_append
     views = _view_names(path)
     scene = S3.scene_for(model)
     assert views[scene.title()] == "3D" and f"×{scene.scale:g}" in scene.title()
+    reader = RrdReader(path)
+    eye = [c.to_record_batch() for c in reader.stream(store=reader.blueprints()[0]).to_chunks()
+           if "EyeControls3D:position" in c.to_record_batch().schema.names]
+    position = np.array(eye[0].column("EyeControls3D:position").to_pylist()[0][0])
+    assert np.linalg.norm(position) == pytest.approx(B3.EYE_DISTANCE * scene.extent, rel=1e-6)  # frames it all
     plots = {name for name, kind in views.items() if kind == "TimeSeries"}
     assert {"Body rate ω (rad/s, B)", "Disturbance torque T (N m, B)", "Angular momentum H (N m s, N)"} <= plots
     assert {f"Tip deflection of {g.name} (m, B)" for g in model.appendages} <= plots

@@ -81,6 +81,16 @@ def plots_for(scene: Scene3D) -> list[tuple[str, list[str]]]:
     return plots
 
 
+EYE_DIRECTION = np.array([1.0, -0.35, 0.3]) / np.linalg.norm([1.0, -0.35, 0.3])
+EYE_DISTANCE = 2.6
+"""The camera looks at the hub centre from EYE_DISTANCE × the spacecraft's extent along EYE_DIRECTION (in N)."""
+
+
+def eye_position(scene: Scene3D) -> list[float]:
+    """The default camera position in N, m."""
+    return (EYE_DISTANCE * scene.extent * EYE_DIRECTION).tolist()
+
+
 def blueprint3d(scene: Scene3D):
     """The 3-D view of the spacecraft left, the linked time series right (3 columns)."""
     import rerun.blueprint as rrb
@@ -91,7 +101,8 @@ def blueprint3d(scene: Scene3D):
              for title, contents in plots_for(scene)]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin=f"/{WORLD}", name=scene.title()),
+            rrb.Spatial3DView(origin=f"/{WORLD}", name=scene.title(), eye_controls=rrb.EyeControls3D(
+                position=eye_position(scene), look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])),
             rrb.Grid(*views, grid_columns=3),
             column_shares=[2, 3],
         ),
