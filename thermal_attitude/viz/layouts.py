@@ -65,8 +65,10 @@ class PlanarLayout:
         shaped = [i for i, r in enumerate(rows) if r[2] is not None]
         if not shaped:
             return Batch(series)
-        x = np.asarray(rows[shaped[0]][2][0], dtype=float)
-        shaped = [i for i in shaped if rows[i][2][1].shape == x.shape and np.array_equal(rows[i][2][0], x)]
+        x0 = rows[shaped[0]][2][0]  # callers pass one stations array throughout: identity first, then values
+        x = np.asarray(x0, dtype=float)
+        shaped = [i for i in shaped if rows[i][2][1].shape == x.shape
+                  and (rows[i][2][0] is x0 or np.array_equal(rows[i][2][0], x))]
         if not shaped:
             return Batch(series)
         v = np.array([rows[i][2][1] for i in shaped])
