@@ -38,6 +38,7 @@ def test_summary_matches_eq16_and_the_eigenfrequency(preset):
     assert 0.0 < s["jitter_pp_deg"] < s["theta_ss_deg"]
 
 
+@pytest.mark.slow
 def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, tmp_path):
     result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli.demo", "--out-dir", str(tmp_path)], env=ros_env,
                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -68,9 +69,9 @@ def test_main_job_writes_the_csv_and_prints_a_summary_that_matches_it(ros_env, t
     (["--duration", "100"], "run too short"),
     (["--dt", "-1"], "'sim.dt'"),
 ])
-def test_bad_arguments_are_one_clear_line(ros_env, tmp_path, args, message):
-    result = subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli.demo", "--out-dir", str(tmp_path), *args],
-                            env=ros_env, cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 2
-    assert message in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+def test_bad_arguments_are_one_clear_line(tmp_path, capsys, args, message):
+    assert demo.main(["--out-dir", str(tmp_path / "out"), *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()  # nothing written

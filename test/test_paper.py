@@ -59,17 +59,11 @@ def within_print(value: float, text: str) -> bool:
 
 
 @pytest.fixture(scope="module")
-def cli_run(tmp_path_factory):
-    """One full ``thermal-attitude paper --json … --figures …`` run, shared by the tests below."""
-    tmp = tmp_path_factory.mktemp("paper")
-    status = main(["paper", "--json", str(tmp / "table.json"), "--figures", str(tmp / "figs")])
-    assert status == 0
-    return json.loads((tmp / "table.json").read_text()), tmp / "figs"
-
-
-@pytest.fixture(scope="module")
-def table(cli_run):
-    return cli_run[0]
+def table(tmp_path_factory):
+    """The table as ``thermal-attitude paper --json … --no-figures`` writes it, shared by the tests below."""
+    path = tmp_path_factory.mktemp("paper") / "table.json"
+    assert main(["paper", "--json", str(path), "--no-figures"]) == 0
+    return json.loads(path.read_text())
 
 
 def test_paper_values_transcribed(table):
@@ -173,10 +167,13 @@ def test_tau_tube_gap_is_the_radiation_term():
     assert_allclose(radiation * (k / (rho * c * R**2) + radiation) ** -1, 0.0371, rtol=2e-3)
 
 
-def test_figures_written(cli_run):
+@pytest.mark.slow
+def test_figures_written(tmp_path):
+    """Figs 3–6 and 8–11: the two application runs and the two parameter studies (45 runs of 600 s)."""
     import matplotlib.image as mpimg
 
-    _, figs = cli_run
+    figs = tmp_path / "figs"
+    assert main(["paper", "--figures", str(figs)]) == 0
     names = sorted(p.name for p in figs.glob("*.png"))
     assert names == sorted(["fig3_boom_temperature.png", "fig4_boom_tip.png", "fig5_boom_attitude.png",
                             "fig6_inertia_ratio.png", "fig8_solar_panel_temperature.png",

@@ -256,6 +256,7 @@ def dask_cluster():
         yield cluster
 
 
+@pytest.mark.slow
 def test_dask_and_local_runs_give_identical_results(dask_cluster):
     address = dask_cluster.scheduler_address
     assert address.startswith("tcp://127.0.0.1:")
@@ -269,6 +270,7 @@ def test_dask_and_local_runs_give_identical_results(dask_cluster):
     assert "evaluate_chunk" in dask_cluster.scheduler.task_prefixes  # the work ran on the cluster
 
 
+@pytest.mark.slow
 def test_a_killed_worker_is_a_clear_error():
     """SIGKILL one local worker (a process this test's sweep started, by pid) while the sweep runs.
 
@@ -318,6 +320,7 @@ def run_cli(*args) -> subprocess.CompletedProcess:
                           env=env, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_cli_grid_writes_parquet_equal_to_the_api(tmp_path):
     out = tmp_path / "fig6.parquet"
     res = run_cli("config/boom.yaml", "--vary", "hub.I_hub=125:12500:3:log", "--duration", "120", "--dt", "0.05",
@@ -331,6 +334,7 @@ def test_cli_grid_writes_parquet_equal_to_the_api(tmp_path):
     assert_same_rows(table, expected)
 
 
+@pytest.mark.slow
 def test_cli_monte_carlo_prints_percentiles_and_writes_every_sample(tmp_path):
     out = tmp_path / "mc.csv"
     args = ("config/boom.yaml", "--sample", "appendage.EI=normal:84:4.2", "--sample", "hub.I_hub=uniform:1000:1500",

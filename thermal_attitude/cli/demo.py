@@ -98,10 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         params = boom_sunrise_params(args.duration, args.dt)
         out = simulate(params)
+        summary = summarize(params, out)  # a run too short to measure fails here, before any file is written
         files = {"CSV": write_csv(out, args.out_dir / "boom_run.csv"),
                  "MCAP": write_mcap(out, params, args.out_dir / "boom_run.mcap"),
                  "Rerun": write_rrd(out, params, args.out_dir / "boom_run.rrd")}
-        print(format_summary(summarize(params, out), args.duration, files))
+        print(format_summary(summary, args.duration, files))
     except (ValueError, OSError) as exc:
         print(f"thermal_attitude.cli.demo: error: {exc}", file=sys.stderr)
         return 2
