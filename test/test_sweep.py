@@ -305,6 +305,12 @@ def test_a_killed_worker_is_a_clear_error():
     assert isinstance(outcome.get("error"), OSError) and "a sweep worker process died" in str(outcome["error"])
 
 
+@pytest.mark.parametrize("method", ["forkserver", "spawn"])
+def test_local_workers_start_with_the_configured_method(monkeypatch, method):
+    monkeypatch.setattr(S, "START_METHOD", method)
+    assert S._context().get_start_method() == method
+
+
 def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(S, "DASK_CONNECT_TIMEOUT", "1s")
     with pytest.raises(OSError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):

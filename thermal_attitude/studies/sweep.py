@@ -90,7 +90,6 @@ def sampling_step(f_system: float, dt_max: float, samples_per_period: int = SAMP
     return dt_max / k
 
 
-
 def evaluate_point(params: dict, duration: float, dt_max: float,
                    samples_per_period: int = SAMPLES_PER_PERIOD) -> dict[str, float]:
     """:func:`~thermal_attitude.studies.metrics.run_metrics` of one run at the step :func:`sampling_step` chooses."""
@@ -312,8 +311,6 @@ def single_threaded_blas():
                 os.environ[k] = v
 
 
-
-
 def execute(tasks: list[tuple], scheduler: str | None = None, workers: int | None = None,
             progress: bool = False) -> list[dict]:
     """Evaluate (params, duration, dt_max, samples_per_period) tasks; results in task order.
@@ -382,7 +379,7 @@ def _context():
     context = get_context(START_METHOD)
     if START_METHOD == "forkserver":
         context.set_forkserver_preload([__name__])
-        return context
+    return context
 
 
 def _stop_fork_server() -> None:
