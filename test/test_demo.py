@@ -15,7 +15,7 @@ from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
 from thermal_attitude.model.simulate import simulate
-from thermal_attitude.viz.rerun_view import read_series
+from thermal_attitude.viz.record import read_series
 
 
 def eq16_by_hand(p: dict, M_Tss: float) -> float:

@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 from thermal_attitude.cli import main
 from thermal_attitude.model import params as P
 from thermal_attitude.model.presets import PRESETS, thermal_model
-from thermal_attitude.studies import metrics, paper
+from thermal_attitude.studies import metrics, paper, thermal_fd_study
 
 # The paper's values, transcribed here independently of paper.py (Applications section).
 PUBLISHED = {
@@ -60,10 +60,12 @@ def within_print(value: float, text: str) -> bool:
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
-    """The table as ``thermal-attitude paper --json … --no-figures`` writes it, shared by the tests below."""
+    """The table as ``thermal-attitude paper --json … --no-figures`` writes it, without the FD thermal rows
+    (test_thermal_fd_study.py checks those); shared by the tests below."""
     path = tmp_path_factory.mktemp("paper") / "table.json"
     assert main(["paper", "--json", str(path), "--no-figures"]) == 0
-    return json.loads(path.read_text())
+    fd = thermal_fd_study.FD_ROWS
+    return {app: {k: r for k, r in rows.items() if k not in fd} for app, rows in json.loads(path.read_text()).items()}
 
 
 def test_paper_values_transcribed(table):

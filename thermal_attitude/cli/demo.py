@@ -29,7 +29,7 @@ from ..model import params as P
 from ..model.presets import BOOM, coupled_model, thermal_model
 from ..model.simulate import simulate
 from ..studies.metrics import SETTLED_TAUS, run_metrics
-from ..viz.rerun_view import log_simulation as rerun_log_simulation
+from ..viz.view import log_simulation as rerun_log_simulation
 from .tables import write_table
 
 

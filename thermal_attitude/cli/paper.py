@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+from ..studies import thermal_fd_study
 from ..studies.paper import PAPER, application_run, format_table, paper_table, write_figures
 
 
@@ -36,7 +37,8 @@ def run(args) -> int:
     table = paper_table(runs=runs)
     print(format_table(table))
     if args.json:
-        json_path.write_text(json.dumps(_json_safe(table), indent=2, allow_nan=False) + "\n")
+        fd_table = thermal_fd_study.add_paper_rows(table)  # + tau63_fd_s, dT_ss_fd_K, dT_fd_at_K (docs/thermal.md)
+        json_path.write_text(json.dumps(_json_safe(fd_table), indent=2, allow_nan=False) + "\n")
         print(f"wrote {json_path}")
     if not args.no_figures:
         for path in write_figures(args.figures, runs):

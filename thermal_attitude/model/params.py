@@ -113,7 +113,8 @@ SCHEMA: dict[str, Param] = {
     "appendage.zeta": _p(0.001, "", "modal damping ratio (c_damp = 2 zeta omega_n rhoA)", 0.0, 1.0),
     "appendage.N_modes": _p(5, "", "number of fixed-base modes N", 1, 100),
     # thermal
-    "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic")),
+    "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic",
+                                                                    "honeycomb_panel_fd", "boom_tube_fd")),
     "thermal.tau_model": _p("eq2", "", "boom time constant: Eq 2 or Eq 24", choices=("eq2", "tube")),
     "thermal.S0": _p(1367.0, "W/m^2", "solar flux at full sun", 0.0, 1e5, True),
     "thermal.alpha_cte": _p(1.69e-5, "1/K", "coefficient of thermal expansion", 0.0, 1e-2, True),
@@ -130,6 +131,16 @@ SCHEMA: dict[str, Param] = {
     "thermal.L_char": _p(0.01, "m", "generic model: characteristic length of Eq 2", 0.0, 10.0, True),
     "thermal.dT_ss": _p(10.0, "K", "generic model: steady dT at S0", 0.0, 1e4, True),
     "thermal.M_Tss": _p(1.0, "N m", "generic model: steady M_T at S0", 0.0, 1e7, True),
+    # finite-difference thermal models (honeycomb_panel_fd, boom_tube_fd)
+    "thermal.rho_face": _p(2700.0, "kg/m^3", "FD panel: facesheet density (6061-T6)", 0.0, 1e5),
+    "thermal.c_face": _p(896.0, "J/(kg K)", "FD panel: facesheet specific heat (6061-T6)", 0.0, 1e5),
+    "thermal.emissivity_inner": _p(0.0, "", "FD boom: inner-wall emissivity (0 = adiabatic inside)", 0.0, 1.0),
+    "thermal.fd_cells": _p(0, "", "FD: core cells (panel) or nodes around the tube (boom); 0 = 16 / 32", 0, 4096),
+    "thermal.fd_dt": _p(0.0, "s", "FD: thermal step, a whole multiple of sim.dt (0 = tau/30 rounded down)",
+                        0.0, 1e4),
+    "thermal.fd_initial": _p("uniform", "", "FD: initial temperatures: uniform fd_T0, or the periodic state of"
+                             " the sun.* orbit", choices=("uniform", "periodic_orbit")),
+    "thermal.fd_T0": _p(200.0, "K", "FD: uniform initial temperature", 0.0, 1e4, True),
     # sun-flux history (batch runs; the node takes flux from its topics)
     "sun.mode": _p("sunrise", "", "flux history", choices=("sunrise", "eclipses", "orbit", "dark")),
     "sun.sunrise_time": _p(0.0, "s", "sunrise mode: time of the step 0 -> S0", -1e9, 1e9),
@@ -216,6 +227,18 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
     Every failure (missing file, broken YAML, wrong layout, bad value) is a
     ValueError with one clear line.
     """
+    node_name, flat = read_yaml(path)
+    try:
+        return node_name, validate(flat)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def read_yaml(path: str | Path) -> tuple[str, dict]:
+    """Read a ``node_name: ros__parameters:`` file → (node_name, dotted names → raw values), not validated.
+
+    A missing file, broken YAML or a wrong layout is a ValueError with one clear line.
+    """
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
@@ -230,10 +253,7 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
     (node_name, body), = doc.items()
     if not isinstance(body, dict) or set(body) != {"ros__parameters"} or not isinstance(body["ros__parameters"], dict):
         raise ValueError(f"{path}: expected '{node_name}: ros__parameters:' with a mapping under it")
-    try:
-        return str(node_name), validate(flatten(body["ros__parameters"]))
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
+    return str(node_name), flatten(body["ros__parameters"])
 
 
 def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
@@ -275,7 +295,7 @@ def nest(flat: dict) -> dict:
     return tree
 
 
-def dump_yaml(values: dict, node_name: str = "plant", header: str = "") -> str:
+def dump_yaml(values: dict, node_name: str = "/**/plant", header: str = "") -> str:
     """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order."""
     ordered = {name: values[name] for name in SCHEMA}
     comment = "".join(f"# {line}\n" for line in header.splitlines())
