@@ -38,6 +38,14 @@ def test_every_subcommand_is_in_the_readme():
     assert [name for name in SUBCOMMANDS if f"thermal-attitude {name}" not in text] == []
 
 
+def test_the_readme_topic_table_is_the_plant_topic_table():
+    from thermal_attitude.ros import messages as M
+
+    rows = dict(re.findall(r"^\| `([^`]+)` \| ([a-z_]+/[A-Za-z0-9]+) \|", README.read_text(), re.M))
+    table = {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, (cls, _) in M.TOPICS.items()}
+    assert {name: rows.get(name) for name in table} == table
+
+
 def test_the_readme_prints_what_make_run_prints():
     """The summary quoted under Quick start is the demo's output for the run it describes."""
     params = demo.boom_sunrise_params()
