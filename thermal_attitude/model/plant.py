@@ -77,7 +77,13 @@ class Plant:
         return self._at_boundary[0] if self.fd else None
 
     def set_flux(self, S: float) -> None:
-        """Hold sun flux S (W/m², finite, ≥ 0) from the next step on (FD: from the next thermal step)."""
+        """Hold the sun flux from the next step on (FD models: from the thermal step that starts next).
+
+        Parameters
+        ----------
+        S : float
+            W/m², finite and ≥ 0 (ValueError otherwise, the plant unchanged).
+        """
         if self.fd:
             self.S = _check_flux(S)
             if self.k % self.fd_steps == 0:  # redo the thermal step that starts now
@@ -89,7 +95,13 @@ class Plant:
         self._w[0] = target
 
     def set_torque(self, u: float) -> None:
-        """Hold external hub torque u (N m, finite) from the next step on."""
+        """Hold the external hub torque from the next step on.
+
+        Parameters
+        ----------
+        u : float
+            N m, finite (ValueError otherwise, the plant unchanged).
+        """
         u = float(u)
         if not math.isfinite(u):
             raise ValueError(f"control torque must be finite, got {u!r}")
@@ -97,7 +109,13 @@ class Plant:
         self._w[1] = u
 
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps with the held inputs."""
+        """Advance physics steps with the held inputs.
+
+        Parameters
+        ----------
+        n : int
+            Number of steps of ``dt``.
+        """
         if not self.fd:
             for _ in range(n):
                 self.z = self.propagator.step(self.z, self._w)
@@ -138,5 +156,16 @@ class Plant:
         return out
 
     def shape(self, x) -> np.ndarray:
-        """Deflected shape v(x) at the current time, m."""
+        """Deflected shape at the current time (Eq 17).
+
+        Parameters
+        ----------
+        x : array_like
+            Stations along the appendage, m.
+
+        Returns
+        -------
+        numpy.ndarray
+            v(x), m.
+        """
         return self.model.shape(self.z, x)

@@ -121,11 +121,37 @@ class ExactPropagator:
         return np.zeros(self.n_state)
 
     def step(self, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """One step with inputs w = (ΔT_target, u) held over it."""
+        """One step with the inputs held over it.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            State (X, P, ΔT).
+        w : numpy.ndarray
+            Inputs (ΔT_target, u).
+
+        Returns
+        -------
+        numpy.ndarray
+            The state one step later.
+        """
         return self.Phi @ z + self.Gamma @ w
 
     def run(self, z0: np.ndarray, W: np.ndarray) -> np.ndarray:
-        """States z_0 … z_K for held inputs W (K, 2); returns (K+1, n_state)."""
+        """A whole history of held inputs (zero-order hold).
+
+        Parameters
+        ----------
+        z0 : numpy.ndarray
+            State at step 0.
+        W : numpy.ndarray
+            (K, 2) inputs (ΔT_target, u) held over each step.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K+1, n_state) states z_0 … z_K.
+        """
         W = np.asarray(W, dtype=float)
         K, n = W.shape[0], self.n_state
         Z = np.empty((K + 1, n))
@@ -156,7 +182,18 @@ class ExactPropagator:
         return self._foh
 
     def step_ramp(self, zr: np.ndarray) -> np.ndarray:
-        """One step of the augmented state zr = (z, w, ẇ): the input w rises by ẇ dt over the step."""
+        """One first-order-hold step.
+
+        Parameters
+        ----------
+        zr : numpy.ndarray
+            Augmented state (z, w, ẇ): the input w rises by ẇ dt over the step.
+
+        Returns
+        -------
+        numpy.ndarray
+            The augmented state one step later (w advanced by ẇ dt).
+        """
         return self.Psi_ramp @ zr
 
     def run_ramps(self, z0: np.ndarray, knots: np.ndarray, W: np.ndarray, W_dot: np.ndarray, K: int) -> np.ndarray:

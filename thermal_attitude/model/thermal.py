@@ -35,7 +35,20 @@ S0_DEFAULT = 1367.0
 
 
 def tau_conduction(L_char: float, k: float, rho: float, c: float) -> float:
-    """Thermal time constant τ = L_char² / κ with κ = k/(ρc) (Eq 2), s."""
+    """Thermal time constant of Eq 2.
+
+    Parameters
+    ----------
+    L_char : float
+        Characteristic length, m.
+    k, rho, c : float
+        Conductivity (W/(m K)), density (kg/m³), specific heat (J/(kg K)).
+
+    Returns
+    -------
+    float
+        τ = L_char² / κ with κ = k/(ρc), s.
+    """
     return L_char**2 * rho * c / k
 
 
@@ -73,7 +86,18 @@ class GenericThermal:
         return self.M_Tss / self.dT_ss
 
     def dT_steady(self, S: float) -> float:
-        """Steady ΔT for flux S held constant, K."""
+        """Steady ΔT for a flux held constant.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m² (finite, ≥ 0).
+
+        Returns
+        -------
+        float
+            K, linear in S.
+        """
         return self.dT_ss * _check_flux(S) / self.S0
 
 
@@ -133,7 +157,18 @@ class BoomTubeThermal:
         return 0.5 * math.pi * self.E * self.alpha_cte * self.h_wall * self.R_tube**2
 
     def dT_steady(self, S: float) -> float:
-        """Eq 23 steady value αSτ/(ρch) for flux S, K."""
+        """Eq 23's steady value.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m² (finite, ≥ 0).
+
+        Returns
+        -------
+        float
+            αSτ/(ρch) with the selected τ, K.
+        """
         return self.absorptivity * _check_flux(S) * self.tau / (self.rho * self.c * self.h_wall)
 
 
@@ -178,7 +213,18 @@ class HoneycombPanelThermal:
         return self.EI * self.alpha_cte / self.h
 
     def face_temperatures(self, S: float) -> tuple[float, float]:
-        """Steady (T_upper, T_lower) for flux S from Eq 26–27, K."""
+        """Steady facesheet temperatures from Eq 26–27.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m² (finite, ≥ 0).
+
+        Returns
+        -------
+        tuple[float, float]
+            (T_upper, T_lower), K.
+        """
         S = _check_flux(S)
         if S == 0.0:
             return 0.0, 0.0
@@ -197,7 +243,18 @@ class HoneycombPanelThermal:
         return T_upper(T_l), T_l
 
     def dT_steady(self, S: float) -> float:
-        """Steady ΔT = T_upper − T_lower for flux S, K (cached per flux value)."""
+        """Steady ΔT = T_upper − T_lower.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m² (finite, ≥ 0).
+
+        Returns
+        -------
+        float
+            K (cached per flux value).
+        """
         S = _check_flux(S)
         if S not in self._cache:
             if len(self._cache) > 4096:

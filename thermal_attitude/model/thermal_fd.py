@@ -85,24 +85,79 @@ class FDThermal:
     # --- physics of one state ------------------------------------------------------------------------
 
     def absorbed(self, S: float) -> np.ndarray:
-        """Absorbed solar power per node for flux S, W (per m² of panel or m of boom)."""
+        """Absorbed solar power per node.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m².
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) W per m² of panel or per m of boom.
+        """
         return S * self.absorbed_per_flux
 
     def emitted(self, T: np.ndarray) -> np.ndarray:
-        """Emitted power per node, W (per m² or m)."""
+        """Emitted power per node.
+
+        Parameters
+        ----------
+        T : numpy.ndarray
+            (n,) node temperatures, K.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) W per m² of panel or per m of boom (the boom's includes the net inner exchange).
+        """
         T = np.asarray(T, dtype=float)
         return self._emission_terms(T)
 
     def stored(self, T: np.ndarray) -> np.ndarray:
-        """Stored energy Σ C_i T_i relative to 0 K for temperatures T (..., n), J (per m² or m)."""
+        """Stored energy Σ C_i T_i relative to 0 K.
+
+        Parameters
+        ----------
+        T : numpy.ndarray
+            (..., n) node temperatures, K.
+
+        Returns
+        -------
+        numpy.ndarray
+            (...,) J per m² of panel or per m of boom.
+        """
         return np.asarray(T) @ self.capacity
 
     def delta_T(self, T: np.ndarray) -> np.ndarray:
-        """ΔT = weights · T for temperatures T (..., n), K."""
+        """The temperature difference that bends the section, ΔT = weights · T.
+
+        Parameters
+        ----------
+        T : numpy.ndarray
+            (..., n) node temperatures, K.
+
+        Returns
+        -------
+        numpy.ndarray
+            (...,) ΔT, K.
+        """
         return np.asarray(T) @ self.weights
 
     def uniform(self, T: float | None = None) -> np.ndarray:
-        """Uniform temperatures (default ``T_init``), K."""
+        """Uniform node temperatures.
+
+        Parameters
+        ----------
+        T : float, optional
+            The temperature, K (default ``T_init``).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) K.
+        """
         return np.full(self.n_nodes, self.T_init if T is None else float(T))
 
     def _emission_terms(self, T: np.ndarray) -> np.ndarray:
@@ -111,7 +166,20 @@ class FDThermal:
         return self._e_coef * (T2 * T2)
 
     def jacobian(self, T: np.ndarray, g: float) -> np.ndarray:
-        """J = g C + K + ∂e/∂T at temperatures T (dense n × n), W/K."""
+        """The Newton matrix J = g C + K + ∂e/∂T.
+
+        Parameters
+        ----------
+        T : numpy.ndarray
+            (n,) node temperatures, K.
+        g : float
+            Capacity factor, 1/s (1/Δt for backward Euler, 1.5/Δt for BDF2, 0 for the steady state).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n, n) W/K per m² or m.
+        """
         return self.K + np.diag(g * self.capacity + 4.0 * self._e_coef * T**3)
 
     def _implicit(self, T: np.ndarray, g: float, source: np.ndarray, newton: NewtonState) -> np.ndarray:
@@ -136,7 +204,18 @@ class FDThermal:
     # --- steady state --------------------------------------------------------------------------------
 
     def steady_state(self, S: float) -> np.ndarray:
-        """Node temperatures in equilibrium with flux S held (K T + e(T) = a(S)), K; zero for S = 0."""
+        """Node temperatures in equilibrium with a flux held: K T + e(T) = a(S).
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m² (finite, ≥ 0).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) K; zero for S = 0.  Cached per flux value.
+        """
         S = _check_flux(S)
         if S not in self._steady_cache:
             if S == 0.0:
@@ -161,21 +240,70 @@ class FDThermal:
         raise ArithmeticError(f"no steady thermal state found for S = {S:g} W/m^2")
 
     def dT_steady(self, S: float) -> float:
-        """Steady ΔT for flux S held, K."""
+        """Steady ΔT for a flux held.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m².
+
+        Returns
+        -------
+        float
+            K (for the panel, the Eq 26–27 solution).
+        """
         return float(self.delta_T(self.steady_state(S)))
 
     # --- time stepping -------------------------------------------------------------------------------
 
     def auto_dt(self, dt_physics: float) -> float:
-        """The FD step: the largest whole multiple of ``dt_physics`` not above τ / STEPS_PER_TAU, s."""
+        """The automatic thermal step.
+
+        Parameters
+        ----------
+        dt_physics : float
+            Physics step, s.
+
+        Returns
+        -------
+        float
+            The largest whole multiple of ``dt_physics`` not above τ / STEPS_PER_TAU (at least one), s.
+        """
         return dt_physics * max(1, math.floor(self.tau / (STEPS_PER_TAU * dt_physics) + 1e-9))
 
     def stepper(self, dt: float, T0: np.ndarray | None = None) -> FDStepper:
-        """A stateful integrator at step ``dt`` from temperatures T0 (default uniform ``T_init``)."""
+        """A stateful integrator.
+
+        Parameters
+        ----------
+        dt : float
+            Thermal step, s.
+        T0 : numpy.ndarray, optional
+            (n,) initial temperatures, K (default uniform ``T_init``).
+
+        Returns
+        -------
+        FDStepper
+        """
         return FDStepper(self, dt, self.uniform() if T0 is None else T0)
 
     def solve(self, S: np.ndarray, dt: float, T0: np.ndarray | None = None) -> np.ndarray:
-        """Temperatures T_0 … T_J at t_j = j dt for fluxes S_j held over step j (J = len(S)); (J+1, n), K."""
+        """A whole flux history.
+
+        Parameters
+        ----------
+        S : numpy.ndarray
+            (J,) fluxes S_j held over step j, W/m².
+        dt : float
+            Thermal step, s.
+        T0 : numpy.ndarray, optional
+            (n,) initial temperatures, K (default uniform ``T_init``).
+
+        Returns
+        -------
+        numpy.ndarray
+            (J+1, n) temperatures at t_j = j dt, K.
+        """
         S = np.asarray(S, dtype=float)
         if not np.all(np.isfinite(S)) or np.any(S < 0.0):
             raise ValueError("sun flux S must be finite and >= 0 W/m^2")
@@ -190,10 +318,27 @@ class FDThermal:
 
     def periodic_state(self, flux: Callable[[np.ndarray], np.ndarray], period: float, dt: float,
                        T0: np.ndarray | None = None, tol: float = 1e-6, max_orbits: int = 400) -> np.ndarray:
-        """Temperatures at t = 0 of the orbit-periodic solution for the flux history ``flux`` of period ``period``.
+        """The orbit-periodic state, found by iterating orbits (each from the previous one's end state).
 
-        Found by iterating orbits (each from the previous orbit's end state, BDF2 restarted) until the
-        state repeats to ``tol`` K; ArithmeticError if it does not within ``max_orbits``.
+        Parameters
+        ----------
+        flux : callable
+            S(t) of an array of times, W/m², periodic with ``period``.
+        period : float
+            Orbit period, s.
+        dt : float
+            Thermal step, s (rounded so that a whole number of steps fills the period).
+        T0 : numpy.ndarray, optional
+            Start of the iteration, K (default uniform ``T_init``).
+        tol : float
+            The state must repeat to this, K.
+        max_orbits : int
+            ArithmeticError if it does not within this many orbits.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) temperatures at t = 0, K.
         """
         steps = max(1, int(round(period / dt)))
         S = np.asarray(flux(np.arange(steps) * (period / steps)), dtype=float)
@@ -254,14 +399,35 @@ class FDStepper:
         self.newton = newton.copy()
 
     def step(self, S: float) -> np.ndarray:
-        """Advance one step with flux S held; returns the new temperatures, K."""
+        """Advance one step with a flux held.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m² (finite, ≥ 0; ValueError otherwise).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) the new temperatures, K.
+        """
         return self.step_absorbed(self.model.absorbed(_check_flux(S)))
 
     def step_absorbed(self, a: np.ndarray, restart: bool | None = None) -> np.ndarray:
-        """Advance one step with the absorbed power per node a (W) held; returns the new temperatures, K.
+        """Advance one step with the absorbed power per node held.
 
-        ``restart`` says whether the absorbed power jumped (by more than RESTART_JUMP) since the last
-        step; None compares a with the last step's.
+        Parameters
+        ----------
+        a : numpy.ndarray
+            (n,) absorbed power per node, W per m² or m.
+        restart : bool, optional
+            Whether the absorbed power jumped (by more than RESTART_JUMP) since the last step, which makes
+            this step backward Euler; None compares a with the last step's.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) the new temperatures, K.
         """
         T, T1, T2 = self.T, self.T_prev, self.T_prev2
         if restart is None and self.a_prev is not None:

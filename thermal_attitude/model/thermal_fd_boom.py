@@ -113,7 +113,18 @@ class BoomTubeFD(FDThermal):
         self._finish()
 
     def absorption_profile(self, phi_sun: float) -> np.ndarray:
-        """Absorbed power per node per unit flux for sunlight from angle φ_s, W/(W/m²) per m of boom."""
+        """Absorbed power per node per unit flux for sunlight from an angle in the section.
+
+        Parameters
+        ----------
+        phi_sun : float
+            Angle φ_s of the sun's direction in the section, from the node φ = 0, rad.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) W per m of boom per W/m² of flux: α R Δφ max(0, cos(φ_j − φ_s)).
+        """
         return self.absorptivity * self.R_tube * self.dphi * np.maximum(0.0, np.cos(self.phi - phi_sun))
 
     @property
@@ -137,5 +148,16 @@ class BoomTubeFD(FDThermal):
         return J if self.Q_inner is None else J + self.Q_inner * (4.0 * SIGMA_SB * T**3)
 
     def delta_T_sin(self, T: np.ndarray) -> np.ndarray:
-        """The sine companion of ΔT: 2 b_1 with b_1 = (2/N) Σ T_j sin φ_j, K."""
+        """The sine companion of ΔT: 2 b_1 with b_1 = (2/N) Σ T_j sin φ_j.
+
+        Parameters
+        ----------
+        T : numpy.ndarray
+            (..., n) node temperatures, K.
+
+        Returns
+        -------
+        numpy.ndarray
+            (...,) K: the gradient's component along φ = π/2.
+        """
         return np.asarray(T) @ self.weights_sin

@@ -99,6 +99,17 @@ class HoneycombPanelFD(FDThermal):
         return self.lag.c_M
 
     def face_temperatures(self, S: float) -> tuple[float, float]:
-        """Steady (T_upper, T_lower) of the FD model for flux S, K (Eq 26–27 at convergence)."""
+        """Steady facesheet temperatures.
+
+        Parameters
+        ----------
+        S : float
+            Sun flux, W/m².
+
+        Returns
+        -------
+        tuple[float, float]
+            (T_upper, T_lower), K: the Eq 26–27 solution.
+        """
         T = self.steady_state(_check_flux(S))
         return float(T[0]), float(T[-1])
