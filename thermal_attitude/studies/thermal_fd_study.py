@@ -324,7 +324,7 @@ def attitude_figure(plt, directory: Path, orbit: bool) -> Path:
     for col, preset in enumerate(("boom", "solar_panel")):
         if orbit:
             flux, period = orbit_schedule(1)
-            runs, span = attitude_pair(preset, period, 0.1, flux), period
+            runs, span = attitude_pair(preset, period, 0.02, flux), period
         else:
             span = 300.0 if preset == "boom" else 60.0
             runs = attitude_pair(preset, span, 0.01)
