@@ -13,10 +13,10 @@ the emitted power (σT⁴ terms, nonlinear).  Per unit area for the panel, per u
 Time stepping is BDF2, the implicit equations solved by Newton's method.  The first step, and the step
 after each jump of the flux (sunrise, sunset), is backward Euler: across the kink a jump makes in T(t)
 BDF2 is only first-order accurate, backward Euler is second-order locally.  The Newton matrix
-J = (γ/Δt) C + K + ∂e/∂T is tridiagonal for the panel and cyclic tridiagonal for the boom's ring (dense
+J = (γ/Δt) C + K + ∂e/∂T is tridiagonal for the panel and cyclic pentadiagonal for the boom's ring (dense
 with the boom's inner radiation).  As in stiff ODE codes, J is kept between steps (modified Newton) and
 refreshed at the current temperatures whenever the iteration contracts by less than
-:data:`REFRESH_CONTRACTION` per iteration; at these steps ∂e/∂T is 10⁻⁴ of the conduction and capacity
+:data:`REFRESH_CONTRACTION` per iteration; at these steps ∂e/∂T is ≲ 10⁻³ of the conduction and capacity
 terms, so J changes little, and its inverse, applied as one matrix product, is the cheapest solve for
 n ≲ 100 nodes in Python.  BDF2 is L-stable, so the stiff conduction modes of fine cells are damped at any
 step.  The flux is held over each step at its value at the step's start, as the structural propagators
@@ -55,8 +55,8 @@ STEPS_PER_TAU = 30
 class FDThermal:
     """Semi-discrete section C dT/dt = a(S) − K T − e(T) with a BDF2–Newton integrator.
 
-    Subclasses set ``capacity`` (n,), the conduction matrix ``K`` (n, n; tridiagonal, plus the corners
-    K[0, n−1] = K[n−1, 0] for a ring), ``absorbed_per_flux`` (n,) with a = S × absorbed_per_flux,
+    Subclasses set ``capacity`` (n,), the conduction matrix ``K`` (n, n; symmetric, rows summing to zero,
+    banded, cyclic for a ring), ``absorbed_per_flux`` (n,) with a = S × absorbed_per_flux,
     ``emission`` (n,) with the nodes' σT⁴ coefficients (e = emission σ T⁴), ``weights`` (n,) with
     ΔT = weights · T, and the constants ``c_M`` (N m/K), ``tau`` (s, the lag model's nominal time
     constant) and ``S0`` (W/m²).
