@@ -25,7 +25,7 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
-from thermal_attitude.viz import rerun_view as rv
+from thermal_attitude.viz import record as rv
 
 pytestmark = pytest.mark.ros
 

@@ -38,7 +38,9 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.simulate import simulate
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
-from thermal_attitude.viz import rerun_view as rv
+from thermal_attitude.viz import servers as rv
+
+pytestmark = pytest.mark.ros
 
 pytest_plugins = ["ros_util"]
 
@@ -91,6 +93,7 @@ def newest(box) -> int:
 
 
 def assert_every_sample_and_batch_theta(box) -> None:
+    box = list(box)  # a snapshot: the probe's executor keeps appending
     stamps = [s for _, s, _ in box]
     assert stamps == [k * PERIOD_NS for k in range(len(stamps))], "every sample, in order, none skipped or repeated"
     _, base = P.load_yaml(CONFIG / "boom.yaml")
@@ -216,7 +219,6 @@ from sensor_msgs.msg import Imu
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
 
-pytestmark = pytest.mark.ros
 rclpy.init()
 node = rclpy.create_node("doomed_subscriber")
 count = [0]
