@@ -13,6 +13,7 @@ import numpy as np
 from ..presets import flux_history
 from .dynamics import SpacecraftModel
 from .plant import Stepper, build_model
+from .thermal_fd import FDDrive
 
 STATE_COLUMNS = ("t", "qw", "qx", "qy", "qz", "wx", "wy", "wz", "Tx", "Ty", "Tz", "ux", "uy", "uz",
                  "Hx", "Hy", "Hz")
@@ -125,5 +126,22 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     q = np.array(params["initial.quaternion"], dtype=float)
     rec = (np.empty((K + 1, model.n_state)), np.empty((K + 1, 4)), np.empty((K + 1, model.n_input)),
            np.empty((K + 1, len(model.appendages))))
-    stepper.advance(z, q, K, nu, sun_k, u, rec)
+    if FDDrive.needed(model):
+        _run_fd(FDDrive(model, params, dt), stepper, z, q, K, nu, sun_k, u, rec)
+    else:
+        stepper.advance(z, q, K, nu, sun_k, u, rec)
     return columns(model, t, *rec)
+
+
+def _run_fd(drive: FDDrive, stepper: Stepper, z, q, K: int, nu, sun, u, rec) -> None:
+    """The run with FD appendages: one thermal step per m physics steps, as :class:`.plant.SpacecraftPlant` does."""
+    z[drive.model.layout.dT] += drive.delta_T()
+
+    def at(a, k, count):  # the rows of a per-step input over steps k … k + count (a held input stays one row)
+        return a if a.shape[0] == 1 else a[k : k + count + 1]
+
+    for k in range(0, K, drive.m):
+        count = min(drive.m, K - k)
+        held = drive.plan(q, sun[k if sun.shape[0] > 1 else 0], nu[k] * stepper.S0, stepper.body_frame)
+        stepper.advance(z, q, count, at(nu, k, count), at(sun, k, count), at(u, k, count),
+                        tuple(r[k : k + count + 1] for r in rec), held)

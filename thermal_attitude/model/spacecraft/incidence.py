@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from ..thermal import SIGMA_SB, HoneycombPanelThermal
+from ..thermal_fd import FDThermal
 
 PANEL, BOOM = 0, 1
 """Appendage kind codes of :class:`ThermalTable`."""
@@ -84,9 +85,9 @@ class ThermalTable:
                 lin.append(0.0)
                 hc.append((th.absorptivity, SIGMA_SB * th.emissivity, SIGMA_SB * th.emissivity_lower,
                            th.k / th.t_core))
-            else:
+            else:  # a finite-difference model's targets come from its own steps (.thermal_fd): 0 here
                 code.append(LINEAR)
-                lin.append(th.dT_steady(1.0))
+                lin.append(0.0 if isinstance(th, FDThermal) else th.dT_steady(1.0))
                 hc.append((0.0, 0.0, 0.0, 1.0))
         return cls(np.array(kind, dtype=np.int64), np.array(dir0, dtype=np.int64),
                    np.array([g.axis for g in geometries]), np.vstack([g.directions for g in geometries]),

@@ -100,18 +100,28 @@ def _sun_body(q, s, body_frame, out):
 
 
 @njit(cache=True)
-def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S, s_B):
-    """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k)."""
+def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, held, w, S, s_B):
+    """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k).
+
+    ``held`` = (targets, mask): the directions where mask is True take row k of targets (the finite-difference
+    appendages, :mod:`.thermal_fd`) instead of the incidence's target; no rows, none.
+    """
     ks = k if sun.shape[0] > 1 else 0
     _sun_body(q, sun[ks], body_frame, s_B)
     kind, dir0, axis, dirs, code, lin, hc = table
     incidence(s_B, nu[k if nu.shape[0] > 1 else 0], S0, kind, dir0, axis, dirs, code, lin, hc, w[:n_dir], S)
+    targets, mask = held
+    if targets.shape[0] > 0:
+        row = min(k, targets.shape[0] - 1)
+        for d in range(n_dir):
+            if mask[d]:
+                w[d] = targets[row, d]
     ku = k if u.shape[0] > 1 else 0
     w[n_dir], w[n_dir + 1], w[n_dir + 2] = u[ku, 0], u[ku, 1], u[ku, 2]
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kappa, n_q, n_dir,
+def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, held, flow, rot, kappa, n_q, n_dir,
             Z, Q, W, S):
     """Advance (z, q) in place by n_steps; record the samples 0 … n_steps into Z, Q, W, S if Z has rows.
 
@@ -121,6 +131,7 @@ def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kap
     nu, sun, u : illumination (n,), sun vector (n, 3) in N or B, torque (n, 3) per step; n = 1 holds one value.
     body_frame : the sun vector is in B (fixed in B) instead of N.
     table : the :class:`.ThermalTable` arrays; flow : (Φ, Γ, Φ_φ, Γ_φ); rot : (A_ωH, A_ωP, A_ωT).
+    held : (targets (n_steps+1, n_dir), mask (n_dir,)): held targets of the FD directions (no rows: none).
     Z, Q, W, S : (n_steps+1, ·) records of z, q, the held w and the incident S; zero rows to record nothing.
     """
     Phi, Gamma, Phi_phi, Gamma_phi = flow
@@ -135,7 +146,7 @@ def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kap
     s_B = np.empty(3)
     record = Z.shape[0] > 0
     for k in range(n_steps):
-        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k, s_B)
+        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, table, held, w, S_k, s_B)
         if record:
             Z[k] = z
             Q[k] = q
@@ -162,7 +173,7 @@ def advance(z, q, n_steps, dt, nu, sun, u, body_frame, S0, table, flow, rot, kap
         _rate_offset(z, w, n_v, n_q, n_dir, A_wP, A_wT, kappa, c)
         rotate_momentum(z, 0.5 * dt, c, A_wH)
     if record:
-        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, table, w, S_k, s_B)
+        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, table, held, w, S_k, s_B)
         Z[n_steps] = z
         Q[n_steps] = q
         W[n_steps] = w

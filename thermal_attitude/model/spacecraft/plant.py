@@ -19,6 +19,7 @@ from .config import appendage_params, hub_inertia
 from .dynamics import SpacecraftModel
 from .geometry import AppendageGeometry
 from .kernel import advance
+from .thermal_fd import FDDrive
 
 
 def build_model(p: dict) -> SpacecraftModel:
@@ -45,13 +46,19 @@ class Stepper:
         self.table = model.table.arrays()
         self._no_record = (np.empty((0, model.n_state)), np.empty((0, 4)), np.empty((0, model.n_input)),
                            np.empty((0, len(model.appendages))))
+        self._no_targets = (np.empty((0, model.layout.n_dir)), np.zeros(model.layout.n_dir, dtype=np.bool_))
 
-    def advance(self, z, q, n_steps, nu, sun, u, record=None) -> None:
-        """Step (z, q) in place; ``nu`` (n,), ``sun`` (n, 3), ``u`` (n, 3) per step or n = 1; records (Z, Q, W, S)."""
+    def advance(self, z, q, n_steps, nu, sun, u, record=None, held=None) -> None:
+        """Step (z, q) in place; ``nu`` (n,), ``sun`` (n, 3), ``u`` (n, 3) per step or n = 1; records (Z, Q, W, S).
+
+        ``held`` = (targets (n_steps+1, n_dir), mask (n_dir,)) overrides the incidence's targets where mask is
+        True (the finite-difference appendages, :class:`.thermal_fd.FDDrive`).
+        """
         lay = self.model.layout
         Z, Q, W, S = self._no_record if record is None else record
-        advance(z, q, int(n_steps), self.dt, nu, sun, u, self.body_frame, self.S0, self.table, self.flow, self.rot,
-                self.model.kappa, lay.n_q, lay.n_dir, Z, Q, W, S)
+        advance(z, q, int(n_steps), self.dt, nu, sun, u, self.body_frame, self.S0, self.table,
+                self._no_targets if held is None else held, self.flow, self.rot, self.model.kappa, lay.n_q,
+                lay.n_dir, Z, Q, W, S)
 
 
 def _vector3(name: str, v) -> np.ndarray:
@@ -83,6 +90,7 @@ class SpacecraftPlant:
         self.stepper = Stepper(self.model, self.dt, self.S0, self.body_frame)
         self._columns = columns
         self.names = tuple(self.params["appendages.names"])
+        self.drive = FDDrive(self.model, self.params, self.dt) if FDDrive.needed(self.model) else None
         self.reset()
 
     def reset(self) -> None:
@@ -93,6 +101,21 @@ class SpacecraftPlant:
         self._nu = np.zeros(1)
         self._sun = np.array([self.params["sun.direction"]], dtype=float)
         self._u = np.zeros((1, 3))
+        if self.drive is not None:
+            self.drive.reset()
+            self.z[self.model.layout.dT] += self.drive.delta_T()
+            self._plan()
+
+    def _plan(self) -> None:
+        """At a thermal boundary: the FD appendages' step with the held sun and flux, and their targets."""
+        self._at_boundary = self.drive.snapshot()
+        self._held = self.drive.plan(self.q, self._sun[0], self._nu[0] * self.S0, self.body_frame)
+
+    def _replan(self) -> None:
+        """A sun input set on a thermal boundary: redo the thermal step that starts there."""
+        if self.drive is not None and self.k % self.drive.m == 0:
+            self.drive.restore(self._at_boundary)
+            self._plan()
 
     @property
     def t(self) -> float:
@@ -125,6 +148,7 @@ class SpacecraftPlant:
         if norm == 0.0:
             raise ValueError("sun vector must not be zero")
         self._sun[0] = s / norm
+        self._replan()
 
     def set_illumination(self, nu: float) -> None:
         """Hold the illumination factor ν ∈ [0, 1] (eclipse 0, full sun 1)."""
@@ -132,6 +156,7 @@ class SpacecraftPlant:
         if not (math.isfinite(nu) and 0.0 <= nu <= 1.0):
             raise ValueError(f"illumination must be in [0, 1], got {nu!r}")
         self._nu[0] = nu
+        self._replan()
 
     def set_flux(self, S: float) -> None:
         """Hold the sun flux S = ν S0 (W/m², finite, ≥ 0; above S0 is allowed) from the next step on."""
@@ -139,18 +164,34 @@ class SpacecraftPlant:
         if not (math.isfinite(S) and S >= 0.0):
             raise ValueError(f"sun flux S must be finite and >= 0 W/m^2, got {S!r}")
         self._nu[0] = S / self.S0
+        self._replan()
 
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps with the held inputs."""
-        self.stepper.advance(self.z, self.q, n, self._nu, self._sun, self._u)
-        self.k += n
+        """Advance n physics steps with the held inputs (the FD appendages' sun from their thermal step's start)."""
+        if self.drive is None:
+            self.stepper.advance(self.z, self.q, n, self._nu, self._sun, self._u)
+            self.k += n
+            return
+        while n > 0:
+            j = self.k % self.drive.m
+            count = min(n, self.drive.m - j)
+            self.stepper.advance(self.z, self.q, count, self._nu, self._sun, self._u, held=self._held_rows(j))
+            self.k += count
+            n -= count
+            if self.k % self.drive.m == 0:
+                self._plan()
+
+    def _held_rows(self, j: int) -> tuple:
+        targets, mask = self._held
+        return targets[j:], mask
 
     def _record(self) -> tuple:
         """(Z, Q, W, S) of the current sample, with the inputs that the next step holds."""
         m = self.model
         rec = (np.empty((1, m.n_state)), np.empty((1, 4)), np.empty((1, m.n_input)),
                np.empty((1, len(m.appendages))))
-        self.stepper.advance(self.z.copy(), self.q.copy(), 0, self._nu, self._sun, self._u, rec)
+        held = None if self.drive is None else self._held_rows(self.k % self.drive.m)
+        self.stepper.advance(self.z.copy(), self.q.copy(), 0, self._nu, self._sun, self._u, rec, held)
         return rec
 
     def outputs(self) -> dict[str, float]:
