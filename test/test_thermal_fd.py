@@ -58,7 +58,7 @@ def test_preset_fd_models_and_their_time_constants():
     assert_allclose(boom.tau, 9.53e-3**2 * 8026.0 * 502.0 / 16.6, rtol=1e-13)
     assert_allclose(boom.c_M, 84.0 * 1.69e-5 / (2 * 9.53e-3), rtol=1e-12)  # ½πE α h R² with E = EI/(πR³h)
     assert_allclose(panel.c_M, 817.0 * 2.3e-5 / (9.525e-3 + 2.54e-4), rtol=1e-13)  # Eq 28
-    assert fd_start(fd_params("boom"), boom, 0.01)[0] * 0.01 == pytest.approx(0.73)  # tau/30 in whole dt
+    assert fd_start(fd_params("boom"), boom, 0.01)[0] * 0.01 == pytest.approx(0.88)  # tau/25 in whole dt
 
 
 def test_panel_without_radiation_matches_the_slab_series():
@@ -190,7 +190,7 @@ def test_independent_radau_solution_agrees(case):
     t, dT = sunrise(model, dt, 4 * model.tau)
     ref = solve_ivp(f, (0.0, t[-1]), np.full(n, 200.0), method="Radau", t_eval=t, rtol=1e-10, atol=1e-10)
     ref_dT = np.array([out(T) for T in ref.y.T])
-    assert np.max(np.abs(dT - ref_dT)) < 1e-3 * np.max(ref_dT)
+    assert np.max(np.abs(dT - ref_dT)) < 2e-3 * np.max(ref_dT)  # the default step (τ/25): BDF2 with a BE start
     dT2 = model.delta_T(model.solve(np.full(4 * (t.size - 1), S0), dt / 4))  # BDF2: the gap shrinks 16×
     assert np.max(np.abs(dT2[::4] - ref_dT)) < 1e-4 * np.max(ref_dT)
 

@@ -136,7 +136,7 @@ SCHEMA: dict[str, Param] = {
     "thermal.c_face": _p(896.0, "J/(kg K)", "FD panel: facesheet specific heat (6061-T6)", 0.0, 1e5),
     "thermal.emissivity_inner": _p(0.0, "", "FD boom: inner-wall emissivity (0 = adiabatic inside)", 0.0, 1.0),
     "thermal.fd_cells": _p(0, "", "FD: core cells (panel) or nodes around the tube (boom); 0 = 16 / 32", 0, 4096),
-    "thermal.fd_dt": _p(0.0, "s", "FD: thermal step, a whole multiple of sim.dt (0 = tau/30 rounded down)",
+    "thermal.fd_dt": _p(0.0, "s", "FD: thermal step, a whole multiple of sim.dt (0 = tau/25 rounded down)",
                         0.0, 1e4),
     "thermal.fd_initial": _p("uniform", "", "FD: initial temperatures: uniform fd_T0, or the periodic state of"
                              " the sun.* orbit", choices=("uniform", "periodic_orbit")),

@@ -6,13 +6,14 @@ held over each physics step.  Time advances in whole steps of ``dt``, so sim
 time is exactly ``k dt``.
 
 With a finite-difference thermal model the plant steps it with the physics:
-at every thermal boundary (each m physics steps, see
-:func:`~thermal_attitude.model.presets.fd_start`) it takes one implicit
-thermal step with the flux held then, and drives the structure with ΔT linear
-over the next m steps through the first-order-hold propagator, exactly as
-:func:`~thermal_attitude.model.simulate.simulate` does for a whole history.
-A flux set on a boundary is used for the thermal step that starts there; one
-set between boundaries from the next boundary on.
+at every thermal boundary it takes one implicit thermal step with the flux
+held, m physics steps long (:func:`~thermal_attitude.model.presets.fd_start`)
+or one when the flux has just changed, and drives the structure with ΔT linear
+over it through the first-order-hold propagator, exactly as
+:func:`~thermal_attitude.model.simulate.simulate` does for a whole history
+(:class:`~thermal_attitude.model.thermal_fd.ThermalSchedule`).  A flux set on
+a boundary redoes the step that starts there; one set between boundaries ends
+the current step at that instant.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from .presets import coupled_model, fd_start, thermal_model
 from .propagate import ExactPropagator
 from .simulate import lag_target, ramp_output_column
 from .thermal import _check_flux
-from .thermal_fd import FDThermal
+from .thermal_fd import FDThermal, ThermalSchedule
 
 
 class Plant:
@@ -62,9 +63,10 @@ class Plant:
         self._w = np.zeros(2)
         self._w_dot = 0.0
         if self.fd:
-            self._stepper = self.thermal.stepper(self.fd_steps * self.dt, self._T0)
+            self._schedule = ThermalSchedule(self.thermal, self.fd_steps, self.dt, self._T0, redo=True)
             self.z[-1] = self.thermal.delta_T(self._T0)
-            self._plan_thermal_step()
+            self._S_held = None  # the flux of the last physics step
+            self._thermal_step(self._schedule.start(0, self.S, False))
 
     @property
     def t(self) -> float:
@@ -73,8 +75,8 @@ class Plant:
 
     @property
     def temperatures(self) -> np.ndarray | None:
-        """FD node temperatures at the last thermal boundary, K (None for a lag model)."""
-        return self._at_boundary[0] if self.fd else None
+        """FD node temperatures at the end of the current thermal step, K (None for a lag model)."""
+        return self._schedule.stepper.T if self.fd else None
 
     def set_flux(self, S: float) -> None:
         """Hold the sun flux from the next step on (FD models: from the thermal step that starts next).
@@ -85,10 +87,13 @@ class Plant:
             W/m², finite and ≥ 0 (ValueError otherwise, the plant unchanged).
         """
         if self.fd:
-            self.S = _check_flux(S)
-            if self.k % self.fd_steps == 0:  # redo the thermal step that starts now
-                self._stepper.restore(self._at_boundary)
-                self._plan_thermal_step()
+            S = _check_flux(S)
+            if S != self.S:
+                self.S = S
+                if self.k == self._schedule.k0:  # redo the thermal step that starts now
+                    self._thermal_step(self._schedule.redo(S, self._S_held is not None and S != self._S_held))
+                else:  # end the current one here
+                    self._thermal_step(self._schedule.cut(self.k, S))
             return
         target = self.thermal.dT_steady(S)  # validates S
         self.S = float(S)
@@ -126,15 +131,13 @@ class Plant:
             zr = self._Psi_ramp @ np.concatenate((self.z, self._w, (self._w_dot, 0.0)))
             self.z, self._w = zr[:n_state], zr[n_state : n_state + 2]
             self.k += 1
-            if self.k % self.fd_steps == 0:
-                self._plan_thermal_step()
+            self._S_held = self.S
+            if self.k - self._schedule.k0 == self._schedule.length:
+                self._thermal_step(self._schedule.start(self.k, self.S, False))
 
-    def _plan_thermal_step(self) -> None:
-        """At a thermal boundary: one FD step with the held flux, and the lag target's ramp over it."""
-        st = self._stepper
-        self._at_boundary = st.snapshot()
-        dT_j = float(self.thermal.delta_T(st.T))
-        slope = (float(self.thermal.delta_T(st.step(self.S))) - dT_j) / st.dt
+    def _thermal_step(self, step: tuple[float, float, int]) -> None:
+        """The lag target's ramp over a thermal step (ΔT at its start, slope, length)."""
+        dT_j, slope, _ = step
         self._w[0], self._w_dot = lag_target(dT_j, slope, self.model.tau, 0.0), slope
 
     def outputs(self) -> dict[str, float]:

@@ -7,10 +7,12 @@ the step.
 
 With a finite-difference thermal model (``honeycomb_panel_fd``,
 ``boom_tube_fd``) the coupling is one way: ΔT(t) is solved first for the
-whole flux history, on the thermal grid t_j = j m dt with the flux S(t_j)
-held over each thermal step (:func:`~thermal_attitude.model.presets.fd_start`
-gives m); then ΔT, linear between the t_j, drives the structure through the
-exact first-order-hold propagator.  The lag state of the coupled model is made
+whole flux history, in thermal steps of m physics steps while the flux holds
+(:func:`~thermal_attitude.model.presets.fd_start` gives m) and of one after it
+changed, a change between boundaries ending the step
+(:class:`~thermal_attitude.model.thermal_fd.ThermalSchedule`); then ΔT, linear
+over each thermal step, drives the structure through the exact
+first-order-hold propagator.  The lag state of the coupled model is made
 to follow it exactly: over thermal step j the held target is
 ΔT_j + s_j (τ + t − t_j), with s_j the step's slope, so τ dΔT/dt = target − ΔT
 holds with ΔT linear.  M_T = c_M ΔT is then piecewise linear, Ṁ_T piecewise
@@ -25,7 +27,7 @@ import numpy as np
 from .coupled import SCALAR_OUTPUTS, CoupledModel
 from .presets import coupled_model, fd_start, flux_history, thermal_model
 from .propagate import CentralDifference, ExactPropagator
-from .thermal_fd import FDThermal
+from .thermal_fd import FDThermal, ThermalSchedule
 
 SHAPE_FRACTIONS = (0.25, 0.5, 0.75)
 """Stations x/L at which the deflected shape v(x, t) is reported (the tip is ``tip``)."""
@@ -81,8 +83,10 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     rows = np.vstack((model.output_map, _station_rows(model)))
     n = model.n_state
     values = rows[:, :n] @ Z.T + rows[:, n:] @ W.T
-    if W_dot is not None:
-        values += np.outer(np.append(ramp_output_column(model), np.zeros(len(SHAPE_FRACTIONS))), W_dot)
+    if W_dot is not None:  # only T_TID sees the target's slope
+        col = ramp_output_column(model)
+        for i in np.flatnonzero(col):
+            values[i] += col[i] * W_dot
     names = SCALAR_OUTPUTS + tuple(f"v_{frac:g}L" for frac in SHAPE_FRACTIONS)
     return {"t": t, "S": S, "u": u, **dict(zip(names, values, strict=True))}
 
@@ -122,18 +126,46 @@ def _fd_run(thermal: FDThermal, prop: ExactPropagator, S: np.ndarray, u: np.ndar
             T0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """States (K+1, n) and the inputs w, ẇ of every sample (K+1, 2), (K+1,) for an FD thermal model."""
     K, dt, tau = S.size - 1, prop.dt, prop.model.tau
-    J = K // m + 1  # thermal steps that start at or before t_K: a sample on a boundary takes the next one
-    dT = thermal.delta_T(thermal.solve(S[: J * m : m], m * dt, T0))
-    slope = np.diff(dT) / (m * dt)
+    starts, dT, slope = _thermal_steps(ThermalSchedule(thermal, m, dt, T0), S)
     k = np.arange(K + 1)
-    j = k // m
-    W = np.column_stack((lag_target(dT[j], slope[j], tau, (k - j * m) * dt), u))
+    j = np.searchsorted(starts, k, side="right") - 1  # a sample on a boundary takes the step that starts there
+    W = np.column_stack((lag_target(dT[j], slope[j], tau, (k - starts[j]) * dt), u))
     W_dot = slope[j]
-    knots = np.flatnonzero((k[:-1] % m == 0) | np.concatenate(([True], u[1:-1] != u[:-2])))
+    thermal_knot = np.zeros(K + 1, dtype=bool)
+    thermal_knot[starts] = True
+    knots = np.flatnonzero(thermal_knot[:-1] | np.concatenate(([True], u[1:-1] != u[:-2])))
     z0 = prop.initial_state()
     z0[-1] = dT[0]
     Z = prop.run_ramps(z0, knots, W[knots], np.column_stack((W_dot[knots], np.zeros(knots.size))), K)
     return Z, W, W_dot
+
+
+def _thermal_steps(schedule: ThermalSchedule, S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Start steps, ΔT at the starts and slopes of the thermal steps over samples 0 … K, as the Plant takes them."""
+    if not np.all(np.isfinite(S)) or np.any(S < 0.0):
+        raise ValueError("sun flux S must be finite and >= 0 W/m^2")
+    K = S.size - 1
+    changes = (np.flatnonzero(S[1:] != S[:-1]) + 1).tolist()  # steps c with S_c ≠ S_{c−1}
+    changes.append(K + 1)  # a sentinel past the end
+    starts, dT, slope = [], [], []
+    k, i = 0, 0
+    segment = schedule.start(0, float(S[0]), False)
+    while True:
+        starts.append(k)
+        dT.append(segment[0])
+        slope.append(segment[1])
+        while changes[i] <= k:
+            i += 1
+        end = k + segment[2]
+        if changes[i] < end and changes[i] <= K:  # the flux changes inside the step: it ends there
+            k = changes[i]
+            segment = schedule.cut(k, float(S[k]))
+        elif end > K:
+            break
+        else:
+            k = end
+            segment = schedule.start(k, float(S[k]), bool(S[k] != S[k - 1]))
+    return np.array(starts), np.array(dT), np.array(slope)
 
 
 def _held_targets(thermal, S: np.ndarray) -> np.ndarray:

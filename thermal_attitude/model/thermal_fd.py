@@ -48,7 +48,7 @@ RESTART_JUMP = 0.05
 """A change of the absorbed power by more than this fraction between steps restarts BDF2 with a backward
 Euler step: the temperatures' slope jumps there, and BDF2 across the kink would commit an O(Δt) error."""
 
-STEPS_PER_TAU = 30
+STEPS_PER_TAU = 25
 """The automatic step: the largest multiple of the physics step not above τ / STEPS_PER_TAU."""
 
 
@@ -375,7 +375,7 @@ class NewtonState:
 
 
 class FDStepper:
-    """BDF2 (first step backward Euler) with Newton for one :class:`FDThermal` at a fixed step ``dt``."""
+    """BDF2 with Newton for one :class:`FDThermal` (backward Euler first, after a flux jump or a new step)."""
 
     def __init__(self, model: FDThermal, dt: float, T0: np.ndarray):
         if not (math.isfinite(dt) and dt > 0.0):
@@ -388,15 +388,32 @@ class FDStepper:
         self.newton = NewtonState()
         self.a_prev: np.ndarray | None = None
         self._C_bdf = (2.0 * model.capacity / self.dt, 0.5 * model.capacity / self.dt)
+        self.dt_prev: float | None = None  # the steps that led to T and to T_prev
+        self.dt_prev2: float | None = None
+        self._fused: tuple | None = None  # (J⁻¹, dt, matrix) of :meth:`_bdf2_equal_steps`
 
     def snapshot(self) -> tuple:
         """The whole integrator state, for :meth:`restore`."""
-        return self.T, self.T_prev, self.T_prev2, self.a_prev, self.newton.copy()
+        return (self.T, self.T_prev, self.T_prev2, self.a_prev, self.dt, self._C_bdf, self.dt_prev, self.dt_prev2,
+                self.newton.copy())
 
     def restore(self, state: tuple) -> None:
         """Return to a :meth:`snapshot` (the steps from there are then repeated exactly)."""
-        self.T, self.T_prev, self.T_prev2, self.a_prev, newton = state
+        (self.T, self.T_prev, self.T_prev2, self.a_prev, self.dt, self._C_bdf, self.dt_prev, self.dt_prev2,
+         newton) = state
         self.newton = newton.copy()
+
+    def set_step(self, dt: float) -> None:
+        """Take the next steps at ``dt`` (s): BDF2 with variable steps (keep dt / previous step < 1 + √2)."""
+        if dt != self.dt:
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise ValueError(f"thermal FD step must be finite and > 0 s, got {dt!r}")
+            self.dt = float(dt)
+            self._C_bdf = (2.0 * self.model.capacity / self.dt, 0.5 * self.model.capacity / self.dt)
+
+    def restart_at(self, T: np.ndarray) -> None:
+        """Continue from temperatures T (K) without history: the next step is backward Euler."""
+        self.T, self.T_prev, self.T_prev2 = np.asarray(T, dtype=float), None, None
 
     def step(self, S: float) -> np.ndarray:
         """Advance one step with a flux held.
@@ -435,11 +452,118 @@ class FDStepper:
             restart = change > RESTART_JUMP * max(np.abs(a).max(), np.abs(self.a_prev).max())
         if restart:
             T1 = T2 = None  # the flux jumped: restart
+        if T1 is not None and T2 is not None and self.dt == self.dt_prev == self.dt_prev2:
+            T_new = self._bdf2_equal_steps(a)
+            self.T_prev2, self.T_prev, self.T, self.a_prev = T1, T, T_new, a
+            return T_new
         if T1 is None:  # backward Euler: C (T − T_n)/dt = f(T)
             g, source, guess = 1.0 / self.dt, a + self.model.capacity * T / self.dt, T
-        else:  # BDF2: C (3T − 4T_n + T_{n−1})/(2 dt) = f(T); guess extrapolated through the last states
+        elif self.dt == self.dt_prev:  # BDF2: C (3T − 4T_n + T_{n−1})/(2 dt) = f(T); guess through the last states
             g, source = 1.5 / self.dt, a + self._C_bdf[0] * T - self._C_bdf[1] * T1
-            guess = 2.0 * T - T1 if T2 is None else 3.0 * (T - T1) + T2
+            guess = 2.0 * T - T1 if T2 is None or self.dt_prev2 != self.dt else 3.0 * (T - T1) + T2
+        else:  # variable-step BDF2, ω = dt/dt_prev: C((1+2ω)T − (1+ω)²T_n + ω²T_{n−1})/((1+ω) dt) = f(T)
+            w = self.dt / self.dt_prev
+            g = (1.0 + 2.0 * w) / ((1.0 + w) * self.dt)
+            source = a + self.model.capacity * ((1.0 + w) * T - w * w / (1.0 + w) * T1) / self.dt
+            guess = T + w * (T - T1)
         T_new = self.model._implicit(guess, g, source, self.newton)
         self.T_prev2, self.T_prev, self.T, self.a_prev = T1, T, T_new, a
+        self.dt_prev2, self.dt_prev = self.dt_prev, self.dt
         return T_new
+
+
+    def _bdf2_equal_steps(self, a: np.ndarray) -> np.ndarray:
+        """The common step: BDF2 on equal steps from the quadratic predictor, its first Newton iteration one product.
+
+        With h = (T, T_{n−1}, T_{n−2}), the guess is (3, −3, 1)·h and the BDF2 source minus A·guess is
+        a + [C₀ − 3A, 3A − C₁, −A] h, so the first update J⁻¹(source − A guess − e(guess)) is J⁻¹(a − e) plus a
+        fixed matrix times h; the matrix is kept until J⁻¹ or the step changes.  Further iterations, if the
+        error estimate asks for them, are those of :meth:`FDThermal._implicit`.
+        """
+        m, nw, n = self.model, self.newton, self.T.size
+        g = 1.5 / self.dt
+        if nw.g != g:  # a new capacity factor: the general path refreshes the Newton matrix
+            source = a + self._C_bdf[0] * self.T - self._C_bdf[1] * self.T_prev
+            return m._implicit(3.0 * (self.T - self.T_prev) + self.T_prev2, g, source, nw)
+        if self._fused is None or self._fused[0] is not nw.J_inv or self._fused[1] != self.dt:
+            eye = np.eye(n)
+            A, (C0, C1) = nw.A, self._C_bdf
+            H = np.hstack((np.diag(C0) - 3.0 * A, 3.0 * A - np.diag(C1), -A))
+            self._fused = (nw.J_inv, self.dt, np.vstack((nw.J_inv @ H, np.hstack((3.0 * eye, -3.0 * eye, eye)))))
+        y = self._fused[2] @ np.concatenate((self.T, self.T_prev, self.T_prev2))
+        guess = y[n:]
+        delta = nw.J_inv @ (a - m._emission_terms(guess)) + y[:n]
+        T_new = guess + delta
+        size, theta = float(np.abs(delta).max()), nw.theta
+        if theta < 1.0 and theta / (1.0 - theta) * size < NEWTON_TOL or size < 1e-3 * NEWTON_TOL:
+            return T_new
+        source = a + self._C_bdf[0] * self.T - self._C_bdf[1] * self.T_prev
+        return m._implicit(T_new, g, source, nw)
+
+
+class ThermalSchedule:
+    """Thermal steps on a physics grid of step ``dt``, shared by the batch run and the stepping plant.
+
+    A thermal step spans one physics step when the flux has just changed, so that a ramp sampled by the
+    physics is followed step by step (not as a staircase of long thermal steps, which would excite the
+    structure where the smooth ramp does not), and then doubles at each step while the flux holds, up to m
+    (variable-step BDF2, whose step ratio must stay below 1 + √2).  A change between boundaries ends the
+    current thermal step there: the temperatures are the step's line at that instant, and a new step starts
+    from them with the new flux.  Each step gives ΔT at its start and its slope; ΔT is linear over the step.
+
+    Parameters
+    ----------
+    model : FDThermal
+        The thermal model.
+    m : int
+        Physics steps per thermal step while the flux holds.
+    dt : float
+        Physics step, s.
+    T0 : numpy.ndarray
+        (n,) temperatures at the first boundary, K.
+    redo : bool
+        Keep what :meth:`redo` needs (the stepping plant; a batch run knows its fluxes in advance).
+    """
+
+    def __init__(self, model: FDThermal, m: int, dt: float, T0: np.ndarray, redo: bool = False):
+        self.model, self.m, self.dt = model, int(m), float(dt)
+        self.stepper = model.stepper(self.m * self.dt, T0)
+        self.length = self.m
+        self._keep = redo
+        self._dT_end: float | None = None  # ΔT at the end of the last step, the next one's start
+        self._S_last: float | None = None  # the flux of the last step
+
+    def start(self, k: int, S: float, changed: bool) -> tuple[float, float, int]:
+        """A thermal step from physics step k with flux S (finite, ≥ 0) held (``changed``: S differs from step k − 1's).
+
+        Returns
+        -------
+        tuple[float, float, int]
+            ΔT at the start (K), its slope over the step (K/s) and the step's length in physics steps.
+        """
+        st = self.stepper
+        if self._keep:  # before the step is chosen: a redo may choose another
+            self._at_start = st.snapshot(), self.length, self._dT_end, self._S_last
+        length = 1 if changed else min(self.m, 2 * self.length)
+        st.set_step(length * self.dt)
+        self.k0, self.length = k, length
+        self._T_start = st.T
+        weights = self.model.weights
+        dT_start = float(st.T @ weights) if self._dT_end is None else self._dT_end
+        last, self._S_last = self._S_last, S
+        jump = last is not None and abs(S - last) > RESTART_JUMP * max(S, last)
+        self._dT_end = float(st.step_absorbed(S * self.model.absorbed_per_flux, jump) @ weights)
+        return dT_start, (self._dT_end - dT_start) / st.dt, length
+
+    def redo(self, S: float, changed: bool) -> tuple[float, float, int]:
+        """The flux changed at the step's start: take the step again with S."""
+        state, self.length, self._dT_end, self._S_last = self._at_start
+        self.stepper.restore(state)
+        return self.start(self.k0, S, changed)
+
+    def cut(self, k: int, S: float) -> tuple[float, float, int]:
+        """The flux changed to S at physics step k inside the step: end the step there and start the next."""
+        frac = (k - self.k0) / self.length
+        self.stepper.restart_at(self._T_start + frac * (self.stepper.T - self._T_start))
+        self._dT_end = None
+        return self.start(k, S, True)

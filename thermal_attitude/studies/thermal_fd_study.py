@@ -10,11 +10,6 @@ quotes and writes its figures into DIR (default docs/figures).  Definitions:
 * **ΔT_ss** — the FD model's steady state at S0 (for the panel, Eq 26–27 exactly).
 * **the orbit** — 500 km, period 5677 s (:class:`~thermal_attitude.model.flux.OrbitSun`), a 36 min
   umbra between 10 s linear penumbra ramps; the lit arc is the rest of the period.
-* **thermal step of the orbit runs** — the physics step.  The FD models hold the flux over each thermal
-  step at its value at the step's start, so a ramp becomes a staircase of thermal steps, which excites
-  the structure where the smooth ramp nearly does not: the boom's jitter after a 10 s ramp is 1.1e-6 rad
-  with the lag model and 1.1e-6, 1.4e-6, 3.1e-6 rad with thermal steps of 0.01, 0.05, 0.1 s (6.1e-6 rad
-  at the automatic 0.73 s).
 
 :func:`paper_rows` adds ``tau63_fd_s``, ``dT_ss_fd_K`` and ``dT_fd_at_K`` to ``thermal-attitude paper
 --json`` in its ``{ours, paper, rel_diff}`` layout.  The paper values are its own model: τ₆₃ of Eq 1 is τ
@@ -141,7 +136,7 @@ def orbit_schedule(orbits: int = 3) -> tuple[FluxSchedule, float]:
 def orbit_histories(preset: str, orbits: int = 3, dt: float = 0.1) -> dict:
     """ΔT(t) over the orbits: FD from 200 K, FD from its periodic state, and the lag model."""
     flux, period = orbit_schedule(orbits)
-    p = fd_params(preset, sim__dt=dt, thermal__fd_dt=dt)  # the thermal step of the physics: see the module docstring
+    p = fd_params(preset, sim__dt=dt)
     th = thermal_model(p)
     duration = orbits * period
     out = {"t": None, "period": period}
@@ -156,8 +151,8 @@ def orbit_histories(preset: str, orbits: int = 3, dt: float = 0.1) -> dict:
 
 
 def attitude_pair(preset: str, duration: float, dt: float, flux=None) -> dict:
-    """θ and T_TID driven by the FD model (thermal step = dt, see the module docstring) and by the lag model."""
-    p = fd_params(preset, sim__dt=dt, thermal__fd_dt=dt)
+    """θ and T_TID driven by the FD model and by the lag model (the preset's) for one flux history."""
+    p = fd_params(preset, sim__dt=dt)
     lag = P.validate({"thermal.model": LAG_MODELS[preset]}, base=p)
     return {"fd": simulate(p, duration=duration, dt=dt, flux=flux),
             "lag": simulate(lag, duration=duration, dt=dt, flux=flux)}
