@@ -102,16 +102,26 @@ def _sun_body(q, s, body_frame, out):
 
 
 @njit(cache=True)
-def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, w, S, s_B):
-    """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k)."""
+def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S, s_B):
+    """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k).
+
+    The directions where ``mask`` is True take row k of ``targets`` (the finite-difference appendages,
+    :mod:`.thermal_fd`) instead of the incidence's target; ``targets`` with no rows: none.
+    """
     _sun_body(q, sun[k if sun.shape[0] > 1 else 0], body_frame, s_B)
     incidence(s_B, nu[k if nu.shape[0] > 1 else 0], S0, itab, ftab, dirs, w[:n_dir], S)
+    if targets.shape[0] > 0:
+        row = min(k, targets.shape[0] - 1)
+        for d in range(n_dir):
+            if mask[d]:
+                w[d] = targets[row, d]
     ku = k if u.shape[0] > 1 else 0
     w[n_dir], w[n_dir + 1], w[n_dir + 2] = u[ku, 0], u[ku, 1], u[ku, 2]
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, nu, sun, u, Z, Q, W, S):
+def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, nu, sun, u, targets, mask,
+            Z, Q, W, S):
     """Advance (z, q) in place by n_steps; record the samples 0 … n_steps into Z, Q, W, S if Z has rows.
 
     Parameters
@@ -123,6 +133,7 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
     R : (3, 3 + n_q + n_dir) the rotation terms [A_ωH | A_ωP | A_ωT κ].
     itab, ftab, dirs : the :class:`.ThermalTable` arrays.
     nu, sun, u : illumination (k,), sun vector (k, 3), torque (k, 3) per step; k = 1 holds one value.
+    targets, mask : held targets (n_steps+1, n_dir) of the FD directions where mask (n_dir,) is True; no rows: none.
     Z, Q, W, S : (n_steps+1, ·) records of z, q, the held w and the incident S; zero rows to record nothing.
     """
     n = z.shape[0]
@@ -134,7 +145,7 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
     s_B = np.empty(3)
     record = Z.shape[0] > 0
     for k in range(n_steps):
-        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, w, S_k, s_B)
+        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S_k, s_B)
         if record:
             Z[k] = z
             Q[k] = q
@@ -154,7 +165,7 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
         _rate_offset(z, w, n_q, n_dir, R, c)
         rotate_momentum(z, 0.5 * dt, c, R)
     if record:
-        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, w, S_k, s_B)
+        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S_k, s_B)
         Z[n_steps] = z
         Q[n_steps] = q
         W[n_steps] = w
