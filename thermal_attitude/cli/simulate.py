@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..model import params as P
 from ..model.params import load_config
+from ..model.presets import flux_history
 from ..model.simulate import simulate
 from .tables import table_path, write_table
 
@@ -36,13 +37,14 @@ def run(args) -> int:
         write_table(out, args.out)
         print(f"wrote {len(out['t'])} rows x {len(out)} columns to {args.out}")
     if args.mcap:
-        from ..io.mcap_writer import log_simulation
         from ..io.telemetry import flux_since
 
         n_pub = _publish_every(p, args)
+        if "S" not in out:  # 3-axis columns: the flux in use, nu(t) S0, as the batch run held it
+            out["S"] = p["sun.S0"] * flux_history({**p, "thermal.S0": 1.0})(out["t"])
         out["t_S"] = flux_since(out["t"], out["S"])  # at every step, as the node tracks it
         samples = {k: v[::n_pub] for k, v in out.items()}  # the node publishes every n_pub-th step
-        rec = log_simulation(samples, args.mcap, p, topics=args.topics, compression=p["log.compression"])
+        rec = _log(samples, args.mcap, p, topics=args.topics, compression=p["log.compression"])
         print(f"wrote {rec['messages']} messages ({rec['bytes']} bytes) to {args.mcap}")
     return 0
 
@@ -56,10 +58,23 @@ def _simulate(args) -> tuple[dict, dict]:
         if args.mcap:
             _publish_every(p, args)  # a rate that does not divide the step fails before the run, not after it
         return p, simulate(p, duration=args.duration, dt=args.dt, method=args.method)
-    if args.method != "exact" or args.mcap:
-        raise ValueError("a 3-axis config runs with --method exact and without --mcap")
+    if args.method != "exact":
+        raise ValueError("a 3-axis config runs with --method exact")
     p = spacecraft.validate(dict(P.parse_override(o) for o in args.set), base=spacecraft.load_yaml(args.config)[1])
+    if args.mcap:
+        _publish_every(p, args)
     return p, spacecraft.simulate(p, duration=args.duration, dt=args.dt)
+
+
+def _log(samples: dict, path: str, p: dict, **kwargs) -> dict:
+    """Record the samples with the writer of their engine (an appendage list: the 3-axis topics)."""
+    if "appendages.names" in p:
+        from ..io.spacecraft_log import log_spacecraft_simulation
+
+        return log_spacecraft_simulation(samples, path, p, **kwargs)
+    from ..io.mcap_writer import log_simulation
+
+    return log_simulation(samples, path, p, **kwargs)
 
 
 def _publish_every(p: dict, args) -> int:

@@ -378,24 +378,43 @@ def log_simulation(out: dict, path, params: dict, topics=None, compression: str 
     """
     from ..ros import messages as M
 
-    names = list(M.OUTPUT_TOPICS) if topics is None else [t.lstrip("/") for t in topics]
-    unknown = [t for t in names if t not in M.OUTPUT_TOPICS]
-    if unknown:
-        raise ValueError(f"unknown telemetry topic(s) {', '.join(unknown)}; choose from {', '.join(M.OUTPUT_TOPICS)}")
-    names = [t for t in M.OUTPUT_TOPICS if t in names]  # publication order
+    names = select_topics(topics, M.OUTPUT_TOPICS)
     if "t" not in out or len(out["t"]) == 0:
         raise ValueError("simulation output has no samples (key 't')")
     data = {k: np.asarray(v, dtype=float) for k, v in out.items()}
     data.setdefault("t_S", flux_since(data["t"], data["S"]))
-    stamps = stamps_ns(data["t"])
     frame = params.get("node.frame_id", "body")
     reference = params.get("node.reference_frame_id", "inertial")
+    return write_run(data, path, params, lambda part, stamps: telemetry_rows(part, stamps, frame, reference, names),
+                     compression, chunk_size=chunk_size, chunk_span=chunk_span, block=block)
+
+
+def select_topics(topics, available) -> list[str]:
+    """The telemetry topics to record, in publication order: all of ``available`` if ``topics`` is None,
+    else those named (a leading ``/`` allowed); ValueError naming any unknown one."""
+    names = list(available) if topics is None else [t.lstrip("/") for t in topics]
+    unknown = [t for t in names if t not in available]
+    if unknown:
+        raise ValueError(f"unknown telemetry topic(s) {', '.join(unknown)}; choose from {', '.join(available)}")
+    return [t for t in available if t in names]
+
+
+def write_run(data: dict[str, np.ndarray], path, params: dict, rows_of, compression: str = "zstd", *,
+              chunk_size: int = DEFAULT_CHUNK_SIZE, chunk_span: float = DEFAULT_CHUNK_SPAN,
+              block: int = 4096) -> dict:
+    """Write the samples of ``data`` (columns, sim time ``t``) as telemetry, ``block`` samples at a time.
+
+    ``rows_of(part, stamps)`` gives the [(topic, class, payloads)] of a block of samples (stamps in ns), as
+    :func:`~thermal_attitude.io.telemetry.telemetry_rows` does.  Log and publish times are the stamps;
+    chunks are bounded by size and log time only; the parameter set is stored as the Metadata record
+    ``thermal_attitude`` (key ``params``, JSON).  Returns {"messages": n, "bytes": file size}.
+    """
+    stamps = stamps_ns(data["t"])
     meta = {"thermal_attitude": {"params": json.dumps(params, sort_keys=True, default=str), "source": "simulate"}}
     n_written = 0
     with McapLogger(path, compression, chunk_size, chunk_span=chunk_span, flush_interval=None,
                     metadata=meta) as logger:
         for a in range(0, len(stamps), block):
             part = {k: v[a:a + block] for k, v in data.items()}
-            rows = telemetry_rows(part, stamps[a:a + block], frame, reference, names)
-            n_written += logger.write_rows(rows, stamps[a:a + block])
+            n_written += logger.write_rows(rows_of(part, stamps[a:a + block]), stamps[a:a + block])
     return {"messages": n_written, "bytes": Path(path).stat().st_size}

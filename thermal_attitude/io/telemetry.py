@@ -52,21 +52,29 @@ def stamps_ns(t: np.ndarray) -> np.ndarray:
     return np.array([round(x * 1e9) for x in t], dtype=np.int64)
 
 
-def _row(out: dict[str, np.ndarray], k: int) -> dict[str, float]:
+def sample_row(out: dict[str, np.ndarray], k: int) -> dict[str, float]:
     return {key: float(v[k]) for key, v in out.items()}
 
 
 def telemetry_rows(out: dict[str, np.ndarray], stamps: np.ndarray, frame_id: str, reference_frame_id: str,
                    topics) -> list[tuple[str, type, np.ndarray]]:
-    """[(topic, class, (n, L) payloads)] of the telemetry ``topics`` for every sample of ``out``.
+    """[(topic, class, (n, L) payloads)] of the planar telemetry ``topics`` for every sample of ``out``
+    (:func:`encoded_rows` of ``messages.to_messages`` and :func:`telemetry_columns`)."""
+    return encoded_rows(lambda k: M.to_messages(sample_row(out, k), int(stamps[k]), frame_id, reference_frame_id),
+                        telemetry_columns(out), stamps, topics)
 
-    The template of each topic is ``to_messages`` of sample 0; the vectorized rows are compared with
-    ``serialize(to_messages(...))`` at the first, middle and last sample (RuntimeError if any byte
-    differs, which would mean the two conversions have drifted apart).
+
+def encoded_rows(messages_at, columns: dict[str, dict[str, np.ndarray]], stamps: np.ndarray,
+                 topics) -> list[tuple[str, type, np.ndarray]]:
+    """[(topic, class, (n, L) payloads)] of ``topics`` for every sample, from per-topic varying ``columns``.
+
+    ``messages_at(k)`` is the node's message mapping ({topic: message}) of sample k.  The template of each
+    topic is ``messages_at(0)``; the vectorized rows are compared with ``serialize(messages_at(k))`` at the
+    first, middle and last sample (RuntimeError if any byte differs, which would mean the two conversions
+    have drifted apart).
     """
     n = len(stamps)
-    templates = M.to_messages(_row(out, 0), int(stamps[0]), frame_id, reference_frame_id)
-    columns = telemetry_columns(out)
+    templates = messages_at(0)
     result = []
     for topic in topics:
         template = templates[topic]
@@ -76,8 +84,8 @@ def telemetry_rows(out: dict[str, np.ndarray], stamps: np.ndarray, frame_id: str
             cols["header.stamp.sec"], cols["header.stamp.nanosec"] = sec, nsec
         result.append((topic, type(template), encode_rows(template, cols)))
     for k in sorted({0, n // 2, n - 1}):
-        expected = M.to_messages(_row(out, k), int(stamps[k]), frame_id, reference_frame_id)
+        expected = messages_at(k)
         for topic, _, rows in result:
             if rows[k].tobytes() != serialize(expected[topic]):
-                raise RuntimeError(f"vectorized {topic} sample {k} differs from messages.to_messages")
+                raise RuntimeError(f"vectorized {topic} sample {k} differs from its to_messages")
     return result

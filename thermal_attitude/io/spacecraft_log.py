@@ -1,0 +1,67 @@
+"""A 3-axis batch run (:func:`thermal_attitude.model.spacecraft.simulate`) recorded as the node's telemetry.
+
+The topics and the message mapping are the 3-axis node's own
+(:mod:`thermal_attitude.ros.spacecraft_messages`); the file layout is that of
+:func:`~thermal_attitude.io.mcap_writer.log_simulation` (rosbag2-compatible MCAP).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..ros import spacecraft_messages as SM
+from .mcap_writer import DEFAULT_CHUNK_SIZE, DEFAULT_CHUNK_SPAN, select_topics, write_run
+from .telemetry import encoded_rows, flux_since, sample_row
+
+
+def spacecraft_columns(out: dict[str, np.ndarray], names) -> dict[str, dict[str, np.ndarray]]:
+    """Per telemetry topic, the message fields that vary from sample to sample and their values.
+
+    This is :func:`thermal_attitude.ros.spacecraft_messages.to_messages` for whole arrays (checked against
+    it on sample rows by :func:`~thermal_attitude.io.telemetry.encoded_rows`).
+    """
+    q = {f"quaternion.{a}": out[f"q{a}"] for a in "wxyz"}
+    cols = {
+        "attitude": q,
+        "imu": {**{f"orientation.{a}": out[f"q{a}"] for a in "wxyz"},
+                **{f"angular_velocity.{a}": out[f"w{a}"] for a in "xyz"}},
+        "disturbance_torque": {f"wrench.torque.{a}": out[f"T{a}"] for a in "xyz"},
+        "angular_momentum": {f"vector.{a}": out[f"H{a}"] for a in "xyz"},
+        "sun_flux_applied": {"vector.x": out["S"], "vector.y": out["t_S"]},
+        "control_torque_applied": {f"wrench.torque.{a}": out[f"u{a}"] for a in "xyz"},
+    }
+    for name in names:
+        cols[f"tip_deflection/{name}"] = {f"vector.{a}": out[f"{name}.tip_{a}"] for a in "xyz"}
+        boom = f"{name}.dT_1" in out
+        dT = {"vector.x": out[f"{name}.dT_1"], "vector.y": out[f"{name}.dT_2"]} if boom else \
+            {"vector.x": out[f"{name}.dT"]}
+        cols[f"delta_T/{name}"] = {**dT, "vector.z": out[f"{name}.S"]}
+    return cols
+
+
+def log_spacecraft_simulation(out: dict, path, params: dict, topics=None, compression: str = "zstd", *,
+                              chunk_size: int = DEFAULT_CHUNK_SIZE, chunk_span: float = DEFAULT_CHUNK_SPAN,
+                              block: int = 4096) -> dict:
+    """Write 3-axis samples as the node's telemetry; one message per topic per sample, stamped with its sim time.
+
+    ``out`` holds the batch columns at the samples to record, the flux in use ``S`` (W/m²) and optionally
+    ``t_S`` (default :func:`~thermal_attitude.io.telemetry.flux_since` of the samples).  ``topics`` selects
+    names of ``spacecraft_messages.output_topics`` (default all).  Otherwise as
+    :func:`~thermal_attitude.io.mcap_writer.log_simulation`; returns {"messages": n, "bytes": file size}.
+    """
+    appendages = list(params["appendages.names"])
+    names = select_topics(topics, list(SM.output_topics(appendages)))
+    if "t" not in out or len(out["t"]) == 0:
+        raise ValueError("simulation output has no samples (key 't')")
+    data = {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    data.setdefault("t_S", flux_since(data["t"], data["S"]))
+    frame = params.get("node.frame_id", "body")
+    reference = params.get("node.reference_frame_id", "inertial")
+
+    def rows_of(part, stamps):
+        def messages_at(k):
+            return SM.to_messages(sample_row(part, k), appendages, int(stamps[k]), frame, reference)
+        return encoded_rows(messages_at, spacecraft_columns(part, appendages), stamps, names)
+
+    return write_run(data, path, params, rows_of, compression, chunk_size=chunk_size, chunk_span=chunk_span,
+                     block=block)
