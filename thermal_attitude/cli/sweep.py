@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from ..model import params as P
 from ..model.params import load_config
 from ..studies import sweep as S
 from .tables import table_path, write_table
@@ -37,24 +38,34 @@ def run(args) -> int:
     table_path(args.out)
     if bool(args.vary) == bool(args.sample):
         raise ValueError("give either --vary (grid) or --sample (Monte Carlo), not both or neither")
-    base = load_config(args.config, args.set)
+    base = _load_base(args.config, args.set)
+    schema = S.parameter_space(base)[0]
     duration = base["sim.duration"] if args.duration is None else args.duration
     dt = base["sim.dt"] if args.dt is None else args.dt
     common = dict(scheduler=args.scheduler, workers=args.workers, samples_per_period=args.samples_per_period,
                   progress=sys.stderr.isatty() and not args.no_progress)
     if args.vary:
-        vary = _unique(S.parse_vary(v) for v in args.vary)
+        vary = _unique(S.parse_vary(v, schema) for v in args.vary)
         rows = S.run_grid(base, vary, duration, dt, **common)
         write_table(rows, args.out)
         print(f"wrote {len(rows)} grid points x {len(rows[0])} columns to {args.out}")
-        _print_table(rows, list(vary))
+        _print_table(rows, list(vary), S.MC_REPORT_3AXIS if "appendages.names" in base else SUMMARY)
     else:
-        dists = _unique(S.parse_sample(s) for s in args.sample)
+        dists = _unique(S.parse_sample(s, schema) for s in args.sample)
         rows = S.run_samples(base, dists, args.samples, args.seed, duration, dt, **common)
         write_table(rows, args.out)
         print(f"wrote {len(rows)} samples x {len(rows[0])} columns to {args.out} (seed {args.seed})")
-        _print_percentiles(S.percentiles(rows))
+        _print_percentiles(S.percentiles(rows, S.MC_REPORT_3AXIS if "appendages.names" in base else S.MC_REPORT))
     return 0
+
+
+def _load_base(config: str, overrides: list[str]) -> dict:
+    """The validated base set of the engine the config selects (an appendage list: the 3-axis one)."""
+    from ..model import spacecraft
+
+    if not spacecraft.is_spacecraft(P.read_yaml(config)[1]):
+        return load_config(config, overrides)
+    return spacecraft.validate(dict(P.parse_override(o) for o in overrides), base=spacecraft.load_yaml(config)[1])
 
 
 def _unique(pairs) -> dict:
@@ -69,11 +80,10 @@ def _unique(pairs) -> dict:
 SUMMARY = ("f_system_Hz", "B", "theta_ss_deg", "theta_peak_deg", "jitter_pp_deg", "theta_peak_over_qs")
 """Columns printed for a grid of at most 60 points."""
 
-
-def _print_table(rows: list[dict], keys: list[str]) -> None:
+def _print_table(rows: list[dict], keys: list[str], summary) -> None:
     if len(rows) > 60:
         return
-    cols = keys + list(SUMMARY)
+    cols = keys + list(summary)
     print("  ".join(f"{c:>14}" for c in cols))
     for r in rows:
         print("  ".join(f"{r[c]:>14.6g}" if isinstance(r[c], float) else f"{r[c]!s:>14}" for c in cols))

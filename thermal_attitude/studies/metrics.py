@@ -22,6 +22,11 @@ superimposes on the pointing error.  Three measurements are made on a run, each 
   (boom: 0.02399° against 0.02358°, +1.7 %; panel: 0.1534° against 0.1526°, +0.5 %).
 
 Measured values are NaN when the run holds fewer than two settled upward crossings.
+
+A 3-axis run (:func:`thermal_attitude.model.spacecraft.simulate`) has its own metrics,
+:data:`SPACECRAFT_METRICS` (:func:`spacecraft_metrics`): peak torque per body axis, the pointing error
+as the rotation angle from the initial attitude (peak, and its mean once settled), and the peak tip
+deflection per appendage.
 """
 
 from __future__ import annotations
@@ -182,3 +187,63 @@ def point_metrics(params: dict, duration: float, dt: float) -> dict[str, float]:
     thermal = thermal_model(params)
     model = coupled_model(params, thermal)
     return run_metrics(params, model, thermal, simulate(params, duration=duration, dt=dt))
+
+
+# --- the 3-axis spacecraft -------------------------------------------------------
+
+SPACECRAFT_METRICS = {
+    "dt_s": "output and physics step of the run, s",
+    "tau_max_s": "largest thermal time constant tau over the appendages' bending directions, s",
+    "Tx_peak_Nm": "max |T_x| over the output samples (T = J_sc w_dot + w x J_sc w - u, in B), N m",
+    "Ty_peak_Nm": "max |T_y| over the output samples, N m",
+    "Tz_peak_Nm": "max |T_z| over the output samples, N m",
+    "pointing_peak_deg": "max over the run of the rotation angle from the initial attitude, deg",
+    "pointing_settled_deg": "mean of that angle from t = 10 tau_max to the end (NaN if under two samples), deg",
+    "<name>.tip_peak_m": "per appendage: max over the run of |tip deflection| (3-vector, B), m",
+}
+"""The 3-axis run metrics (:func:`spacecraft_metrics`); ``<name>`` is each appendage's name."""
+
+
+def pointing_error(q: np.ndarray, q0: np.ndarray) -> np.ndarray:
+    """Rotation angle (rad, in [0, π]) of each attitude q (K, 4, scalar first) from q0: 2 atan2(|v|, |w|) of q0* ⊗ q."""
+    w0, v0 = q0[0], q0[1:]
+    w, v = q[:, 0], q[:, 1:]
+    scalar = w0 * w + v @ v0
+    vector = w0 * v - np.outer(w, v0) - np.cross(v0, v)
+    return 2.0 * np.arctan2(np.linalg.norm(vector, axis=1), np.abs(scalar))
+
+
+def spacecraft_metrics(tau: np.ndarray, names, out: dict[str, np.ndarray]) -> dict[str, float]:
+    """Every :data:`SPACECRAFT_METRICS` value of one 3-axis run.
+
+    Parameters
+    ----------
+    tau : numpy.ndarray
+        The thermal time constants τ per bending direction (``SpacecraftModel.tau``), s.
+    names : sequence of str
+        The appendages, in order.
+    out : dict of numpy.ndarray
+        The run, as :func:`thermal_attitude.model.spacecraft.simulate` returns it, on a uniform time grid.
+
+    Returns
+    -------
+    dict of float
+        The fixed keys, then ``<name>.tip_peak_m`` per appendage.  The pointing error is the angle of the
+        rotation from the attitude at t = 0; its settled mean is the trapezoidal time average over
+        t ≥ :data:`SETTLED_TAUS` τ_max (the thermal transient of a sunrise at t = 0 is over by then).
+    """
+    t = out["t"]
+    q = np.column_stack([out[c] for c in ("qw", "qx", "qy", "qz")])
+    phi = np.degrees(pointing_error(q, q[0]))
+    tau_max = float(np.max(tau))
+    window = t >= SETTLED_TAUS * tau_max
+    settled = float(np.trapezoid(phi[window], t[window]) / (t[window][-1] - t[window][0])) \
+        if np.count_nonzero(window) >= 2 else math.nan
+    result = {"dt_s": float(t[1] - t[0]), "tau_max_s": tau_max,
+              **{f"T{a}_peak_Nm": float(np.max(np.abs(out[f"T{a}"]))) for a in "xyz"},
+              "pointing_peak_deg": float(np.max(phi)), "pointing_settled_deg": settled}
+    for name in names:
+        tip = np.column_stack([out[f"{name}.tip_{a}"] for a in "xyz"])
+        result[f"{name}.tip_peak_m"] = float(np.max(np.linalg.norm(tip, axis=1)))
+    return result
+

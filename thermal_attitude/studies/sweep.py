@@ -40,7 +40,7 @@ import yaml
 from ..model import params as P
 from ..model.presets import PRESETS, coupled_model, thermal_model
 from ..model.simulate import simulate
-from .metrics import run_metrics
+from .metrics import run_metrics, spacecraft_metrics
 
 SAMPLES_PER_PERIOD = 50
 """Default output samples per period of the system fundamental (see :func:`sampling_step`)."""
@@ -56,6 +56,9 @@ PERCENTILES = (5, 50, 95, 99)
 
 MC_REPORT = ("theta_ss_deg", "theta_peak_deg", "jitter_pp_deg")
 """Metrics summarised by percentiles for a Monte Carlo run."""
+
+MC_REPORT_3AXIS = ("pointing_peak_deg", "pointing_settled_deg", "Tx_peak_Nm", "Ty_peak_Nm", "Tz_peak_Nm")
+"""The same for a 3-axis spacecraft."""
 
 BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 """Set to 1 in local workers: one point per core, no thread oversubscription."""
@@ -93,7 +96,16 @@ def sampling_step(f_system: float, dt_max: float, samples_per_period: int = SAMP
 
 def evaluate_point(params: dict, duration: float, dt_max: float,
                    samples_per_period: int = SAMPLES_PER_PERIOD) -> dict[str, float]:
-    """:func:`~thermal_attitude.studies.metrics.run_metrics` of one run at the step :func:`sampling_step` chooses."""
+    """:func:`~thermal_attitude.studies.metrics.run_metrics` of one run at the step :func:`sampling_step` chooses.
+
+    A 3-axis set (an appendage list) runs :func:`thermal_attitude.model.spacecraft.simulate` at ``dt_max``
+    and gives :func:`~thermal_attitude.studies.metrics.spacecraft_metrics`.
+    """
+    if "appendages.names" in params:
+        from ..model import spacecraft
+
+        out = spacecraft.simulate(params, duration=duration, dt=dt_max)
+        return spacecraft_metrics(spacecraft.build_model(params).tau, params["appendages.names"], out)
     thermal = thermal_model(params)
     model = coupled_model(params, thermal)
     dt = sampling_step(model.f_system, dt_max, samples_per_period)
@@ -108,15 +120,28 @@ def _evaluate_chunk(tasks: list[tuple]) -> list[dict[str, float]]:
 # --- specifications ----------------------------------------------------------
 
 
-def check_key(key: str, numeric: bool = False) -> P.Param:
-    """The schema entry of a parameter that may be varied; ValueError (with a suggestion) otherwise."""
-    if key not in P.SCHEMA:
-        near = difflib.get_close_matches(key, P.SCHEMA, n=1)
+def parameter_space(params: dict) -> tuple[dict[str, P.Param], object]:
+    """(schema of the parameters that may be varied, ``validate(values, base=)``) of the engine a parameter
+    set selects: an appendage list picks the 3-axis one (its list itself is not varied)."""
+    from ..model import spacecraft
+
+    if not spacecraft.is_spacecraft(params):
+        return P.SCHEMA, P.validate
+    from ..model.spacecraft.config import schema_for
+
+    schema = schema_for(list(params.get("appendages.names", [])))
+    return {k: v for k, v in schema.items() if k != "appendages.names"}, spacecraft.validate
+
+
+def check_key(key: str, numeric: bool = False, schema: dict[str, P.Param] = P.SCHEMA) -> P.Param:
+    """The ``schema`` entry of a parameter that may be varied; ValueError (with a suggestion) otherwise."""
+    if key not in schema:
+        near = difflib.get_close_matches(key, schema, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
         raise ValueError(f"unknown parameter {key!r}{hint}")
     if key in NOT_VARIABLE:
         raise ValueError(f"{key!r} is set by --duration/--dt, not varied")
-    param = P.SCHEMA[key]
+    param = schema[key]
     if numeric and param.kind is not float:
         kind = "a choice" if param.kind is str else param.kind.__name__
         raise ValueError(f"parameter {key!r} is {kind}, not a real number: give its values as a list V1,V2,...")
@@ -136,7 +161,7 @@ def grid_values(start: float, stop: float, count: int, log: bool = False) -> np.
     return np.linspace(start, stop, count)
 
 
-def parse_vary(text: str) -> tuple[str, list]:
+def parse_vary(text: str, schema: dict[str, P.Param] = P.SCHEMA) -> tuple[str, list]:
     """``KEY=START:STOP:COUNT[:log]`` or ``KEY=V1,V2,...`` → (key, values)."""
     usage = f"--vary expects KEY=START:STOP:COUNT[:log] or KEY=V1,V2,..., got {text!r}"
     key, sep, spec = text.partition("=")
@@ -144,9 +169,9 @@ def parse_vary(text: str) -> tuple[str, list]:
     if not sep or not key or not spec:
         raise ValueError(usage)
     if ":" not in spec:
-        check_key(key)
+        check_key(key, schema=schema)
         return key, [yaml.safe_load(v) for v in spec.split(",") if v.strip()]
-    check_key(key, numeric=True)
+    check_key(key, numeric=True, schema=schema)
     fields = spec.split(":")
     log = len(fields) == 4 and fields[3].strip().lower() == "log"
     if len(fields) not in (3, 4) or (len(fields) == 4 and not log):
@@ -205,7 +230,7 @@ class Distribution:
         return self.a * np.exp(self.b * rng.standard_normal(n))
 
 
-def parse_sample(text: str) -> tuple[str, Distribution]:
+def parse_sample(text: str, schema: dict[str, P.Param] = P.SCHEMA) -> tuple[str, Distribution]:
     """``KEY=normal:MEAN:SD`` / ``uniform:LOW:HIGH`` / ``lognormal:MEDIAN:SIGMA`` → (key, distribution)."""
     usage = f"--sample expects KEY=normal:MEAN:SD, KEY=uniform:LOW:HIGH or KEY=lognormal:MEDIAN:SIGMA, got {text!r}"
     key, sep, spec = text.partition("=")
@@ -213,7 +238,7 @@ def parse_sample(text: str) -> tuple[str, Distribution]:
     fields = spec.split(":")
     if not sep or not key or len(fields) != 3:
         raise ValueError(usage)
-    check_key(key, numeric=True)
+    check_key(key, numeric=True, schema=schema)
     a, b = (_real(f, key, usage) for f in fields[1:])
     try:
         return key, Distribution(fields[0].strip().lower(), a, b)
@@ -221,7 +246,8 @@ def parse_sample(text: str) -> tuple[str, Distribution]:
         raise ValueError(f"--sample {key}: {exc}") from None
 
 
-def draw_samples(distributions: dict[str, Distribution], n: int, seed: int) -> dict[str, np.ndarray]:
+def draw_samples(distributions: dict[str, Distribution], n: int, seed: int,
+                 schema: dict[str, P.Param] = P.SCHEMA) -> dict[str, np.ndarray]:
     """``n`` draws of every parameter, reproducible from ``seed``.
 
     Each parameter has its own stream, ``Generator(PCG64(SeedSequence([seed,
@@ -234,7 +260,7 @@ def draw_samples(distributions: dict[str, Distribution], n: int, seed: int) -> d
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     out = {}
     for key, dist in distributions.items():
-        check_key(key, numeric=True)
+        check_key(key, numeric=True, schema=schema)
         seq = np.random.SeedSequence([seed, zlib.crc32(key.encode())])
         out[key] = dist.draw(np.random.Generator(np.random.PCG64(seq)), n)
     return out
@@ -245,17 +271,18 @@ def draw_samples(distributions: dict[str, Distribution], n: int, seed: int) -> d
 
 def grid_points(base: dict, vary: dict[str, Sequence]) -> tuple[list[dict], list[dict]]:
     """Cartesian grid (last key fastest) → (varied values per point, validated parameters per point)."""
+    schema, validate = parameter_space(base)
     if not vary:
         raise ValueError("nothing to vary: give at least one parameter")
     for key, values in vary.items():
-        check_key(key)
+        check_key(key, schema=schema)
         if len(values) == 0:
             raise ValueError(f"--vary {key}: no values")
     keys = list(vary)
     labels, points = [], []
     for combo in itertools.product(*(vary[k] for k in keys)):
         values = {k: _plain(v) for k, v in zip(keys, combo, strict=True)}
-        points.append(P.validate(values, base=base))
+        points.append(validate(values, base=base))
         labels.append(values)
     return labels, points
 
@@ -263,11 +290,12 @@ def grid_points(base: dict, vary: dict[str, Sequence]) -> tuple[list[dict], list
 def sample_points(base: dict, samples: dict[str, np.ndarray]) -> tuple[list[dict], list[dict]]:
     """Monte Carlo draws → (sample index and drawn values per point, validated parameters per point)."""
     n = len(next(iter(samples.values())))
+    validate = parameter_space(base)[1]
     labels, points = [], []
     for i in range(n):
         values = {k: float(v[i]) for k, v in samples.items()}
         try:
-            points.append(P.validate(values, base=base))
+            points.append(validate(values, base=base))
         except ValueError as exc:
             raise ValueError(f"sample {i}: {exc} (narrow the distribution, or use lognormal for a positive one)") \
                 from None
@@ -414,11 +442,11 @@ def run_grid(base_params: dict, vary: dict[str, Sequence], duration: float, dt: 
     ``base_params`` is a (partial or complete) parameter set, completed by
     :func:`thermal_attitude.model.params.validate`; ``vary`` maps schema names to
     value sequences.  ``dt`` is the largest step; each point uses
-    :func:`sampling_step` of its own f_system.  Points are ordered as
+    :func:`sampling_step` of its own f_system (a 3-axis point: ``dt`` itself).  Points are ordered as
     ``itertools.product`` over ``vary`` (last key fastest).
     """
     _check_run(duration, dt, samples_per_period)
-    base = P.validate(base_params)
+    base = parameter_space(base_params)[1](base_params)
     labels, points = grid_points(base, vary)
     tasks = [(p, float(duration), float(dt), samples_per_period) for p in points]
     return [{**lab, **res} for lab, res in zip(labels, execute(tasks, scheduler, workers, progress), strict=True)]
@@ -431,8 +459,8 @@ def run_samples(base_params: dict, distributions: dict[str, Distribution], n: in
     _check_run(duration, dt, samples_per_period)
     if not distributions:
         raise ValueError("nothing to sample: give at least one distribution")
-    base = P.validate(base_params)
-    labels, points = sample_points(base, draw_samples(distributions, n, seed))
+    base = parameter_space(base_params)[1](base_params)
+    labels, points = sample_points(base, draw_samples(distributions, n, seed, parameter_space(base)[0]))
     tasks = [(p, float(duration), float(dt), samples_per_period) for p in points]
     return [{**lab, **res} for lab, res in zip(labels, execute(tasks, scheduler, workers, progress), strict=True)]
 
