@@ -1,18 +1,28 @@
 """``simulate <3-axis config> --mcap``: the 3-axis node's telemetry from a batch run, read back independently.
 
 The recording is read by rosbags (AnyReader) and by mcap's reader with mcap_ros2's decoder, and every
-decoded field is compared with the batch columns at the node's publish rate.
+decoded field is compared with the batch columns at the node's publish rate; ``view --config`` converts it
+to the 3-D Rerun recording, read back with Rerun's own reader.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rerun.chunk import RrdReader
 
 from thermal_attitude.cli import main
 from thermal_attitude.model import spacecraft
+from thermal_attitude.viz import blueprint3d as B3
+from thermal_attitude.viz import record as R
+from thermal_attitude.viz import spacecraft3d as S3
+from thermal_attitude.viz.blueprint import TIMELINE
 
 CONFIG = "config/wings_and_boom.yaml"
 DURATION, SUNRISE = 6.0, 2.0
@@ -116,3 +126,41 @@ def test_publish_rate_that_does_not_divide_the_step_fails_before_the_run(tmp_pat
     assert main(["simulate", CONFIG, "--mcap", str(path), "--set", "node.publish_rate=30"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "publish_rate" in err[0] and not path.exists()
+
+
+def test_view_converts_the_recording_to_the_3d_view(recording, tmp_path):
+    path, out, p = recording
+    rrd = tmp_path / "sc.rrd"
+    assert main(["view", str(path), "--config", CONFIG, "--set", f"sun.sunrise_time={SUNRISE}", "-o", str(rrd)]) == 0
+    series = B3.series_for(S3.scene_for(spacecraft.build_model(p)), out)
+    assert {s.column for s in series} >= {"qx", "wy", "Tz", "Hx", "mag_boom.dT_2", "wing_pos.tip_z", "wing_neg.S"}
+    stamps = [round(t * 1e9) for t in out["t"]]
+    for s in series:  # read back by Rerun's own reader
+        t_ns, values = R.read_series(rrd, s.entity)
+        assert t_ns.tolist() == stamps, s.entity
+        np.testing.assert_array_equal(values, out[s.column], err_msg=s.entity)
+    t_body, quats = _rrd_column(rrd, B3.BODY, "Transform3D:quaternion")  # the 3-D drawing's body frame
+    k = np.searchsorted(stamps, t_body)
+    assert len(k) > 10 and np.array_equal(np.asarray(stamps)[k], t_body)
+    xyzw = np.column_stack([out[c][k] for c in ("qx", "qy", "qz", "qw")])
+    np.testing.assert_allclose(np.array(quats, dtype=float).reshape(-1, 4), xyzw, atol=1e-7)  # float32 in Rerun
+
+
+def _rrd_column(path, entity: str, component: str):
+    """(sim_time ns, rows) of one component of an entity of an .rrd, read with rerun.chunk.RrdReader."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        store = RrdReader(path).stream().collect()
+    table = store.reader(index=TIMELINE, contents=f"/{entity}").to_arrow_table()
+    column = f"/{entity}:{component}"
+    table = table.filter(pc.is_valid(table[column])).sort_by(TIMELINE)
+    return table[TIMELINE].cast(pa.int64()).to_numpy(), table[column].to_pylist()
+
+
+def test_view_of_a_planar_recording_with_a_3axis_config_is_one_line(tmp_path, capsys):
+    planar = tmp_path / "planar.mcap"
+    assert main(["simulate", "config/boom.yaml", "--duration", "1", "--mcap", str(planar)]) == 0
+    capsys.readouterr()
+    assert main(["view", str(planar), "--config", CONFIG, "-o", str(tmp_path / "x.rrd")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "tip_deflection/wing_pos" in err[0] and "not a run of this 3-axis config" in err[0]

@@ -14,29 +14,35 @@ from .mcap_writer import DEFAULT_CHUNK_SIZE, DEFAULT_CHUNK_SPAN, select_topics, 
 from .telemetry import encoded_rows, flux_since, sample_row
 
 
-def spacecraft_columns(out: dict[str, np.ndarray], names) -> dict[str, dict[str, np.ndarray]]:
-    """Per telemetry topic, the message fields that vary from sample to sample and their values.
+def telemetry_fields(names, booms=()) -> dict[str, dict[str, str]]:
+    """Per telemetry topic, message field → batch column: the fields of
+    :func:`thermal_attitude.ros.spacecraft_messages.to_messages` that vary from sample to sample.
 
-    This is :func:`thermal_attitude.ros.spacecraft_messages.to_messages` for whole arrays (checked against
-    it on sample rows by :func:`~thermal_attitude.io.telemetry.encoded_rows`).
+    ``booms``: the appendages with two bending directions (``.dT_1``, ``.dT_2``); the others have ``.dT``.
     """
-    q = {f"quaternion.{a}": out[f"q{a}"] for a in "wxyz"}
-    cols = {
-        "attitude": q,
-        "imu": {**{f"orientation.{a}": out[f"q{a}"] for a in "wxyz"},
-                **{f"angular_velocity.{a}": out[f"w{a}"] for a in "xyz"}},
-        "disturbance_torque": {f"wrench.torque.{a}": out[f"T{a}"] for a in "xyz"},
-        "angular_momentum": {f"vector.{a}": out[f"H{a}"] for a in "xyz"},
-        "sun_flux_applied": {"vector.x": out["S"], "vector.y": out["t_S"]},
-        "control_torque_applied": {f"wrench.torque.{a}": out[f"u{a}"] for a in "xyz"},
+    fields = {
+        "attitude": {f"quaternion.{a}": f"q{a}" for a in "wxyz"},
+        "imu": {**{f"orientation.{a}": f"q{a}" for a in "wxyz"}, **{f"angular_velocity.{a}": f"w{a}" for a in "xyz"}},
+        "disturbance_torque": {f"wrench.torque.{a}": f"T{a}" for a in "xyz"},
+        "angular_momentum": {f"vector.{a}": f"H{a}" for a in "xyz"},
+        "sun_flux_applied": {"vector.x": "S", "vector.y": "t_S"},
+        "control_torque_applied": {f"wrench.torque.{a}": f"u{a}" for a in "xyz"},
     }
     for name in names:
-        cols[f"tip_deflection/{name}"] = {f"vector.{a}": out[f"{name}.tip_{a}"] for a in "xyz"}
-        boom = f"{name}.dT_1" in out
-        dT = {"vector.x": out[f"{name}.dT_1"], "vector.y": out[f"{name}.dT_2"]} if boom else \
-            {"vector.x": out[f"{name}.dT"]}
-        cols[f"delta_T/{name}"] = {**dT, "vector.z": out[f"{name}.S"]}
-    return cols
+        fields[f"tip_deflection/{name}"] = {f"vector.{a}": f"{name}.tip_{a}" for a in "xyz"}
+        dT = {"vector.x": f"{name}.dT_1", "vector.y": f"{name}.dT_2"} if name in booms else {"vector.x": f"{name}.dT"}
+        fields[f"delta_T/{name}"] = {**dT, "vector.z": f"{name}.S"}
+    return fields
+
+
+def spacecraft_columns(out: dict[str, np.ndarray], names) -> dict[str, dict[str, np.ndarray]]:
+    """Per telemetry topic, the varying message fields and their values (:func:`telemetry_fields` of ``out``).
+
+    This is ``spacecraft_messages.to_messages`` for whole arrays (checked against it on sample rows by
+    :func:`~thermal_attitude.io.telemetry.encoded_rows`).
+    """
+    booms = {n for n in names if f"{n}.dT_1" in out}
+    return {topic: {f: out[c] for f, c in fields.items()} for topic, fields in telemetry_fields(names, booms).items()}
 
 
 def log_spacecraft_simulation(out: dict, path, params: dict, topics=None, compression: str = "zstd", *,

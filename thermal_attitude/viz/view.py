@@ -218,6 +218,43 @@ def read_mcap(path: Path, warn=None) -> dict[str, tuple[np.ndarray, np.ndarray]]
     return out
 
 
+def read_mcap_3axis(path: Path, params: dict, warn=None) -> dict[str, np.ndarray]:
+    """The 3-axis run columns from the 3-axis node's telemetry topics in an MCAP log (or rosbag2 directory).
+
+    The fields are mapped back by :func:`thermal_attitude.io.spacecraft_log.telemetry_fields` (the
+    appendages from ``params``); ``t`` (s) is the header stamps that every topic found holds.  Topics are
+    matched on their trailing names, so a namespaced plant reads the same; a truncated file reads to the cut.
+    ValueError unless the log holds ``attitude`` and every appendage's ``tip_deflection/<name>``.
+    """
+    from functools import reduce
+
+    from ..io.mcap_reader import McapReader
+    from ..io.spacecraft_log import telemetry_fields
+
+    names = params["appendages.names"]
+    fields = telemetry_fields(names, {n for n in names if params[f"appendages.{n}.kind"] == "boom"})
+    rows: dict[str, dict[int, list[float]]] = {}
+    for file in mcap_files(path):
+        reader = McapReader(file)
+        if reader.truncated and warn is not None:
+            warn(f"{file} is truncated ({reader.problem}); {reader.message_count} messages recovered")
+        wanted = {name: topic for name in reader.topics for topic in fields
+                  if name.lstrip("/") == topic or name.endswith("/" + topic)}
+        for rec, msg in reader.decoded(list(wanted)) if wanted else ():
+            topic = wanted[rec.topic]
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            rows.setdefault(topic, {})[stamp] = [float(reduce(getattr, f.split("."), msg)) for f in fields[topic]]
+    missing = [t for t in ("attitude", *(f"tip_deflection/{n}" for n in names)) if t not in rows]
+    if missing:
+        raise ValueError(f"{path}: no {', '.join(missing)} in this log; it is not a run of this 3-axis config")
+    stamps = sorted(set.intersection(*(set(r) for r in rows.values())))
+    out = {"t": np.array(stamps, dtype=float) / 1e9}
+    for topic, by_stamp in rows.items():
+        values = np.array([by_stamp[s] for s in stamps]).reshape(len(stamps), -1)
+        out.update({column: values[:, j] for j, column in enumerate(fields[topic].values())})
+    return out
+
+
 def mcap_batch(series: dict, model=None, *, shape_period: float = SHAPE_PERIOD) -> Batch:
     """A :class:`Batch` from MCAP series; θ_qs = g M_T / I_sc and the shape need the model (or tip only)."""
     series = dict(series)
@@ -265,8 +302,9 @@ def run_view(args) -> int:
         if is_3axis(table):
             return _view_3axis(args, src, table, params, model)
     if hasattr(model, "appendages"):
-        raise ValueError(f"--config {args.config} is a 3-axis spacecraft: view reads its runs from simulate's "
-                         ".csv/.parquet")
+        if src.suffix in (".csv", ".parquet"):
+            raise ValueError(f"--config {args.config} is a 3-axis spacecraft, but {src} holds a planar run")
+        return _view_3axis(args, src, read_mcap_3axis(src, params, warn=_warn), params, model)
     scale = DEFAULT_SCALE if args.scale is None else args.scale
     drawing_for(model, scale=scale, theta_scale=args.theta_scale)  # validates the scales
     if src.suffix in (".csv", ".parquet"):
