@@ -112,12 +112,14 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, argv, m
     assert not any(tmp_path.glob("plant*")) and not any(tmp_path.glob("bode*"))
 
 
+@pytest.mark.slow
 def test_console_entry_reports_bad_extension_without_a_traceback(tmp_path):
     argv = [sys.executable, "-m", "thermal_attitude.cli", "linearize", BOOM, "--out", str(tmp_path / "p.x")]
     r = subprocess.run(argv, capture_output=True, text=True, cwd=REPO_ROOT, check=False)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_bode_writes_both_figures_and_the_psd_table(tmp_path, capsys):
     out = tmp_path / "bode.png"
     assert main(["bode", PANEL, "--set", "sim.dt=0.1", "--out", str(out)]) == 0

@@ -88,6 +88,7 @@ def reported_table(text):
     return table
 
 
+@pytest.mark.slow
 def test_example_reports_the_pointing_errors_of_the_closed_loop_lti_of_the_export(capsys):
     """The example closes the loop by stepping the Plant; the same loop as one discrete LTI system from the
     exported (Ad, Bd, C, D) gives the numbers it prints (the boom's ΔT_ss ∝ S, so the export is exact)."""

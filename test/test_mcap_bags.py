@@ -9,6 +9,7 @@ from __future__ import annotations
 import shlex
 import subprocess
 
+import pytest
 from mcap.reader import make_reader
 
 import procs
@@ -32,6 +33,7 @@ def messages(path) -> list[tuple]:
                 for _, _, m in reader.iter_messages(log_time_order=False)]
 
 
+@pytest.mark.slow
 def test_regenerated_bag_matches_the_shipped_one(tmp_path):
     for name in ("boom_sunrise.mcap", "solar_panel_sunrise.mcap"):
         assert (BAGS / name).stat().st_size < 3_000_000  # "a few MB" at most

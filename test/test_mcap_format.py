@@ -101,6 +101,7 @@ def assert_same_cdr(msg) -> None:
     return len(theirs) - len(ours)
 
 
+@pytest.mark.slow
 def test_encoder_matches_rclpy_for_every_installed_message_type():
     classes = installed_message_classes()
     assert len(classes) > 100  # common_interfaces are installed
@@ -388,6 +389,7 @@ def test_same_inputs_give_byte_identical_payloads_across_runs(tmp_path):
     assert paths[0].read_bytes() == paths[1].read_bytes()
 
 
+@pytest.mark.slow
 def test_simulate_cli_records_the_selected_topics(tmp_path):
     path = tmp_path / "cli.mcap"
     base = [procs.PYTHON, "-m", "thermal_attitude.cli", "simulate", str(procs.REPO_ROOT / "config" / "boom.yaml"),
@@ -422,6 +424,7 @@ def test_vectorized_rows_equal_to_messages_on_every_sample():
     assert WrenchStamped in {r[1] for r in rows}
 
 
+@pytest.mark.slow
 def test_simulate_cli_records_at_the_nodes_publish_rate(tmp_path):
     """boom.yaml steps at 100 Hz and the node publishes every 2nd step (50 Hz): so does the recording,
     with the flux's t_S taken at step resolution, as the node tracks it (the sunrise at step 33 is

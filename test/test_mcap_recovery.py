@@ -48,6 +48,7 @@ def recovered(path) -> list[tuple]:
     return [(m.topic, m.log_time, m.sequence, m.data) for m in reader.messages()]
 
 
+@pytest.mark.slow
 def test_truncated_file_gives_back_every_chunk_before_the_cut(complete, tmp_path):
     path, messages, chunks = complete
     data = path.read_bytes()
@@ -306,6 +307,7 @@ def test_sixteen_bytes_flipped_at_one_million_read_cleanly(tmp_path):
     assert {round(t["rate_hz"], 9) for t in json.loads(done.stdout)["topics"]} == {50.0}
 
 
+@pytest.mark.slow
 def test_corrupt_zstd_chunk_in_a_cut_file_is_recovered_up_to_it_with_a_warning(tmp_path):
     _, cut, before, bad = flipped_bag(tmp_path)
     reader = McapReader(cut)

@@ -103,6 +103,7 @@ def test_rosbag2_directory_converts(plant_log, tmp_path):
     np.testing.assert_array_equal(R.read_series(out, "tip/v_L")[1], seen["tip"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_simulate_table_converts(tmp_path, suffix):
     table = tmp_path / f"run{suffix}"
@@ -154,6 +155,7 @@ def test_bad_input_is_one_line_and_status_2(tmp_path, args, message):
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
+@pytest.mark.slow
 def test_truncated_mcap_converts_up_to_the_cut_with_one_warning(plant_log, tmp_path):
     """A log cut off mid-file (a killed recorder) converts what precedes the cut; one warning line, as ``info``."""
     path, seen = plant_log

@@ -86,6 +86,7 @@ def test_bad_files_give_one_line_and_exit_2(tmp_path, capsys, text, message):
     assert message in err and "\n" not in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_cli_writes_the_3axis_columns(tmp_path):
     out = tmp_path / "run.csv"
     assert main(["simulate", "config/wings_and_boom.yaml", "--duration", "2", "--set", "sim.dt=0.05",

@@ -6,11 +6,13 @@ H_N = C(q) H_B and E = ½ Vᵀ𝕄V + ½ qᵀKq are evaluated from the recorded 
 """
 
 import numpy as np
+import pytest
 
 from thermal_attitude.model.spacecraft import build_model, columns, config
 from thermal_attitude.model.spacecraft.stepper import Stepper
 
 
+@pytest.mark.slow
 def test_torque_free_tumble_conserves_momentum_and_energy():
     _, p = config.load_yaml("config/wings_and_boom.yaml")
     values = {"initial.omega": [0.01, 0.02, 0.005], "sun.mode": "dark",

@@ -15,6 +15,7 @@ The engine instead steps the momentum-like state with a split step (exact linear
 """
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from thermal_attitude.model.beam import CantileverModes
@@ -189,6 +190,7 @@ def _compare(out, ref, Y, idx, tol, target=None):
     return errs
 
 
+@pytest.mark.slow
 def test_tumbling_two_wing_sun_fixed_in_body():
     """30 s of tumbling at |ω0| = 0.023 rad/s after sunrise, sun fixed in B (one continuous reference solve).
 
@@ -212,6 +214,7 @@ def test_tumbling_two_wing_sun_fixed_in_body():
     assert np.max(2.0 * np.arccos(np.clip(np.abs(out["qw"]), 0.0, 1.0))) > 0.5  # tumbled through 0.7 rad
 
 
+@pytest.mark.slow
 def test_tumbling_wings_and_boom_sun_fixed_in_body():
     """20 s of tumbling of two wings and the magnetometer boom (two directions, tip mass), sun fixed in B."""
     p = tumbling_params("body", [0.48, 0.6, 0.64], path="config/wings_and_boom.yaml",
@@ -228,6 +231,7 @@ def test_tumbling_wings_and_boom_sun_fixed_in_body():
     assert np.max(np.abs(out["mag_boom.dT_1"])) > 0.0 and np.max(np.abs(out["mag_boom.dT_2"])) > 0.0
 
 
+@pytest.mark.slow
 def test_tumbling_two_wing_sun_fixed_in_inertial_frame():
     """20 s of the same tumble with the sun fixed in N: the reference holds each step's target, as the engine does."""
     p = tumbling_params("inertial", [0.6, 0.0, 0.8])
