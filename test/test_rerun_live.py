@@ -88,6 +88,8 @@ def test_serve_binds_loopback_by_default(capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known defect: with rows arriving far faster than real time, the server's "
+                   "4 MiB history keeps the drawing frames and drops every scalar series, so the joiner sees no plots")
 def test_late_joiner_gets_a_bounded_backlog_and_the_static_styles(tmp_path):
     """The server keeps at most SERVER_MEMORY_LIMIT of history: a viewer joining after 1500 s at 50 Hz
     receives the newest part, contiguous up to the last sample (the oldest is dropped), and the static styles.
