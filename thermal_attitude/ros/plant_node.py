@@ -159,6 +159,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
             on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
             on_error=lambda text: logger.error(f"plant loop error: {text}", throttle_duration_sec=5.0),
+            lockstep_peers=self._lockstep_peers,
         )
         self._make_interfaces(values)
         self._gate = ros_params.ParameterGate(self, engine.schema, values, self._prepare, self._apply_params,
@@ -324,6 +325,13 @@ class PlantNode(ros_params.GatedParameters, Node):
             sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
         shape = sampler(p.z) if self._rerun.wants_shape(t) else None
         self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
+
+    def _lockstep_peers(self) -> bool:
+        """A controller is matched both ways: it publishes control_torque to us and reads our imu."""
+        torque = next((s for s in self._subs if s.topic_name.rsplit("/", 1)[-1] == "control_torque"), None)
+        imu = self._pubs.get("imu")
+        return ((torque is None or torque.get_publisher_count() > 0)
+                and (imu is None or imu.get_subscription_count() > 0))
 
     def _sink(self, name: str, call, *args) -> None:
         """Call a logging sink; a failing sink is reported and switched off, the plant carries on."""

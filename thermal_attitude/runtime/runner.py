@@ -98,12 +98,15 @@ class Runtime:
     * ``on_reset(t)``: a reset at sim time t (before the plant goes back to 0);
     * ``on_rebuild(t)``: a new plant took over at sim time t;
     * ``warn(text)``: something the user should hear of (a stall, a torque timeout);
-    * ``on_error(text)``: the loop caught an exception and carries on.
+    * ``on_error(text)``: the loop caught an exception and carries on;
+    * ``lockstep_peers()``: in lockstep, whether the controller's endpoints are matched; the first sample of a run
+      (and after a reset or rebuild) waits for it, at most ``node.lockstep_timeout``, so that it is not sent
+      before the controller can receive it.
     """
 
     def __init__(self, plant, values: dict, n_pub: int, topics, *, on_sample: Callable, on_input=_ignore,
                  on_reject=None, on_tick=_ignore, on_reset=_ignore, on_rebuild=_ignore, warn=_ignore,
-                 on_error=_ignore, clock=time.monotonic):
+                 on_error=_ignore, lockstep_peers=None, clock=time.monotonic):
         self.plant, self.values, self.n_pub = plant, dict(values), n_pub
         self.inbox = Inbox(topics, on_reject)
         self.stats = Stats()
@@ -112,6 +115,8 @@ class Runtime:
         self.k = 0  # steps since the plant's t = 0 (or its start_at)
         self._on_sample, self._on_input, self._on_tick = on_sample, on_input, on_tick
         self._on_reset, self._on_rebuild, self._warn, self._on_error = on_reset, on_rebuild, warn, on_error
+        self._lockstep_peers = lockstep_peers
+        self._peers_epoch: int | None = None  # the epoch whose first lockstep sample waited for the peers
         self._held: dict[str, object] = {}  # setter → last value applied, in order of application
         self._deferred: list[Input] = []  # inputs that came in during a lockstep wait, for the next step
         self._t_torque: float | None = None  # sim time the torque was last refreshed (None: timeout disarmed)
@@ -275,6 +280,15 @@ class Runtime:
         zero = np.zeros_like(u, dtype=float)
         self._set(TORQUE_SETTER, float(zero) if zero.ndim == 0 else zero)
 
+    def _await_peers(self) -> None:
+        """Lockstep, once per epoch: hold the first sample until ``lockstep_peers()`` (at most the lockstep timeout)."""
+        if self._lockstep_peers is None or self._peers_epoch == self._epoch:
+            return
+        self._peers_epoch = self._epoch
+        deadline = time.monotonic() + self.values["node.lockstep_timeout"]
+        while not self._lockstep_peers() and time.monotonic() < deadline and not self._stop.is_set():
+            self._stop.wait(0.005)
+
     def _await_control(self, stamp_ns: int) -> None:
         """Lockstep: hold the next step until a stamped input at ``stamp_ns`` or later is in, then apply it."""
         deadline = time.monotonic() + self.values["node.lockstep_timeout"]
@@ -319,6 +333,8 @@ class Runtime:
                 self.drain()
                 self._on_tick()
                 if self.running and self.k % self.n_pub == 0 and self._published != (self._epoch, self.k):
+                    if self.values["node.lockstep"]:
+                        self._await_peers()
                     self.sample()
                     if self.values["node.lockstep"]:
                         self._await_control(round(self.t * 1e9))
