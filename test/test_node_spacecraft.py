@@ -28,6 +28,7 @@ from ros_util import CONFIG, params, start_node, wait_until
 from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
+import procs
 from thermal_attitude.model import params as P
 from thermal_attitude.model import spacecraft
 from thermal_attitude.ros import messages as M
@@ -187,3 +188,27 @@ def test_3_axis_pd_loop_in_lockstep_is_the_in_process_loop(probe, config_file):
     assert err <= 1e-12, f"live loop differs from the in-process loop by {err:.3g}"
     turned = 2 * np.arctan2(expected[max(expected)][3], expected[max(expected)][0])
     assert 0.05 < turned < 0.15, f"the loop turns the spacecraft towards q_ref (0.1 rad about B3): {turned:.3g}"
+
+
+def test_live_3_axis_plant_mirrors_to_rerun_what_it_publishes(probe, tmp_path):
+    """rerun.mode save with the 3-axis engine: the .rrd holds, at every sample, the quaternion the plant published."""
+    from thermal_attitude.viz import record as R
+
+    rrd, stop, rate = tmp_path / "live.rrd", 2.0, 10.0
+    n = int(stop * rate) + 1
+    plant = start_node("plant_node", *params(
+        node__autostart=False, node__real_time_factor=0.0, node__publish_rate=rate, node__stop_time=stop,
+        node__telemetry_reliability="reliable", node__telemetry_depth=4 * n, rerun__mode="save",
+        rerun__path=str(rrd)), params_file=CONFIG / "boom_3axis.yaml")
+    attitude = probe.record("attitude", QuaternionStamped, qos(M.TELEMETRY, "reliable", 4 * n))
+    probe.wait_recording(plant)
+    assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
+    wait_until(lambda: len(attitude) >= n, 120, "every sample", plant)
+    assert procs.stop(plant) == 0, procs.output(plant)
+
+    published = sorted((M.stamp_ns(m.header), [m.quaternion.w, m.quaternion.x, m.quaternion.y, m.quaternion.z])
+                       for m in list(attitude))
+    for i, axis in enumerate(("qw", "qx", "qy", "qz")):
+        t_ns, got = R.read_series(rrd, f"attitude/{axis}")
+        assert t_ns.tolist() == [t for t, _ in published], axis
+        np.testing.assert_array_equal(got, [q[i] for _, q in published], err_msg=axis)

@@ -224,9 +224,6 @@ class PlantNode(ros_params.GatedParameters, Node):
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
-            if self._engine is not engines.PLANAR:
-                raise ValueError(f"rerun.mode {values['rerun.mode']!r}: the live Rerun mirror draws the planar"
-                                 " plant only; record with log.mcap_path and convert with `thermal-attitude view`")
             from ..viz.mirror import RerunMirror
 
             try:
@@ -319,12 +316,23 @@ class PlantNode(ros_params.GatedParameters, Node):
     def _mirror(self, t: float, out: dict) -> None:
         p = self._rt.plant.plant
         sampler = self._shape_sampler
+        planar = self._engine is engines.PLANAR
         if sampler is None or sampler.model is not p.model:
-            from ..viz.drawing import ShapeSampler
+            if planar:
+                from ..viz.drawing import ShapeSampler
 
-            sampler = self._shape_sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
+                sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
+            else:
+                from ..viz.spacecraft3d import ShapeSampler3D
+
+                sampler = ShapeSampler3D(p.model)
+            self._shape_sampler = sampler
         shape = sampler(p.z) if self._rerun.wants_shape(t) else None
-        self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
+        if planar:
+            self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
+        else:  # the sun is drawn when it is given in N (sun.frame: inertial)
+            sun = None if p.body_frame else p.sun_vector
+            self._sink("rerun", self._rerun.log, t, out, None, shape, sun)
 
     def _lockstep_peers(self) -> bool:
         """A controller is matched both ways: it publishes control_torque to us and reads our imu."""
