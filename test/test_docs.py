@@ -42,7 +42,10 @@ def test_the_readme_topic_table_is_the_plant_topic_table():
     from thermal_attitude.ros import messages as M
 
     rows = dict(re.findall(r"^\| `([^`]+)` \| ([a-z_]+/[A-Za-z0-9]+) \|", README.read_text(), re.M))
+    from thermal_attitude.ros import spacecraft_messages as SM
+
     table = {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, (cls, _) in M.TOPICS.items()}
+    table |= {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, cls in SM.INPUT_TYPES.items()}
     assert {name: rows.get(name) for name in table} == table
 
 
