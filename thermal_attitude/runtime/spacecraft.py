@@ -4,6 +4,9 @@ Its setters: those of :class:`~.sunlit.Sunlit` (``set_sun_flux``,
 ``set_illumination``, ``set_eclipse``, ``set_sunlight``; the flux in use is
 ν S0), ``set_torque(u)`` (3 components, N m, in B) and ``set_sun_vector(s)``
 (towards the sun, in N, or in B when the config fixes the sun there).
+``samples_ahead``, ``peek`` and ``max_ahead`` are those of the planar
+runtime plant (:class:`~.planar.PlanarPlant`), from the engine's
+(:meth:`SpacecraftPlant.samples_ahead`).
 """
 
 from __future__ import annotations
@@ -35,6 +38,28 @@ class SpacecraftRuntimePlant(Sunlit):
         out = self.engine.outputs()
         out["t"], out["S"], out["t_S"] = self.t, self.S, self.t_S
         return out
+
+    def samples_ahead(self, n: int, count: int):
+        """Yield the outputs n, 2n, … count·n steps ahead (:meth:`SpacecraftPlant.samples_ahead`), as :meth:`outputs`.
+
+        The plant stands at each sample as it is yielded; stop iterating to stay at the last one.
+        """
+        t0, S, t_S = self.t0, self.S, self.t_S
+        for out in self.engine.samples_ahead(n, count):
+            out["t"] += t0
+            out["S"], out["t_S"] = S, t_S
+            yield out
+
+    def peek(self, n: int) -> dict:
+        """The outputs n steps on (:meth:`SpacecraftPlant.peek`), as :meth:`outputs`; the plant not moved."""
+        out = self.engine.peek(n)
+        out["t"] += self.t0
+        out["S"], out["t_S"] = self.S, self.t_S
+        return out
+
+    def max_ahead(self, n: int) -> int:
+        """How many samples n steps apart :meth:`samples_ahead` gives at once."""
+        return self.engine.max_ahead(n)
 
     def set_torque(self, u) -> None:
         """Control torque u (3 components, N m, in B)."""

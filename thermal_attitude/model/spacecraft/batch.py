@@ -49,18 +49,12 @@ def columns(model: SpacecraftModel, t: np.ndarray, Z: np.ndarray, Q: np.ndarray,
         :data:`STATE_COLUMNS` (ω in B, rad/s; T = J_sc ω̇ + ω × J_sc ω − u in B, N m; u in B; H in N, N m s)
         then :func:`appendage_columns`.
     """
-    lay = model.layout
-    y = model.sample(Z, Q, W)
-    omega, T, H_N, u = y["omega"], y["T"], y["H_N"], W[:, lay.n_dir:]
-    out = {"t": t, "qw": Q[:, 0], "qx": Q[:, 1], "qy": Q[:, 2], "qz": Q[:, 3],
-           "wx": omega[:, 0], "wy": omega[:, 1], "wz": omega[:, 2], "Tx": T[:, 0], "Ty": T[:, 1], "Tz": T[:, 2],
-           "ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2], "Hx": H_N[:, 0], "Hy": H_N[:, 1], "Hz": H_N[:, 2]}
-    for i, geo in enumerate(model.appendages):
-        tip, h = y["tip"][:, i], y["h"][:, i]
-        values = [tip[:, 0], tip[:, 1], tip[:, 2], *Z[:, lay.dT][:, lay.dirs[i]].T, S[:, i], h[:, 0], h[:, 1],
-                  h[:, 2]]
-        out.update(zip(_names_of(geo), values, strict=True))
-    return out
+    return {"t": t, **dict(zip(output_names(model), model.sample(Z, Q, W, S), strict=True))}
+
+
+def output_names(model: SpacecraftModel) -> tuple[str, ...]:
+    """The columns after ``t``, in the order of :meth:`.SpacecraftModel.sample`."""
+    return (*STATE_COLUMNS[1:], *appendage_columns(model))
 
 
 def _per_sample(f, t: np.ndarray, shape: tuple) -> np.ndarray:

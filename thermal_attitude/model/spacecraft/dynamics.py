@@ -40,7 +40,7 @@ from scipy.linalg import expm
 
 from .geometry import AppendageGeometry
 from .incidence import ThermalTable
-from .kernel import rigid_terms
+from .kernel import output_rows
 
 
 @dataclass(frozen=True)
@@ -269,8 +269,8 @@ class SpacecraftModel:
         return H_V, H_M
 
     @cached_property
-    def sample_map(self) -> tuple[np.ndarray, np.ndarray]:
-        """(Y_z, Y_w) stacking every output that is linear in (z, w), for one product per run.
+    def sample_map(self) -> np.ndarray:
+        """Y_lin (r, n_state + n_input) with y = Y_lin (z, w), stacking every output that is linear in (z, w).
 
         Rows: ω (3), the linear part of ω̇ (3), then per appendage its tip deflection (3, :meth:`deflection`)
         and its angular momentum about the hub centre h_k = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d (3).
@@ -284,26 +284,42 @@ class SpacecraftModel:
             H_V, H_M = self._momentum_rows(i)
             rows_z += [tip, H_V @ V_z + H_M @ MT_z]
             rows_w += [np.zeros((3, self.n_input)), H_V @ V_w + H_M @ MT_w]
-        return np.ascontiguousarray(np.vstack(rows_z).T), np.ascontiguousarray(np.vstack(rows_w).T)
+        return np.ascontiguousarray(np.hstack((np.vstack(rows_z), np.vstack(rows_w))))
 
-    def sample(self, Z: np.ndarray, Q: np.ndarray, W: np.ndarray) -> dict[str, np.ndarray]:
-        """Physical outputs of recorded samples: states Z (K, n), quaternions Q (K, 4), held inputs W (K, m).
+    @cached_property
+    def n_outputs(self) -> int:
+        """Number of output columns after ``t``: 16, then 3 + n_dir + 1 + 3 per appendage."""
+        return 16 + sum(7 + geo.n_dir for geo in self.appendages)
+
+    @cached_property
+    def _output_terms(self) -> tuple:
+        lay = self.layout
+        app_dirs = np.array([d.start for d in lay.dirs] + [lay.n_dir], dtype=np.int64)
+        return self.sample_map, self.M_inv_HH, np.ascontiguousarray(self.J_sc), lay.dT.start, app_dirs
+
+    def sample(self, Z: np.ndarray, Q: np.ndarray, W: np.ndarray, S: np.ndarray, out: np.ndarray | None = None
+               ) -> np.ndarray:
+        """Physical outputs of recorded samples, one compiled pass (:func:`.kernel.output_rows`).
+
+        Parameters
+        ----------
+        Z, Q, W, S : numpy.ndarray
+            States (K, n_state), quaternions (K, 4), held inputs (K, n_input) and incident flux per appendage
+            (K, n_app), C-contiguous.
+        out : numpy.ndarray, optional
+            (n_outputs, K) to fill.
 
         Returns
         -------
-        dict
-            ``omega`` and ``omega_dot`` (K, 3) in B; ``T`` (K, 3) = J_sc ω̇ + ω × J_sc ω − u, N m, B (the
-            finite part between flux jumps); ``H_N`` (K, 3) = C(q) H, N m s; ``tip`` and ``h`` (K, n_app, 3), the
-            tip deflections (m) and angular momenta about the hub centre (N m s) of the appendages, in B.
+        numpy.ndarray
+            (n_outputs, K): the columns of :func:`.batch.columns` after ``t``, in order: q (4); ω (3, B);
+            T = J_sc ω̇ + ω × J_sc ω − u (3, N m, B; the finite part between flux jumps); u (3); H_N = C(q) H (3,
+            N m s); then per appendage its tip deflection (3, m, B), ΔT per direction, S, and its angular momentum
+            about the hub centre (3, N m s, B).
         """
-        Y_z, Y_w = self.sample_map
-        Y = Z @ Y_z + W @ Y_w
-        omega_dot, T, H_N = np.empty((len(Z), 3)), np.empty((len(Z), 3)), np.empty((len(Z), 3))
-        rigid_terms(Y, Z, Q, np.ascontiguousarray(W[:, self.layout.n_dir:]), self.M_inv_HH, self.J_sc, omega_dot, T,
-                    H_N)
-        per_app = Y[:, 6:].reshape(len(Z), len(self.appendages), 2, 3)
-        return {"omega": Y[:, 0:3], "omega_dot": omega_dot, "T": T, "H_N": H_N, "tip": per_app[:, :, 0],
-                "h": per_app[:, :, 1]}
+        out = np.empty((self.n_outputs, len(Z))) if out is None else out
+        output_rows(Z, Q, W, S, *self._output_terms, out)
+        return out
 
     @cached_property
     def M_inv_HH(self) -> np.ndarray:

@@ -120,13 +120,14 @@ def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, 
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, nu, sun, u, targets, mask,
-            Z, Q, W, S):
-    """Advance (z, q) in place by n_steps; record the samples 0 … n_steps into Z, Q, W, S if Z has rows.
+def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, nu, sun, u, targets,
+            mask, Z, Q, W, S):
+    """Advance (z, q) in place by n_steps; record the samples 0, every, 2 every, … into rows 0, 1, … of Z, Q, W, S.
 
     Parameters
     ----------
     z, q : state (n,) and quaternion (4,), updated in place.
+    every : steps between recorded samples (n_steps a multiple of it when recording).
     dt, S0, body_frame : step (s), full-sun flux (W/m²), whether the sun vector is in B rather than N.
     n_q, n_dir : numbers of modal coordinates and of bending directions.
     F : (n+3, n+m) the linear sub-flow's step [[Φ, Γ], [Φ_φ, Γ_φ]] on (z, w), m = n_dir + 3 inputs.
@@ -134,7 +135,8 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
     itab, ftab, dirs : the :class:`.ThermalTable` arrays.
     nu, sun, u : illumination (k,), sun vector (k, 3), torque (k, 3) per step; k = 1 holds one value.
     targets, mask : held targets (n_steps+1, n_dir) of the FD directions where mask (n_dir,) is True; no rows: none.
-    Z, Q, W, S : (n_steps+1, ·) records of z, q, the held w and the incident S; zero rows to record nothing.
+    Z, Q, W, S : (n_steps/every + 1, ·) records of z, q, the held w and the incident S; zero rows to record
+        nothing.  The step's arithmetic is the same whether or not it records.
     """
     n = z.shape[0]
     m = n_dir + 3
@@ -146,11 +148,12 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
     record = Z.shape[0] > 0
     for k in range(n_steps):
         _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S_k, s_B)
-        if record:
-            Z[k] = z
-            Q[k] = q
-            W[k] = w
-            S[k] = S_k
+        if record and k % every == 0:
+            j = k // every
+            Z[j] = z
+            Q[j] = q
+            W[j] = w
+            S[j] = S_k
         _rate_offset(z, w, n_q, n_dir, R, c)
         rotate_momentum(z, 0.5 * dt, c, R)
         for i in range(n + 3):
@@ -166,35 +169,64 @@ def advance(z, q, n_steps, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dir
         rotate_momentum(z, 0.5 * dt, c, R)
     if record:
         _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S_k, s_B)
-        Z[n_steps] = z
-        Q[n_steps] = q
-        W[n_steps] = w
-        S[n_steps] = S_k
+        j = n_steps // every
+        Z[j] = z
+        Q[j] = q
+        W[j] = w
+        S[j] = S_k
 
 
 @njit(cache=True)
-def rigid_terms(Y, Z, Q, u, Minv_HH, J_sc, omega_dot, T, H_N):
-    """Per sample: ω̇ = Y[:, 3:6] − 𝕄⁻¹_ωH (ω × H), T = J_sc ω̇ + ω × J_sc ω − u and H_N = C(q) H.
+def output_rows(Z, Q, W, S, Y_lin, Minv_HH, J_sc, dT0, app_dirs, out):
+    """The output columns after ``t`` (:func:`.batch.columns`, in order) of each recorded sample: out[c, k].
 
-    Y holds ω in its first three columns and the linear part of ω̇ in the next three; H is Z[:, :3].
+    Y_lin (r, n + m) maps (z, w) to ω (rows 0–2), the linear part of ω̇ (3–5), then per appendage its tip
+    deflection and its angular momentum h (6 rows each) (:attr:`.SpacecraftModel.sample_map`).  Added here:
+    ω̇ = Y_lin[3:6] (z, w) − 𝕄⁻¹_ωH (ω × H), T = J_sc ω̇ + ω × J_sc ω − u and H_N = C(q) H (H = z[:3]); the
+    ΔT of appendage a are z[dT0 + d] for d in app_dirs[a] … app_dirs[a+1] − 1.
     """
-    for k in range(Y.shape[0]):
-        w0, w1, w2 = Y[k, 0], Y[k, 1], Y[k, 2]
+    n, m, r = Z.shape[1], W.shape[1], Y_lin.shape[0]
+    n_dir = m - 3
+    y = np.empty(r)
+    for k in range(Z.shape[0]):
+        for i in range(r):
+            s = 0.0
+            for j in range(n):
+                s += Y_lin[i, j] * Z[k, j]
+            for j in range(m):
+                s += Y_lin[i, n + j] * W[k, j]
+            y[i] = s
+        w0, w1, w2 = y[0], y[1], y[2]
         h0, h1, h2 = Z[k, 0], Z[k, 1], Z[k, 2]
-        c0, c1, c2 = w1 * h2 - w2 * h1, w2 * h0 - w0 * h2, w0 * h1 - w1 * h0
-        for i in range(3):
-            omega_dot[k, i] = Y[k, 3 + i] - (Minv_HH[i, 0] * c0 + Minv_HH[i, 1] * c1 + Minv_HH[i, 2] * c2)
+        c0, c1, c2 = w1 * h2 - w2 * h1, w2 * h0 - w0 * h2, w0 * h1 - w1 * h0  # ω × H
+        d0 = y[3] - (Minv_HH[0, 0] * c0 + Minv_HH[0, 1] * c1 + Minv_HH[0, 2] * c2)
+        d1 = y[4] - (Minv_HH[1, 0] * c0 + Minv_HH[1, 1] * c1 + Minv_HH[1, 2] * c2)
+        d2 = y[5] - (Minv_HH[2, 0] * c0 + Minv_HH[2, 1] * c1 + Minv_HH[2, 2] * c2)
         j0 = J_sc[0, 0] * w0 + J_sc[0, 1] * w1 + J_sc[0, 2] * w2
         j1 = J_sc[1, 0] * w0 + J_sc[1, 1] * w1 + J_sc[1, 2] * w2
         j2 = J_sc[2, 0] * w0 + J_sc[2, 1] * w1 + J_sc[2, 2] * w2
-        g0, g1, g2 = w1 * j2 - w2 * j1, w2 * j0 - w0 * j2, w0 * j1 - w1 * j0
-        d0, d1, d2 = omega_dot[k, 0], omega_dot[k, 1], omega_dot[k, 2]
-        T[k, 0] = J_sc[0, 0] * d0 + J_sc[0, 1] * d1 + J_sc[0, 2] * d2 + g0 - u[k, 0]
-        T[k, 1] = J_sc[1, 0] * d0 + J_sc[1, 1] * d1 + J_sc[1, 2] * d2 + g1 - u[k, 1]
-        T[k, 2] = J_sc[2, 0] * d0 + J_sc[2, 1] * d1 + J_sc[2, 2] * d2 + g2 - u[k, 2]
+        g0, g1, g2 = w1 * j2 - w2 * j1, w2 * j0 - w0 * j2, w0 * j1 - w1 * j0  # ω × J_sc ω
+        u0, u1, u2 = W[k, n_dir], W[k, n_dir + 1], W[k, n_dir + 2]
         qw, qx, qy, qz = Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3]
         a0, a1, a2 = qy * h2 - qz * h1, qz * h0 - qx * h2, qx * h1 - qy * h0  # q_v × H
         b0, b1, b2 = qy * a2 - qz * a1, qz * a0 - qx * a2, qx * a1 - qy * a0  # q_v × (q_v × H)
-        H_N[k, 0] = h0 + 2.0 * (qw * a0 + b0)
-        H_N[k, 1] = h1 + 2.0 * (qw * a1 + b1)
-        H_N[k, 2] = h2 + 2.0 * (qw * a2 + b2)
+        out[0, k], out[1, k], out[2, k], out[3, k] = qw, qx, qy, qz
+        out[4, k], out[5, k], out[6, k] = w0, w1, w2
+        out[7, k] = J_sc[0, 0] * d0 + J_sc[0, 1] * d1 + J_sc[0, 2] * d2 + g0 - u0
+        out[8, k] = J_sc[1, 0] * d0 + J_sc[1, 1] * d1 + J_sc[1, 2] * d2 + g1 - u1
+        out[9, k] = J_sc[2, 0] * d0 + J_sc[2, 1] * d1 + J_sc[2, 2] * d2 + g2 - u2
+        out[10, k], out[11, k], out[12, k] = u0, u1, u2
+        out[13, k] = h0 + 2.0 * (qw * a0 + b0)
+        out[14, k] = h1 + 2.0 * (qw * a1 + b1)
+        out[15, k] = h2 + 2.0 * (qw * a2 + b2)
+        c = 16
+        for a in range(app_dirs.shape[0] - 1):
+            base = 6 + 6 * a
+            out[c, k], out[c + 1, k], out[c + 2, k] = y[base], y[base + 1], y[base + 2]
+            c += 3
+            for d in range(app_dirs[a], app_dirs[a + 1]):
+                out[c, k] = Z[k, dT0 + d]
+                c += 1
+            out[c, k] = S[k, a]
+            out[c + 1, k], out[c + 2, k], out[c + 3, k] = y[base + 3], y[base + 4], y[base + 5]
+            c += 4

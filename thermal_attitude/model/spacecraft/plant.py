@@ -1,21 +1,33 @@
 """The stateful 3-axis plant: one model, the compiled step, the held inputs.
 
 The same shape as the planar :class:`~thermal_attitude.model.plant.Plant`:
-``reset()``, ``t``, ``dt``, ``k``, ``step(n)``, ``outputs()``, plus setters for
-the 3-axis inputs, each held from the next step on: the control torque u (B),
-the sun vector (in N, or in B when ``sun.frame`` is ``body``), the
-illumination ν ∈ [0, 1] and the flux S = ν S0.  Sim time is exactly ``k dt``.
+``reset()``, ``t``, ``dt``, ``k``, ``step(n)``, ``outputs()``, ``peek(n)``,
+``samples_ahead(n, count)``, plus setters for the 3-axis inputs, each held from
+the next step on: the control torque u (B), the sun vector (in N, or in B when
+``sun.frame`` is ``body``), the illumination ν ∈ [0, 1] and the flux S = ν S0.
+Sim time is exactly ``k dt``.
+
+Python is touched once per call, not per step: ``step(n)`` is one call of the
+compiled step (:func:`.kernel.advance`), and the output columns of one sample
+or of a whole burst are one call of :func:`.kernel.output_rows`.  With
+finite-difference appendages the plant steps boundary by boundary
+(:mod:`.thermal_fd`), so ``samples_ahead`` and ``peek`` go through ``step``
+and ``outputs`` sample by sample (same results, no burst).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 
-from .batch import columns
+from .batch import output_names
 from .stepper import Stepper, build_model
 from .thermal_fd import FDDrive
+
+MAX_AHEAD = 4096
+"""Most samples one :meth:`SpacecraftPlant.samples_ahead` call gives (it records each: about 1 kB a sample)."""
 
 
 def _vector3(name: str, v) -> np.ndarray:
@@ -45,6 +57,10 @@ class SpacecraftPlant:
         self.stepper = Stepper(self.model, self.dt, self.S0, self.body_frame)
         self.names = tuple(self.params["appendages.names"])
         self.drive = FDDrive(self.model, self.params, self.dt) if FDDrive.needed(self.model) else None
+        self._columns = ("t", *output_names(self.model))
+        self._one = self._records(1)  # the current sample's record and columns, reused by every outputs() call
+        self._one_out = np.empty((len(self._columns), 1))
+        self._one_view = self._one_out[1:]
         self.reset()
 
     def reset(self) -> None:
@@ -139,25 +155,103 @@ class SpacecraftPlant:
         targets, mask = self._held
         return targets[j:], mask
 
-    def _record(self) -> tuple:
-        """(Z, Q, W, S) of the current sample, with the inputs that the next step holds."""
+    def _records(self, rows: int) -> tuple:
         m = self.model
-        rec = (np.empty((1, m.n_state)), np.empty((1, 4)), np.empty((1, m.n_input)),
-               np.empty((1, len(m.appendages))))
+        return (np.empty((rows, m.n_state)), np.empty((rows, 4)), np.empty((rows, m.n_input)),
+                np.empty((rows, len(m.appendages))))
+
+    def _record(self) -> tuple:
+        """(Z, Q, W, S) of the current sample, with the inputs that the next step holds (one row, reused)."""
         held = None if self.drive is None else self._held_rows(self.k % self.drive.m)
-        self.stepper.advance(self.z.copy(), self.q.copy(), 0, self._nu, self._sun, self._u, rec, held)
-        return rec
+        self.stepper.advance(self.z, self.q, 0, self._nu, self._sun, self._u, self._one, held)  # no step: z, q kept
+        return self._one
+
+    def _columns_of(self, record: tuple, k: np.ndarray) -> np.ndarray:
+        """(columns, K): t = k dt, then :meth:`.SpacecraftModel.sample` of the recorded samples."""
+        out = np.empty((len(self._columns), len(k)))
+        out[0] = k * self.dt
+        self.model.sample(*record, out=out[1:])
+        return out
 
     def outputs(self) -> dict[str, float]:
         """The output columns (see :func:`.batch.columns`) at the current time, as floats."""
-        Z, Q, W, S = self._record()
-        cols = columns(self.model, np.array([self.t]), Z, Q, W, S)
-        return {k: float(v[0]) for k, v in cols.items()}
+        self.model.sample(*self._record(), out=self._one_view)
+        self._one_out[0, 0] = self.k * self.dt
+        return dict(zip(self._columns, self._one_out[:, 0].tolist(), strict=True))
+
+    def max_ahead(self, n: int) -> int:
+        """How many samples n steps apart :meth:`samples_ahead` gives at once: :data:`MAX_AHEAD` for any n ≥ 1."""
+        return MAX_AHEAD if n >= 1 else 0
+
+    def _ahead(self, n: int, count: int) -> tuple[int, int]:
+        n, count = int(n), int(count)
+        if n < 1 or not 0 <= count <= self.max_ahead(n):
+            raise ValueError(f"samples ahead need n >= 1 steps apart and 0 <= count <= {MAX_AHEAD}, got {n}, {count}")
+        return n, count
+
+    def samples_ahead(self, n: int, count: int) -> Iterator[dict[str, float]]:
+        """The outputs n, 2n, … count·n steps on with the held inputs, the plant standing at each as it is yielded.
+
+        Parameters
+        ----------
+        n, count : int
+            Steps between samples (≥ 1) and how many (≤ :meth:`max_ahead`); stop iterating to stay at the last
+            sample yielded.  Set no input while iterating: the samples are computed with the inputs held at
+            the first one.
+
+        Returns
+        -------
+        Iterator[dict[str, float]]
+            As :meth:`outputs`.  All count·n steps are one compiled call and all count samples' columns another,
+            at the first ``next``; each sample is the state that ``step`` reaches, bit for bit.  With
+            finite-difference appendages: ``step(n)`` then :meth:`outputs` per sample.
+        """
+        n, count = self._ahead(n, count)
+        return self._stepped_ahead(n, count) if self.drive is not None else self._burst(n, count)
+
+    def _stepped_ahead(self, n: int, count: int) -> Iterator[dict[str, float]]:
+        for _ in range(count):
+            self.step(n)
+            yield self.outputs()
+
+    def _burst(self, n: int, count: int) -> Iterator[dict[str, float]]:
+        Z, Q, W, S = rec = self._records(count + 1)
+        self.stepper.advance(self.z.copy(), self.q.copy(), n * count, self._nu, self._sun, self._u, rec, every=n)
+        k0 = self.k
+        rows = self._columns_of((Z[1:], Q[1:], W[1:], S[1:]), k0 + n * np.arange(1, count + 1)).T.tolist()
+        for j, values in enumerate(rows, 1):
+            self.z, self.q, self.k = Z[j].copy(), Q[j].copy(), k0 + j * n
+            yield dict(zip(self._columns, values, strict=True))
+
+    def peek(self, n: int) -> dict[str, float]:
+        """The outputs (as :meth:`outputs`) n steps on with the held inputs, the plant not moved.
+
+        A later ``step(n)`` with the same inputs reaches the same state by the same arithmetic, bit for bit.
+        Lag models: one compiled call from a copy of the state; finite-difference appendages: ``step(n)`` and
+        :meth:`outputs`, then back to the state, the held targets and the FD temperatures before it.
+        """
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"peek needs n >= 0 steps, got {n}")
+        if n == 0:
+            return self.outputs()
+        if self.drive is not None:
+            saved = (self.z.copy(), self.q.copy(), self.k, self._held, self._at_boundary, self.drive.snapshot())
+            try:
+                self.step(n)
+                return self.outputs()
+            finally:
+                self.z, self.q, self.k, self._held, self._at_boundary = saved[:5]
+                self.drive.restore(saved[5])
+        Z, Q, W, S = rec = self._records(2)
+        self.stepper.advance(self.z.copy(), self.q.copy(), n, self._nu, self._sun, self._u, rec, every=n)
+        values = self._columns_of((Z[1:], Q[1:], W[1:], S[1:]), np.array([self.k + n]))[:, 0].tolist()
+        return dict(zip(self._columns, values, strict=True))
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(z, quaternion, held w) of the current sample (copies)."""
         Z, Q, W, _ = self._record()
-        return Z[0], Q[0], W[0]
+        return Z[0].copy(), Q[0].copy(), W[0].copy()
 
     def shape(self, name: str, x) -> np.ndarray:
         """Deflection of appendage ``name`` at stations x (m from its root): (len(x), 3), m, in B."""

@@ -47,8 +47,11 @@ class Stepper:
                            np.empty((0, len(model.appendages))))
         self._no_targets = (np.empty((0, model.layout.n_dir)), np.zeros(model.layout.n_dir, dtype=np.bool_))
 
-    def advance(self, z, q, n_steps, nu, sun, u, record=None, held=None) -> None:
+    def advance(self, z, q, n_steps, nu, sun, u, record=None, held=None, every: int = 1) -> None:
         """Step (z, q) in place; ``nu`` (n,), ``sun`` (n, 3), ``u`` (n, 3) per step or n = 1; records (Z, Q, W, S).
+
+        With a record, the samples 0, every, 2 every, … n_steps go to its rows 0, 1, … (n_steps a multiple of
+        ``every``).
 
         ``held`` = (targets (n_steps+1, n_dir), mask (n_dir,)) overrides the incidence's targets where mask is
         True (the finite-difference appendages, :class:`.thermal_fd.FDDrive`).
@@ -56,5 +59,5 @@ class Stepper:
         lay = self.model.layout
         Z, Q, W, S = self._no_record if record is None else record
         targets, mask = self._no_targets if held is None else held
-        advance(z, q, int(n_steps), self.dt, self.S0, self.body_frame, lay.n_q, lay.n_dir, self.F, self.R,
+        advance(z, q, int(n_steps), int(every), self.dt, self.S0, self.body_frame, lay.n_q, lay.n_dir, self.F, self.R,
                 *self.table, nu, sun, u, targets, mask, Z, Q, W, S)
