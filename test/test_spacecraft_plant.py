@@ -82,3 +82,70 @@ def test_reset_and_shape(params):
     assert again["wx"] == pytest.approx(params["initial.omega"][0], rel=1e-12) and again["wing_pos.dT"] == 0.0
     with pytest.raises(KeyError, match="no appendage named 'nope'"):
         plant.shape("nope", x)
+
+
+def independent_outputs(plant: SpacecraftPlant) -> dict:
+    """The output columns from the plant's state (z, q, w) by the equations of motion, written out here.
+
+    V = 𝕄⁻¹(P + 𝔾Ṁ_T) with Ṁ_T = (c_M/τ)(ΔT_target − ΔT); V̇ = 𝕄⁻¹(Ṗ + 𝔾M̈_T) with Ḣ = u − ω × H,
+    Ṗ_q = −C q̇ − K q + 𝔻 Ṁ_T and M̈_T = −Ṁ_T/τ; T = J_sc ω̇ + ω × J_sc ω − u; H_N rotated by scipy's Rotation;
+    per appendage the tip Σ_d b_d (Σ_n φ_n(L) q_n − c_M ΔT_d L²/(2EI)), h = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d and
+    the incident flux from the sun in B (panel |n·s_B|, boom |s_⊥|).
+    """
+    from scipy.spatial.transform import Rotation
+
+    m, (z, quat, w) = plant.model, plant.state()
+    lay = m.layout
+    nv, nd = lay.n_v, lay.n_dir
+    H, X, dT, target, u = z[:3], z[lay.q], z[lay.dT], w[:nd], w[nd:]
+    MT_dot = m.c_M / m.tau * (target - dT)
+    V = np.linalg.solve(m.M, z[:nv] + m.G @ MT_dot)
+    omega = V[:3]
+    P_dot = -m.C @ V - m.K[:, 3:] @ X + m.D_damp @ MT_dot
+    P_dot[:3] = u - np.cross(omega, H)
+    omega_dot = np.linalg.solve(m.M, P_dot + m.G @ (-MT_dot / m.tau))[:3]
+    rot = Rotation.from_quat([*quat[1:], quat[0]])  # scalar last
+    T = m.J_sc @ omega_dot + np.cross(omega, m.J_sc @ omega) - u
+    s_B = rot.inv().apply(plant.sun_vector)
+    out = {"t": plant.t, **dict(zip(("qw", "qx", "qy", "qz"), quat, strict=True))}
+    for key, v in (("w", omega), ("T", T), ("u", u), ("H", rot.apply(H))):
+        out.update({f"{key}{c}": v[i] for i, c in enumerate("xyz")})
+    for i, geo in enumerate(m.appendages):
+        name, L = geo.name, geo.app.L
+        tip, h = np.zeros(3), geo.inertia() @ omega
+        for j, d in enumerate(range(lay.dirs[i].start, lay.dirs[i].stop)):
+            modes = lay.modes[d]
+            v_tip = geo.modes.phi([L])[:, 0] @ X[modes] - m.c_M[d] * dT[d] * L**2 / (2.0 * geo.app.EI)
+            tip += geo.directions[j] * v_tip
+            h += geo.coupling()[j].T @ V[3 + modes.start : 3 + modes.stop] - geo.qs_coupling()[j] * MT_dot[d]
+        out.update({f"{name}.tip_{c}": tip[k] for k, c in enumerate("xyz")})
+        if geo.n_dir == 1:
+            out[f"{name}.dT"] = dT[lay.dirs[i]][0]
+            seen = abs(geo.directions[0] @ s_B)
+        else:
+            out[f"{name}.dT_1"], out[f"{name}.dT_2"] = dT[lay.dirs[i]]
+            seen = np.linalg.norm(s_B - (geo.axis @ s_B) * geo.axis)
+        out[f"{name}.S"] = plant.illumination * plant.S0 * seen
+        out.update({f"{name}.h{c}": h[k] for k, c in enumerate("xyz")})
+    return out
+
+
+def test_output_columns_equal_the_equations_written_out(params):
+    """Every column of outputs() and of a burst of samples_ahead, on a tumbling wings-and-boom spacecraft with
+    the sun turning through it, a torque and partial sun: the compiled output pass == the equations to 1e-12."""
+    plant = SpacecraftPlant(params)
+    plant.set_sun_vector([0.6, 0.0, 0.8])
+    plant.set_illumination(0.8)
+    plant.set_torque([0.05, -0.02, 0.1])
+    plant.step(150)
+    samples = [(plant.outputs(), independent_outputs(plant))]
+    samples += [(out, independent_outputs(plant)) for out in plant.samples_ahead(40, 6)]
+    assert list(samples[0][0]) == list(samples[0][1])  # the same columns, in the same order
+    zero = []
+    for name in samples[0][0]:
+        ours, ref = (np.array([s[i][name] for s in samples]) for i in (0, 1))
+        scale = np.max(np.abs(ref))
+        assert np.max(np.abs(ours - ref)) <= 1e-12 * scale, name
+        zero += [name] if scale == 0.0 else []
+    # an appendage along its axis a (wings ±B2, boom −B1) neither deflects nor carries momentum along a
+    assert zero == ["wing_pos.tip_y", "wing_pos.hy", "wing_neg.tip_y", "wing_neg.hy", "mag_boom.tip_x", "mag_boom.hx"]
