@@ -220,7 +220,7 @@ class SpacecraftPlant:
         k0 = self.k
         rows = self._columns_of((Z[1:], Q[1:], W[1:], S[1:]), k0 + n * np.arange(1, count + 1)).T.tolist()
         for j, values in enumerate(rows, 1):
-            self.z, self.q, self.k = Z[j].copy(), Q[j].copy(), k0 + j * n
+            self.z, self.q, self.k = Z[j], Q[j], k0 + j * n  # rows of this burst's own record
             yield dict(zip(self._columns, values, strict=True))
 
     def peek(self, n: int) -> dict[str, float]:
