@@ -2,7 +2,8 @@
 
 The live node spends, per sample, one ``step(n)`` call and one ``outputs()`` call (or, prepared ahead, one share
 of a ``samples_ahead`` burst).  At 100 Hz telemetry with dt = 10 ms that is one step and one output dict per
-sample.  Measured here, per sample, best of N loops of ``SAMPLES`` samples:
+sample.  Measured here, per sample, the best of N loops of ``SAMPLES`` samples, the loops of every metric and
+plant taking turns:
 
 - ``outputs()`` alone, of ``config/wings_and_boom.yaml`` (two canted honeycomb wings and a two-direction boom,
   47 states, 42 columns) tumbling in full sun, and of the planar ``config/boom.yaml``;
@@ -16,14 +17,16 @@ Ratios are planar time / 3-axis time (< 1: the 3-axis sample costs more) unless 
 from __future__ import annotations
 
 import json
+import statistics
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from timing import best_of, row  # noqa: E402
+from timing import row  # noqa: E402
 
 SAMPLES = 500
 """Samples per timed loop."""
@@ -47,10 +50,12 @@ def plants():
     return sc, planar
 
 
-def per_sample(fn, repeats: int) -> dict:
-    """Best-of timing of ``SAMPLES`` calls of fn (each one sample), µs per sample."""
-    t = best_of(lambda: [fn() for _ in range(SAMPLES)], repeats)
-    return {"min": t["min"] / SAMPLES * 1e6, "median": t["median"] / SAMPLES * 1e6}
+def loop_us(fn) -> float:
+    """Wall time of ``SAMPLES`` calls of fn (each one sample), µs per sample."""
+    t0 = time.perf_counter()
+    for _ in range(SAMPLES):
+        fn()
+    return (time.perf_counter() - t0) / SAMPLES * 1e6
 
 
 def burst(plant):
@@ -68,21 +73,21 @@ def burst(plant):
 
 
 def measure(quick: bool) -> dict:
-    """Every timing, the 3-axis and planar plant interleaved (shared load)."""
+    """Every timing: per repetition one loop of each (metric, plant), so that both plants share the load."""
     sc, planar = plants()
-    repeats = 3 if quick else 9
     calls = {"outputs": lambda p: p.outputs, "step": lambda p: p.step,
              "sample": lambda p: (lambda: (p.step(1), p.outputs()))}
     if hasattr(sc, "samples_ahead"):
-        calls["burst"] = burst
-    for p in (sc, planar):  # warm: compiled code loaded, caches filled
-        p.step(10)
-        p.outputs()
-    t = {"planar_ahead": hasattr(planar, "samples_ahead")}
-    for name, make in calls.items():
-        for label, p in (("sc", sc), ("planar", planar)):
-            fn = make(p) if (name != "burst" or hasattr(p, "samples_ahead")) else calls["sample"](p)
-            t[name, label] = per_sample(fn, repeats)
+        calls["burst"] = lambda p: burst(p) if hasattr(p, "samples_ahead") else calls["sample"](p)
+    fns = {(name, label): make(p) for name, make in calls.items() for label, p in (("sc", sc), ("planar", planar))}
+    for fn in fns.values():  # warm: compiled code loaded, caches filled
+        fn()
+    runs = {key: [] for key in fns}
+    for _ in range(3 if quick else 15):
+        for key, fn in fns.items():
+            runs[key].append(loop_us(fn))
+    t = {key: {"min": min(v), "median": statistics.median(v)} for key, v in runs.items()}
+    t["planar_ahead"] = hasattr(planar, "samples_ahead")
     return t
 
 
