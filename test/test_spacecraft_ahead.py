@@ -124,6 +124,8 @@ def test_runtime_plant_ahead_keeps_sim_time_and_the_flux(p):
         rt.set_torque([0.0, 0.0, 0.01])
         rt.step(3)
     assert ahead.max_ahead(10) == MAX_AHEAD
+    with pytest.raises(ValueError, match="samples ahead"):
+        ahead.samples_ahead(0, 3)
     seen = ahead.peek(10)
     assert seen["t"] == pytest.approx(12.5 + 0.13, abs=1e-12) and seen["S"] == 0.5 * ahead.S0 and seen["t_S"] == 12.5
     rows = list(ahead.samples_ahead(10, 4))

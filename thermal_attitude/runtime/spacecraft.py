@@ -11,6 +11,8 @@ runtime plant (:class:`~.planar.PlanarPlant`), from the engine's
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from ..model.spacecraft.plant import SpacecraftPlant
@@ -39,13 +41,17 @@ class SpacecraftRuntimePlant(Sunlit):
         out["t"], out["S"], out["t_S"] = self.t, self.S, self.t_S
         return out
 
-    def samples_ahead(self, n: int, count: int):
-        """Yield the outputs n, 2n, … count·n steps ahead (:meth:`SpacecraftPlant.samples_ahead`), as :meth:`outputs`.
+    def samples_ahead(self, n: int, count: int) -> Iterator[dict]:
+        """The outputs n, 2n, … count·n steps ahead (:meth:`SpacecraftPlant.samples_ahead`), as :meth:`outputs`.
 
-        The plant stands at each sample as it is yielded; stop iterating to stay at the last one.
+        The plant stands at each sample as it is yielded; stop iterating to stay at the last one.  Bad n or
+        count: ValueError at the call.
         """
-        t0, S, t_S = self.t0, self.S, self.t_S
-        for out in self.engine.samples_ahead(n, count):
+        return self._in_sim_time(self.engine.samples_ahead(n, count), self.t0, self.S, self.t_S)
+
+    @staticmethod
+    def _in_sim_time(samples: Iterator[dict], t0: float, S: float, t_S: float) -> Iterator[dict]:
+        for out in samples:
             out["t"] += t0
             out["S"], out["t_S"] = S, t_S
             yield out
