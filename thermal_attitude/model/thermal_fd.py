@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .thermal import SIGMA_SB, _check_flux
+from .thermal import SIGMA_SB, BoomTubeThermal, HoneycombPanelThermal, _check_flux
 
 NEWTON_TOL = 1e-8
 """Newton stops when the estimated error of the temperatures left is below this, K."""
@@ -58,8 +58,8 @@ class FDThermal:
     Subclasses set ``capacity`` (n,), the conduction matrix ``K`` (n, n; symmetric, rows summing to zero,
     banded, cyclic for a ring), ``absorbed_per_flux`` (n,) with a = S × absorbed_per_flux,
     ``emission`` (n,) with the nodes' σT⁴ coefficients (e = emission σ T⁴), ``weights`` (n,) with
-    ΔT = weights · T, and the constants ``c_M`` (N m/K), ``tau`` (s, the lag model's nominal time
-    constant) and ``S0`` (W/m²).
+    ΔT = weights · T, ``lag`` (the lag model of the same section, which gives c_M and the nominal τ),
+    ``S0`` (W/m²) and ``T_init`` (K).
     """
 
     capacity: np.ndarray
@@ -67,8 +67,7 @@ class FDThermal:
     absorbed_per_flux: np.ndarray
     emission: np.ndarray
     weights: np.ndarray
-    c_M: float
-    tau: float
+    lag: BoomTubeThermal | HoneycombPanelThermal
     S0: float
     T_init: float
 
@@ -81,6 +80,16 @@ class FDThermal:
     def n_nodes(self) -> int:
         """Number of nodes n."""
         return self.capacity.size
+
+    @property
+    def tau(self) -> float:
+        """The lag model's time constant (Eq 2, or Eq 24 for the boom's ``tau_model = "tube"``), s."""
+        return self.lag.tau
+
+    @property
+    def c_M(self) -> float:
+        """dM_T/dΔT of the lag model (Eq 25 for the boom, Eq 28 for the panel), N m/K."""
+        return self.lag.c_M
 
     # --- physics of one state ------------------------------------------------------------------------
 

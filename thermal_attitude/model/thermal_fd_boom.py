@@ -127,16 +127,6 @@ class BoomTubeFD(FDThermal):
         """
         return self.absorptivity * self.R_tube * self.dphi * np.maximum(0.0, np.cos(self.phi - phi_sun))
 
-    @property
-    def tau(self) -> float:
-        """The lag model's τ (Eq 2 with L_char = R, or Eq 24 with ``tau_model = "tube"``), s."""
-        return self.lag.tau
-
-    @property
-    def c_M(self) -> float:
-        """dM_T/dΔT = ½πEα_cte h R² (Eq 25), N m/K."""
-        return self.lag.c_M
-
     def _emission_terms(self, T: np.ndarray) -> np.ndarray:
         """Outer emission plus the net inner exchange, W/m."""
         e = super()._emission_terms(T)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .thermal import S0_DEFAULT, HoneycombPanelThermal, _check_flux, tau_conduction
+from .thermal import S0_DEFAULT, HoneycombPanelThermal, _check_flux
 from .thermal_fd import FDThermal
 
 N_CORE_DEFAULT = 16
@@ -82,21 +82,6 @@ class HoneycombPanelFD(FDThermal):
     def face_capacity(self) -> float:
         """Heat capacity of one facesheet ρ_f c_f t_f, J/(m² K)."""
         return self.rho_face * self.c_face * self.t_face
-
-    @property
-    def tau(self) -> float:
-        """Eq 2 with L_char = t_core (the lag model's τ), s."""
-        return tau_conduction(self.t_core, self.k, self.rho, self.c)
-
-    @property
-    def h(self) -> float:
-        """Distance between facesheet centroids, m."""
-        return self.t_core + self.t_face
-
-    @property
-    def c_M(self) -> float:
-        """dM_T/dΔT = EI α_cte / h (Eq 28), N m/K."""
-        return self.lag.c_M
 
     def face_temperatures(self, S: float) -> tuple[float, float]:
         """Steady facesheet temperatures.
