@@ -122,9 +122,9 @@ def run(args) -> int:
         raise ValueError(f"--out must end in .png, got {args.out!r}")
     from ..model.spacecraft import is_spacecraft
 
-    if is_spacecraft(P.read_yaml(args.config)[1]):
-        raise ValueError(f"{args.config}: bode plots the planar engine; export a 3-axis config with linearize")
     p = load_config(args.config, args.set)
+    if is_spacecraft(p):
+        raise ValueError(f"{args.config}: bode plots the planar engine; export a 3-axis config with linearize")
     lin = linearize(p, S_op=args.flux)
     title = f"{Path(args.config).stem} (S_OP = {lin.u_op[0]:g} W/m$^2$)"
     plot_bode(lin, frequency_grid(lin, p["appendage.zeta"]), out, title)

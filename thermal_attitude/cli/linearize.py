@@ -22,10 +22,10 @@ def linearize_config(path: str, overrides: list[str], S_op: float | None) -> lin
     """The export of the engine a config selects: planar, or 3-axis about rest when it lists appendages."""
     from ..model import spacecraft
 
-    if not spacecraft.is_spacecraft(P.read_yaml(path)[1]):  # reads the config only (no numba import)
-        return linear.linearize(P.load_config(path, overrides), S_op=S_op)
-    p = spacecraft.validate(dict(P.parse_override(o) for o in overrides), base=spacecraft.load_yaml(path)[1])
-    return linear.linearize_spacecraft(p, S_op=S_op)
+    p = P.load_config(path, overrides)
+    if spacecraft.is_spacecraft(p):
+        return linear.linearize_spacecraft(p, S_op=S_op)
+    return linear.linearize(p, S_op=S_op)
 
 
 def run(args) -> int:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from ..model import params as P
 from ..model.params import load_config
 from ..model.presets import flux_history
 from ..model.simulate import simulate
@@ -53,17 +52,15 @@ def _simulate(args) -> tuple[dict, dict]:
     """(parameters, columns) from the engine the config selects: an appendage list picks the 3-axis one."""
     from ..model import spacecraft
 
-    if not spacecraft.is_spacecraft(P.read_yaml(args.config)[1]):  # reads the config only (no numba import)
-        p = load_config(args.config, args.set)
-        if args.mcap:
-            _publish_every(p, args)  # a rate that does not divide the step fails before the run, not after it
-        return p, simulate(p, duration=args.duration, dt=args.dt, method=args.method)
-    if args.method != "exact":
+    p = load_config(args.config, args.set)
+    three_axis = spacecraft.is_spacecraft(p)  # the config module only: no numba import for a planar run
+    if three_axis and args.method != "exact":
         raise ValueError("a 3-axis config runs with --method exact")
-    p = spacecraft.validate(dict(P.parse_override(o) for o in args.set), base=spacecraft.load_yaml(args.config)[1])
     if args.mcap:
-        _publish_every(p, args)
-    return p, spacecraft.simulate(p, duration=args.duration, dt=args.dt)
+        _publish_every(p, args)  # a rate that does not divide the step fails before the run, not after it
+    if three_axis:
+        return p, spacecraft.simulate(p, duration=args.duration, dt=args.dt)
+    return p, simulate(p, duration=args.duration, dt=args.dt, method=args.method)
 
 
 def _log(samples: dict, path: str, p: dict, **kwargs) -> dict:

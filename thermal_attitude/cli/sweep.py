@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 
-from ..model import params as P
 from ..model.params import load_config
 from ..studies import sweep as S
 from .tables import table_path, write_table
@@ -38,7 +37,7 @@ def run(args) -> int:
     table_path(args.out)
     if bool(args.vary) == bool(args.sample):
         raise ValueError("give either --vary (grid) or --sample (Monte Carlo), not both or neither")
-    base = _load_base(args.config, args.set)
+    base = load_config(args.config, args.set)
     schema = S.parameter_space(base)[0]
     duration = base["sim.duration"] if args.duration is None else args.duration
     dt = base["sim.dt"] if args.dt is None else args.dt
@@ -57,15 +56,6 @@ def run(args) -> int:
         print(f"wrote {len(rows)} samples x {len(rows[0])} columns to {args.out} (seed {args.seed})")
         _print_percentiles(S.percentiles(rows, S.MC_REPORT_3AXIS if "appendages.names" in base else S.MC_REPORT))
     return 0
-
-
-def _load_base(config: str, overrides: list[str]) -> dict:
-    """The validated base set of the engine the config selects (an appendage list: the 3-axis one)."""
-    from ..model import spacecraft
-
-    if not spacecraft.is_spacecraft(P.read_yaml(config)[1]):
-        return load_config(config, overrides)
-    return spacecraft.validate(dict(P.parse_override(o) for o in overrides), base=spacecraft.load_yaml(config)[1])
 
 
 def _unique(pairs) -> dict:

@@ -259,20 +259,29 @@ def read_yaml(path: str | Path) -> tuple[str, dict]:
 def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
     """The parameter set of a ``node_name: ros__parameters:`` file with ``key=value`` overrides applied.
 
+    A file with an appendage list is a 3-axis spacecraft, checked against the 3-axis schema
+    (:mod:`thermal_attitude.model.spacecraft.config`, which imports no numba); any other file against
+    :data:`SCHEMA`.
+
     Parameters
     ----------
     path : str or Path
-        The parameter file (:func:`load_yaml`).
+        The parameter file (:func:`load_yaml`, or the 3-axis ``load_yaml``).
     overrides : iterable of str
         ``key=value`` texts (:func:`parse_override`), applied in order on top of the file.
 
     Returns
     -------
     dict
-        The complete, validated parameter set.  Every failure is a ValueError with one clear line.
+        The complete, validated parameter set of the engine the file selects.  Every failure is a
+        ValueError with one clear line.
     """
-    _, values = load_yaml(path)
-    return validate(dict(parse_override(o) for o in overrides), base=values)
+    from .spacecraft import config as spacecraft
+
+    three_axis = spacecraft.is_spacecraft(read_yaml(path)[1])
+    load, check = (spacecraft.load_yaml, spacecraft.validate) if three_axis else (load_yaml, validate)
+    _, values = load(path)
+    return check(dict(parse_override(o) for o in overrides), base=values)
 
 
 def parse_override(text: str) -> tuple[str, object]:

@@ -127,26 +127,22 @@ def register(sub) -> None:
     ap.set_defaults(func=run_view)
 
 
-def _load_config(config: str | None, overrides: list[str]):
+def _config_and_model(config: str | None, overrides: list[str]):
     """(validated parameters, model) of ``--config`` with ``--set`` overrides, or (None, None).
 
-    The model is a CoupledModel, or a SpacecraftModel for a config with an appendage list.
+    The parameters are :func:`~thermal_attitude.model.params.load_config`'s; the model is a CoupledModel,
+    or a SpacecraftModel for a config with an appendage list.
     """
-    from ..model import params as P
     from ..model import spacecraft
+    from ..model.params import load_config
     from ..model.presets import coupled_model
 
     if config is None:
         if overrides:
             raise ValueError("--set needs --config")
         return None, None
-    if spacecraft.is_spacecraft(P.read_yaml(config)[1]):
-        params = spacecraft.validate(dict(P.parse_override(o) for o in overrides),
-                                     base=spacecraft.load_yaml(config)[1])
-        return params, spacecraft.build_model(params)
-    _, values = P.load_yaml(config)
-    params = P.validate(dict(P.parse_override(o) for o in overrides), base=values)
-    return params, coupled_model(params)
+    params = load_config(config, overrides)
+    return params, spacecraft.build_model(params) if spacecraft.is_spacecraft(params) else coupled_model(params)
 
 
 def read_table(path: Path) -> dict:
@@ -296,7 +292,7 @@ def run_view(args) -> int:
     src = Path(args.log)
     if not src.exists():
         raise OSError(f"{src}: no such file or directory")
-    params, model = _load_config(args.config, args.set)
+    params, model = _config_and_model(args.config, args.set)
     if src.suffix in (".csv", ".parquet"):
         table = read_table(src)
         if is_3axis(table):
