@@ -184,6 +184,22 @@ def _theta_from_quaternion(q) -> float:
     return math.remainder(2.0 * math.atan2(q.z, q.w), 2.0 * math.pi)
 
 
+def _stamp_ns(msg) -> int:
+    """The header stamp of a decoded message, ns."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _readers(path: Path, warn):
+    """An :class:`~thermal_attitude.io.mcap_reader.McapReader` per file of the log; ``warn(line)`` for each cut one."""
+    from ..io.mcap_reader import McapReader
+
+    for file in mcap_files(path):
+        reader = McapReader(file)
+        if reader.truncated and warn is not None:
+            warn(f"{file} is truncated ({reader.problem}); {reader.message_count} messages recovered")
+        yield reader
+
+
 def read_mcap(path: Path, warn=None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Plant outputs from an MCAP log (or rosbag2 directory): {key: (stamp_ns, values)}, sorted by stamp.
 
@@ -193,17 +209,12 @@ def read_mcap(path: Path, warn=None) -> dict[str, tuple[np.ndarray, np.ndarray]]
     a namespaced plant (``/sc1/attitude``) reads the same.  Values are the SI
     message fields; stamps are the header stamps.
     """
-    from ..io.mcap_reader import McapReader
-
     cols: dict[str, list] = {key: [] for key, _ in MCAP_FIELDS.values()}
-    for file in mcap_files(path):
-        reader = McapReader(file)
-        if reader.truncated and warn is not None:
-            warn(f"{file} is truncated ({reader.problem}); {reader.message_count} messages recovered")
+    for reader in _readers(path, warn):
         topics = [name for name in reader.topics if name.rsplit("/", 1)[-1] in MCAP_FIELDS]
         for rec, msg in reader.decoded(topics) if topics else ():
             key, value = MCAP_FIELDS[rec.topic.rsplit("/", 1)[-1]]
-            cols[key].append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, float(value(msg))))
+            cols[key].append((_stamp_ns(msg), float(value(msg))))
     out = {}
     for key, rows in cols.items():
         if rows:
@@ -224,22 +235,17 @@ def read_mcap_3axis(path: Path, params: dict, warn=None) -> dict[str, np.ndarray
     """
     from functools import reduce
 
-    from ..io.mcap_reader import McapReader
     from ..io.spacecraft_log import telemetry_fields
 
     names = params["appendages.names"]
     fields = telemetry_fields(names, {n for n in names if params[f"appendages.{n}.kind"] == "boom"})
     rows: dict[str, dict[int, list[float]]] = {}
-    for file in mcap_files(path):
-        reader = McapReader(file)
-        if reader.truncated and warn is not None:
-            warn(f"{file} is truncated ({reader.problem}); {reader.message_count} messages recovered")
+    for reader in _readers(path, warn):
         wanted = {name: topic for name in reader.topics for topic in fields
                   if name.lstrip("/") == topic or name.endswith("/" + topic)}
         for rec, msg in reader.decoded(list(wanted)) if wanted else ():
-            topic = wanted[rec.topic]
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            rows.setdefault(topic, {})[stamp] = [float(reduce(getattr, f.split("."), msg)) for f in fields[topic]]
+            values = [float(reduce(getattr, f.split("."), msg)) for f in fields[wanted[rec.topic]]]
+            rows.setdefault(wanted[rec.topic], {})[_stamp_ns(msg)] = values
     missing = [t for t in ("attitude", *(f"tip_deflection/{n}" for n in names)) if t not in rows]
     if missing:
         raise ValueError(f"{path}: no {', '.join(missing)} in this log; it is not a run of this 3-axis config")
@@ -293,14 +299,15 @@ def run_view(args) -> int:
     if not src.exists():
         raise OSError(f"{src}: no such file or directory")
     params, model = _config_and_model(args.config, args.set)
+    out = Path(args.out) if args.out else src.with_suffix(".rrd")
     if src.suffix in (".csv", ".parquet"):
         table = read_table(src)
         if is_3axis(table):
-            return _view_3axis(args, src, table, params, model)
+            return _view_3axis(args, src, out, table, params, model)
     if hasattr(model, "appendages"):
         if src.suffix in (".csv", ".parquet"):
             raise ValueError(f"--config {args.config} is a 3-axis spacecraft, but {src} holds a planar run")
-        return _view_3axis(args, src, read_mcap_3axis(src, params, warn=_warn), params, model)
+        return _view_3axis(args, src, out, read_mcap_3axis(src, params, warn=_warn), params, model)
     scale = DEFAULT_SCALE if args.scale is None else args.scale
     drawing_for(model, scale=scale, theta_scale=args.theta_scale)  # validates the scales
     if src.suffix in (".csv", ".parquet"):
@@ -311,16 +318,14 @@ def run_view(args) -> int:
         print("view: no --config: the drawing assumes L = 1 m, R_sc = L/7.5" +
               (", and θ_qs is not shown" if "theta_qs" not in batch.series else ""), file=sys.stderr)
     S0 = params["thermal.S0"] if params is not None else flux_scale(batch.series.get("S", (None, ()))[1])
-    out = Path(args.out) if args.out else src.with_suffix(".rrd")
     mirror = RerunMirror("save", path=out, model=model, scale=scale, theta_scale=args.theta_scale, S0=S0)
     return _finish(args, mirror, batch, out)
 
 
-def _view_3axis(args, src: Path, table: dict, params, model) -> int:
+def _view_3axis(args, src: Path, out: Path, table: dict, params, model) -> int:
     """A 3-axis table: the drawing needs the appendages' geometry, which only the config holds."""
     if not hasattr(model, "appendages"):
         raise ValueError(f"{src} is a 3-axis run: give its --config (the appendages' geometry is not in the log)")
-    out = Path(args.out) if args.out else src.with_suffix(".rrd")
     mirror = RerunMirror("save", path=out, model=model, scale=args.scale)
     return _finish(args, mirror, columns_batch(table, mirror.layout.scene, shape_period=mirror.shape_period,
                                                sun_N=sun_in_N(params, table)), out)
