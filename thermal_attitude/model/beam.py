@@ -30,12 +30,38 @@ from scipy.optimize import brentq
 
 
 def frequency_function(lam: float, mu: float) -> float:
-    """Frequency equation divided by cosh λ (zero at the eigenvalues λ_n)."""
+    """Frequency equation of the cantilever with tip mass, divided by cosh λ (zero at the eigenvalues λ_n).
+
+    Parameters
+    ----------
+    lam : float
+        λ = βL.
+    mu : float
+        Tip-mass ratio μ = m_tip / (ρA L).
+
+    Returns
+    -------
+    float
+        1/cosh λ + cos λ + μλ (cos λ tanh λ − sin λ).
+    """
     return 1.0 / math.cosh(lam) + math.cos(lam) + mu * lam * (math.cos(lam) * math.tanh(lam) - math.sin(lam))
 
 
 def eigenvalues(mu: float, N: int) -> np.ndarray:
-    """First N roots λ_n = β_n L of the frequency equation for mass ratio μ ≥ 0."""
+    """First N roots λ_n = β_n L of the frequency equation.
+
+    Parameters
+    ----------
+    mu : float
+        Tip-mass ratio μ = m_tip / (ρA L), finite and ≥ 0.
+    N : int
+        Number of roots, ≥ 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N,) λ_1 < … < λ_N.
+    """
     if N < 1:
         raise ValueError(f"N must be >= 1, got {N}")
     if not (math.isfinite(mu) and mu >= 0.0):
@@ -79,7 +105,20 @@ def _shape_terms(lam: float, xi: np.ndarray):
 
 
 def shape_derivatives(lam: float, xi: np.ndarray):
-    """Unnormalised φ, φ'/β, φ''/β², φ'''/β³ of one mode at ξ = x/L."""
+    """Unnormalised φ, φ'/β, φ''/β², φ'''/β³ of one mode.
+
+    Parameters
+    ----------
+    lam : float
+        The mode's λ_n.
+    xi : array_like
+        Stations ξ = x/L in [0, 1].
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The four derivatives, each shaped as ``xi``.
+    """
     E1, E2, co, si, sigma = _shape_terms(lam, np.asarray(xi, dtype=float))
     return (
         E1 + E2 - co + sigma * si,
@@ -111,7 +150,19 @@ class CantileverModes:
 
     @classmethod
     def solve(cls, L: float, rhoA: float, EI: float, m_tip: float, N: int) -> CantileverModes:
-        """Solve the eigenproblem for the first N modes."""
+        """Solve the eigenproblem for the first N modes.
+
+        Parameters
+        ----------
+        L, rhoA, EI, m_tip : float
+            Length (m), mass per length ρA (kg/m), bending stiffness (N m²) and tip mass (kg).
+        N : int
+            Number of modes.
+
+        Returns
+        -------
+        CantileverModes
+        """
         lam = eigenvalues(m_tip / (rhoA * L), N)
         omega = lam**2 * math.sqrt(EI / (rhoA * L**4))
         n_quad = 64 + 4 * int(math.ceil(lam[-1]))
@@ -128,7 +179,20 @@ class CantileverModes:
         return self.lam / self.L
 
     def phi(self, x, derivative: int = 0) -> np.ndarray:
-        """d^k φ_n/dx^k at positions x (m); shape (N, len(x))."""
+        """d^k φ_n/dx^k of every mode.
+
+        Parameters
+        ----------
+        x : array_like
+            Positions along the beam, m.
+        derivative : int
+            k, 0 to 3.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, len(x)), in m^−k.
+        """
         xi = np.atleast_1d(np.asarray(x, dtype=float)) / self.L
         out = np.empty((self.N, xi.size))
         for n, lk in enumerate(self.lam):
@@ -136,11 +200,35 @@ class CantileverModes:
         return out
 
     def integral(self, f_x: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """∫_0^L f(x) φ_n^(k)(x) dx for f sampled at the quadrature nodes; shape (N,)."""
+        """∫_0^L f(x) φ_n^(k)(x) dx by the Gauss–Legendre rule.
+
+        Parameters
+        ----------
+        f_x : numpy.ndarray
+            f sampled at the quadrature nodes ``x``.
+        derivative : int
+            k, 0 to 3.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N,).
+        """
         return self.phi(self.x, derivative) @ (self.w * f_x)
 
     def gram(self, derivative: int = 0) -> np.ndarray:
-        """∫_0^L φ_n^(k) φ_m^(k) dx; shape (N, N)."""
+        """∫_0^L φ_n^(k) φ_m^(k) dx.
+
+        Parameters
+        ----------
+        derivative : int
+            k, 0 to 3.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, N).
+        """
         P = self.phi(self.x, derivative)
         return (P * self.w) @ P.T
 

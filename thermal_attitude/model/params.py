@@ -40,7 +40,13 @@ class Param:
         return type(self.default)
 
     def allowed(self) -> str:
-        """Human-readable allowed range."""
+        """Human-readable allowed range.
+
+        Returns
+        -------
+        str
+            E.g. ``(0, 1e+09]``, ``one of 'eq2', 'tube'`` or ``a list of strings``.
+        """
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind is bool:
@@ -54,7 +60,21 @@ class Param:
         return f"{'(' if self.lo_open else '['}{lo}, {hi}]"
 
     def check(self, name: str, value):
-        """Return the value coerced to the parameter's type, or raise ValueError naming it."""
+        """Check one value against the type and the allowed range.
+
+        Parameters
+        ----------
+        name : str
+            The parameter's dotted name, for the message.
+        value : object
+            The value to check.
+
+        Returns
+        -------
+        object
+            The value coerced to the parameter's type.  ValueError naming the parameter and its allowed
+            range otherwise.
+        """
         kind = self.kind
         bad = ValueError(f"parameter {name!r}: got {value!r}; allowed: {self.allowed()} {self.unit}".rstrip())
         if kind is str:
@@ -194,10 +214,22 @@ SCHEMA: dict[str, Param] = {
 def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param] | None = None) -> dict:
     """Complete and check a parameter set.
 
-    Unknown names are rejected (typos must not be silently ignored).  Missing
-    names take their value from ``base`` or the schema default.  Raises
-    ValueError naming the parameter and its allowed range.  ``schema`` is
-    :data:`SCHEMA` (the plant's) unless another node passes its own.
+    Unknown names are rejected (typos must not be silently ignored).
+
+    Parameters
+    ----------
+    values : dict
+        Dotted names → values to check.
+    base : dict, optional
+        A validated set that ``values`` update (default: the schema defaults).
+    schema : dict, optional
+        Name → :class:`Param`; :data:`SCHEMA` (the plant's) unless another node passes its own.
+
+    Returns
+    -------
+    dict
+        Every name of the schema, checked and coerced.  ValueError naming the parameter and its allowed
+        range otherwise.
     """
     schema = SCHEMA if schema is None else schema
     unknown = sorted(set(values) - set(schema))
@@ -210,7 +242,20 @@ def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param]
 
 
 def flatten(tree: dict, prefix: str = "") -> dict:
-    """Nested mapping → dotted names."""
+    """Nested mapping → dotted names.
+
+    Parameters
+    ----------
+    tree : dict
+        Groups as nested mappings.
+    prefix : str
+        Prepended to every name.
+
+    Returns
+    -------
+    dict
+        Dotted names → leaf values.
+    """
     flat = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
@@ -222,10 +267,18 @@ def flatten(tree: dict, prefix: str = "") -> dict:
 
 
 def load_yaml(path: str | Path) -> tuple[str, dict]:
-    """Read a ``node_name: ros__parameters:`` file → (node_name, validated parameters).
+    """Read and validate a planar ``node_name: ros__parameters:`` file.
 
-    Every failure (missing file, broken YAML, wrong layout, bad value) is a
-    ValueError with one clear line.
+    Parameters
+    ----------
+    path : str or Path
+        The parameter file.
+
+    Returns
+    -------
+    tuple[str, dict]
+        (node_name, validated parameters).  Every failure (missing file, broken YAML, wrong layout, bad
+        value) is a ValueError with one clear line.
     """
     node_name, flat = read_yaml(path)
     try:
@@ -235,9 +288,18 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
 
 
 def read_yaml(path: str | Path) -> tuple[str, dict]:
-    """Read a ``node_name: ros__parameters:`` file → (node_name, dotted names → raw values), not validated.
+    """Read a ``node_name: ros__parameters:`` file without validating it.
 
-    A missing file, broken YAML or a wrong layout is a ValueError with one clear line.
+    Parameters
+    ----------
+    path : str or Path
+        The parameter file.
+
+    Returns
+    -------
+    tuple[str, dict]
+        (node_name, dotted names → raw values).  A missing file, broken YAML or a wrong layout is a
+        ValueError with one clear line.
     """
     path = Path(path)
     try:
@@ -285,7 +347,18 @@ def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
 
 
 def parse_override(text: str) -> tuple[str, object]:
-    """``key=value`` (value parsed as YAML) → (key, value)."""
+    """One ``--set`` override.
+
+    Parameters
+    ----------
+    text : str
+        ``key=value``, the value parsed as YAML.
+
+    Returns
+    -------
+    tuple[str, object]
+        (key, value); ValueError without an ``=``.
+    """
     if "=" not in text:
         raise ValueError(f"--set expects key=value, got {text!r}")
     key, raw = text.split("=", 1)
@@ -293,7 +366,18 @@ def parse_override(text: str) -> tuple[str, object]:
 
 
 def nest(flat: dict) -> dict:
-    """Dotted names → nested mapping (the inverse of :func:`flatten`)."""
+    """Dotted names → nested mapping (the inverse of :func:`flatten`).
+
+    Parameters
+    ----------
+    flat : dict
+        Dotted names → values.
+
+    Returns
+    -------
+    dict
+        Groups as nested mappings.
+    """
     tree: dict = {}
     for name, value in flat.items():
         *groups, leaf = name.split(".")
@@ -305,14 +389,40 @@ def nest(flat: dict) -> dict:
 
 
 def dump_yaml(values: dict, node_name: str = "/**/plant", header: str = "") -> str:
-    """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order."""
+    """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order.
+
+    Parameters
+    ----------
+    values : dict
+        A complete planar parameter set.
+    node_name : str
+        The top-level key.
+    header : str
+        Comment lines put above the YAML.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     ordered = {name: values[name] for name in SCHEMA}
     comment = "".join(f"# {line}\n" for line in header.splitlines())
     return comment + yaml.safe_dump({node_name: {"ros__parameters": nest(ordered)}}, sort_keys=False)
 
 
 def config_text(preset: str) -> str:
-    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults."""
+    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults.
+
+    Parameters
+    ----------
+    preset : str
+        A name of :data:`~thermal_attitude.model.presets.PRESETS`.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     from .presets import PRESETS
 
     header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
@@ -352,7 +462,13 @@ def _default_text(param: Param) -> str:
 
 
 def parameters_markdown() -> str:
-    """The text of ``docs/parameters.md``: :data:`DOCS_INTRO` and one table row per :data:`SCHEMA` entry."""
+    """The text of ``docs/parameters.md``.
+
+    Returns
+    -------
+    str
+        :data:`DOCS_INTRO` and one table row per :data:`SCHEMA` entry.
+    """
     rows = ["| name | type | default | unit | allowed | description |", "| --- | --- | --- | --- | --- | --- |"]
     for name, param in SCHEMA.items():
         cells = (f"`{name}`", _type_name(param), _default_text(param), param.unit or "–", param.allowed(),

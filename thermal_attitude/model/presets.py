@@ -140,7 +140,19 @@ def fd_start(p: dict, thermal: FDThermal, dt: float) -> tuple[int, np.ndarray]:
 
 
 def coupled_model(p: dict, thermal=None) -> CoupledModel:
-    """Assemble the coupled model (Eq 18–20) for a validated parameter set."""
+    """Assemble the coupled model (Eq 18–20) for a validated parameter set.
+
+    Parameters
+    ----------
+    p : dict
+        A validated planar parameter set.
+    thermal : optional
+        The thermal model, which gives τ and c_M (default :func:`thermal_model` of ``p``).
+
+    Returns
+    -------
+    CoupledModel
+    """
     thermal = thermal_model(p) if thermal is None else thermal
     hub = Hub(I_hub=p["hub.I_hub"], R_sc=p["hub.R_sc"])
     app = Appendage(
@@ -151,7 +163,18 @@ def coupled_model(p: dict, thermal=None) -> CoupledModel:
 
 
 def flux_history(p: dict):
-    """The batch sun-flux history S(t) selected by ``sun.mode`` (a callable of t)."""
+    """The batch sun-flux history S(t) selected by ``sun.mode``.
+
+    Parameters
+    ----------
+    p : dict
+        A validated parameter set (``sun.*`` and ``thermal.S0``).
+
+    Returns
+    -------
+    callable
+        S(t) of a scalar or an array of times (s), W/m².
+    """
     S0, mode = p["thermal.S0"], p["sun.mode"]
     if mode == "sunrise":
         return FluxSchedule.sunrise(S0, p["sun.sunrise_time"])
