@@ -111,3 +111,16 @@ def test_override_parsing():
     assert P.parse_override("appendage.N_modes=12") == ("appendage.N_modes", 12)
     with pytest.raises(ValueError, match="key=value"):
         P.parse_override("appendage.N_modes")
+
+
+def test_load_config_applies_overrides_in_the_schema_of_the_file():
+    from thermal_attitude.model.spacecraft import config as SC
+
+    planar = P.load_config(CONFIG / "boom.yaml", ["hub.I_hub=500", "appendage.N_modes=3"])
+    assert planar == {**P.load_yaml(CONFIG / "boom.yaml")[1], "hub.I_hub": 500.0, "appendage.N_modes": 3}
+    three_axis = P.load_config(CONFIG / "two_wing.yaml", ["sun.S0=1000"])  # an appendage list: the 3-axis schema
+    assert three_axis == {**SC.load_yaml(CONFIG / "two_wing.yaml")[1], "sun.S0": 1000.0}
+    with pytest.raises(ValueError, match=r"^unknown parameter\(s\): hub.I_hub$"):  # a planar name on a 3-axis file
+        P.load_config(CONFIG / "two_wing.yaml", ["hub.I_hub=500"])
+    with pytest.raises(ValueError, match="two_wing.yaml.missing: cannot read parameter file"):
+        P.load_config(CONFIG / "two_wing.yaml.missing")
