@@ -54,19 +54,55 @@ class FluxSchedule:
 
     @classmethod
     def constant(cls, S: float) -> FluxSchedule:
-        """Constant flux S."""
+        """Constant flux.
+
+        Parameters
+        ----------
+        S : float
+            The flux, W/m² (≥ 0).
+
+        Returns
+        -------
+        FluxSchedule
+        """
         return cls([0.0], [S])
 
     @classmethod
     def sunrise(cls, S0: float, t_on: float = 0.0) -> FluxSchedule:
-        """The paper's step: S = 0 for t < t_on, S = S0 after (eclipse exit)."""
+        """The paper's step (eclipse exit).
+
+        Parameters
+        ----------
+        S0 : float
+            Full-sun flux, W/m².
+        t_on : float
+            Time of the step, s.
+
+        Returns
+        -------
+        FluxSchedule
+            S = 0 for t < t_on, S = S0 after.
+        """
         return cls([t_on, t_on], [0.0, S0])
 
     @classmethod
     def eclipses(cls, S0: float, events, ramp: float = 0.0, start_lit: bool = False) -> FluxSchedule:
-        """Alternating sunrise/sunset at the event times, each a linear ramp of ``ramp`` s.
+        """Alternating sunrise/sunset at the event times, each a linear ramp.
 
-        ``events`` are the ramp start times; with ``start_lit`` the first one is a sunset.
+        Parameters
+        ----------
+        S0 : float
+            Full-sun flux, W/m².
+        events : iterable of float
+            The ramp start times, s.
+        ramp : float
+            Duration of each ramp (the penumbra), s, ≥ 0.
+        start_lit : bool
+            Whether the run starts in sunlight (the first event is then a sunset).
+
+        Returns
+        -------
+        FluxSchedule
         """
         if ramp < 0:
             raise ValueError(f"ramp must be >= 0 s, got {ramp}")
@@ -141,7 +177,18 @@ class OrbitSun:
         return 2.0 * math.pi * math.sqrt(self.radius**3 / MU_EARTH)
 
     def illumination(self, t: float) -> float:
-        """Visible fraction of the solar disc at time t, 0–1."""
+        """Visible fraction of the solar disc.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        float
+            0 (umbra) to 1 (full sun); with the cylindrical shadow 0 or 1.
+        """
         u = math.radians(self.start_phase_deg) + 2.0 * math.pi * t / self.period
         beta = math.radians(self.beta_deg)
         # angle between the satellite position and the sun direction
@@ -158,5 +205,16 @@ class OrbitSun:
         return min(1.0, max(0.0, visible))  # rounding at the umbra edge must not give −1e-11
 
     def flux(self, t: float) -> float:
-        """S = S0 × illumination, W/m²."""
+        """The sun flux on the spacecraft.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        float
+            S = S0 × :meth:`illumination`, W/m².
+        """
         return self.S0 * self.illumination(t)

@@ -131,7 +131,13 @@ class LinearPlant:
         return (C @ X)[:, 0, 0] + D[0, 0]
 
     def arrays(self) -> dict[str, object]:
-        """Every field as plain numpy arrays and floats (what :func:`save` writes)."""
+        """Every field as plain numpy arrays and floats.
+
+        Returns
+        -------
+        dict
+            Field name → array or float (what :func:`save` writes).
+        """
         return {name: (np.array(value) if isinstance(value, tuple) else value)
                 for name, value in self.__dict__.items()}
 
@@ -435,7 +441,18 @@ def to_control(lin: LinearPlant, discrete: bool = False):
 
 
 def check_format(path: str | Path) -> Path:
-    """The path if its suffix is one of :data:`FORMATS`, else ValueError."""
+    """Check an output path's suffix.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+
+    Returns
+    -------
+    Path
+        The path if its suffix is one of :data:`FORMATS`; ValueError otherwise.
+    """
     path = Path(path)
     if path.suffix not in FORMATS:
         raise ValueError(f"--out must end in {', '.join(FORMATS)}, got {str(path)!r}")

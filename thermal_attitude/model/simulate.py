@@ -96,6 +96,16 @@ def ramp_output_column(model: CoupledModel) -> np.ndarray:
 
     :attr:`CoupledModel.output_map` assumes a target held constant, M̈_T = −Ṁ_T/τ; a target rising at
     ẇ adds c_M ẇ/τ to M̈_T, which enters T_TID (Eq 10) through Ẍ = M⁻¹(G M̈_T + …) and nothing else.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The coupled model.
+
+    Returns
+    -------
+    numpy.ndarray
+        (len(SCALAR_OUTPUTS),) output change per K/s of target slope; non-zero at T_TID only.
     """
     col = np.zeros(len(SCALAR_OUTPUTS))
     col[SCALAR_OUTPUTS.index("T_TID")] = model.I_sc * (model.M_inv @ model.G)[0] * model.c_M / model.tau

@@ -38,7 +38,18 @@ N_CELLS_DEFAULT = 32
 
 
 def inner_view_factors(n: int) -> np.ndarray:
-    """View factors F_jk between n equal arcs of the inside of a circle, rows summing to 1."""
+    """View factors between equal arcs of the inside of a circle (Hottel's crossed strings).
+
+    Parameters
+    ----------
+    n : int
+        Number of arcs.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, n) F_jk, rows summing to 1.
+    """
     edges = 2.0 * np.pi * np.arange(n + 1) / n
     a1, a2 = edges[:-1, None], edges[1:, None]
     b1, b2 = edges[None, :-1], edges[None, 1:]
@@ -133,7 +144,20 @@ class BoomTubeFD(FDThermal):
         return e if self.Q_inner is None else e + self.Q_inner @ (SIGMA_SB * T**4)
 
     def jacobian(self, T: np.ndarray, g: float) -> np.ndarray:
-        """J = g C + K + ∂e/∂T, with the inner exchange's dense part, W/(m K)."""
+        """J = g C + K + ∂e/∂T, with the inner exchange's dense part.
+
+        Parameters
+        ----------
+        T : numpy.ndarray
+            (n,) node temperatures, K.
+        g : float
+            Capacity factor, 1/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n, n) W/(m K).
+        """
         J = super().jacobian(T, g)
         return J if self.Q_inner is None else J + self.Q_inner * (4.0 * SIGMA_SB * T**3)
 
