@@ -124,3 +124,16 @@ def test_load_config_applies_overrides_in_the_schema_of_the_file():
         P.load_config(CONFIG / "two_wing.yaml", ["hub.I_hub=500"])
     with pytest.raises(ValueError, match="two_wing.yaml.missing: cannot read parameter file"):
         P.load_config(CONFIG / "two_wing.yaml.missing")
+
+
+def test_numbers_with_an_exponent_are_floats_as_the_node_reads_them(tmp_path):
+    # PyYAML alone reads 1e3 and 8.7E-2 as strings; rcl's parameter-file parser (the node) reads doubles
+    from thermal_attitude.studies.sweep import parse_vary
+
+    assert P.parse_override("appendage.EI=1e3") == ("appendage.EI", 1000.0)
+    path = tmp_path / "exp.yaml"
+    path.write_text("plant:\n  ros__parameters:\n    appendage: {EI: 1e3, rhoA: 8.7E-2, N_modes: 3}\n")
+    p = P.load_config(path)
+    assert (p["appendage.EI"], p["appendage.rhoA"], p["appendage.N_modes"]) == (1000.0, 0.087, 3)
+    assert parse_vary("appendage.EI=1e2,2.5e2") == ("appendage.EI", [100.0, 250.0])
+    assert P.parse_value("node.frame_id_1e3x") == "node.frame_id_1e3x"

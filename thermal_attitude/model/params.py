@@ -9,6 +9,7 @@ are dotted (``appendage.EI``); YAML files nest them under
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -241,6 +242,35 @@ def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param]
     return out
 
 
+class _YamlLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``1e5`` and ``1.0e5`` as floats, as ROS 2's parameter-file parser does.
+
+    PyYAML follows YAML 1.1, whose floats need a dot and a signed exponent: it reads ``1e5`` as a string,
+    so a file the plant node reads as 100000.0 would be rejected by the CLI.
+    """
+
+
+_YamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def parse_value(text: str) -> object:
+    """A parameter value written as YAML (``--set``, ``--vary`` lists, parameter files).
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+
+    Returns
+    -------
+    object
+        The value; numbers with an exponent (``1e5``) are floats, as ROS 2 reads them.
+    """
+    return yaml.load(text, Loader=_YamlLoader)
+
+
 def flatten(tree: dict, prefix: str = "") -> dict:
     """Nested mapping → dotted names.
 
@@ -303,7 +333,7 @@ def read_yaml(path: str | Path) -> tuple[str, dict]:
     """
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = parse_value(path.read_text())
     except OSError as exc:
         raise ValueError(f"{path}: cannot read parameter file ({exc.strerror})") from None
     except yaml.YAMLError as exc:
@@ -362,7 +392,7 @@ def parse_override(text: str) -> tuple[str, object]:
     if "=" not in text:
         raise ValueError(f"--set expects key=value, got {text!r}")
     key, raw = text.split("=", 1)
-    return key.strip(), yaml.safe_load(raw)
+    return key.strip(), parse_value(raw)
 
 
 def nest(flat: dict) -> dict:

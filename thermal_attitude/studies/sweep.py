@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from multiprocessing import forkserver, get_all_start_methods, get_context
 
 import numpy as np
-import yaml
 
 from ..model import params as P
 from ..model.presets import PRESETS, coupled_model, thermal_model
@@ -169,7 +168,7 @@ def parse_vary(text: str, schema: dict[str, P.Param] = P.SCHEMA) -> tuple[str, l
         raise ValueError(usage)
     if ":" not in spec:
         check_key(key, schema=schema)
-        return key, [yaml.safe_load(v) for v in spec.split(",") if v.strip()]
+        return key, [P.parse_value(v) for v in spec.split(",") if v.strip()]
     check_key(key, numeric=True, schema=schema)
     fields = spec.split(":")
     log = len(fields) == 4 and fields[3].strip().lower() == "log"
