@@ -143,14 +143,19 @@ def test_config_sizes_the_drawing(tmp_path, plant_log):
     (["{empty}"], "no plant telemetry topics"),
     (["{empty}", "--scale", "-1"], "scale must be"),
     (["{empty}", "--set", "hub.R_sc=2"], "--set needs --config"),
+    (["{header_only}"], "header_only.csv: no rows under the header"),
+    (["{text}"], "text.csv: could not convert"),
 ])
 def test_bad_input_is_one_line_and_status_2(tmp_path, args, message):
+    (tmp_path / "header_only.csv").write_text("t,theta\n")
+    (tmp_path / "text.csv").write_text("t,theta\n0,x\n")
     empty = tmp_path / "inputs_only.mcap"
     with McapLogger(empty) as logger:  # a log with only command topics: nothing to plot
         from std_msgs.msg import Float64
 
         logger.write("sun_flux", Float64(data=1367.0), 0)
-    done = _cli("view", *[a.format(empty=empty) for a in args])
+    done = _cli("view", *[a.format(empty=empty, header_only=tmp_path / "header_only.csv", text=tmp_path / "text.csv")
+                          for a in args])
     assert done.returncode == 2, done.stdout + done.stderr
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 

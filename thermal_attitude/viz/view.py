@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -153,7 +154,14 @@ def read_table(path: Path) -> dict:
         return {k: np.asarray(v) for k, v in pq.read_table(path).to_pydict().items()}
     with open(path) as f:
         names = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    try:
+        with warnings.catch_warnings():  # numpy warns on a file without rows, which is said below in one line
+            warnings.simplefilter("ignore", UserWarning)
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    if data.shape[0] == 0:
+        raise ValueError(f"{path}: no rows under the header")
     if data.shape[1] != len(names):
         raise ValueError(f"{path}: header has {len(names)} columns, rows have {data.shape[1]}")
     return {k: data[:, i] for i, k in enumerate(names)}
