@@ -379,14 +379,12 @@ def log_simulation(out: dict, path, params: dict, topics=None, compression: str 
     from ..ros import messages as M
 
     names = select_topics(topics, M.OUTPUT_TOPICS)
-    if "t" not in out or len(out["t"]) == 0:
-        raise ValueError("simulation output has no samples (key 't')")
-    data = {k: np.asarray(v, dtype=float) for k, v in out.items()}
-    data.setdefault("t_S", flux_since(data["t"], data["S"]))
-    frame = params.get("node.frame_id", "body")
-    reference = params.get("node.reference_frame_id", "inertial")
-    return write_run(data, path, params, lambda part, stamps: telemetry_rows(part, stamps, frame, reference, names),
-                     compression, chunk_size=chunk_size, chunk_span=chunk_span, block=block)
+
+    def rows_of(part, stamps, frame, reference):
+        return telemetry_rows(part, stamps, frame, reference, names)
+
+    return write_run(out, path, params, rows_of, compression, chunk_size=chunk_size, chunk_span=chunk_span,
+                     block=block)
 
 
 def select_topics(topics, available) -> list[str]:
@@ -399,16 +397,23 @@ def select_topics(topics, available) -> list[str]:
     return [t for t in available if t in names]
 
 
-def write_run(data: dict[str, np.ndarray], path, params: dict, rows_of, compression: str = "zstd", *,
+def write_run(out: dict, path, params: dict, rows_of, compression: str = "zstd", *,
               chunk_size: int = DEFAULT_CHUNK_SIZE, chunk_span: float = DEFAULT_CHUNK_SPAN,
               block: int = 4096) -> dict:
-    """Write the samples of ``data`` (columns, sim time ``t``) as telemetry, ``block`` samples at a time.
+    """Write the samples of ``out`` (columns, sim time ``t``, flux ``S``) as telemetry, ``block`` samples at a time.
 
-    ``rows_of(part, stamps)`` gives the [(topic, class, payloads)] of a block of samples (stamps in ns), as
-    :func:`~thermal_attitude.io.telemetry.telemetry_rows` does.  Log and publish times are the stamps;
-    chunks are bounded by size and log time only; the parameter set is stored as the Metadata record
-    ``thermal_attitude`` (key ``params``, JSON).  Returns {"messages": n, "bytes": file size}.
+    ``out["t_S"]`` defaults to :func:`flux_since` of the samples.  ``rows_of(part, stamps, frame, reference)``
+    gives the [(topic, class, payloads)] of a block of samples (stamps in ns; the frames are
+    ``node.frame_id`` and ``node.reference_frame_id``), as :func:`~thermal_attitude.io.telemetry.telemetry_rows`
+    does.  Log and publish times are the stamps; chunks are bounded by size and log time only; the parameter
+    set is stored as the Metadata record ``thermal_attitude`` (key ``params``, JSON).  Returns
+    {"messages": n, "bytes": file size}.
     """
+    if "t" not in out or len(out["t"]) == 0:
+        raise ValueError("simulation output has no samples (key 't')")
+    data = {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    data.setdefault("t_S", flux_since(data["t"], data["S"]))
+    frames = params.get("node.frame_id", "body"), params.get("node.reference_frame_id", "inertial")
     stamps = stamps_ns(data["t"])
     meta = {"thermal_attitude": {"params": json.dumps(params, sort_keys=True, default=str), "source": "simulate"}}
     n_written = 0
@@ -416,5 +421,5 @@ def write_run(data: dict[str, np.ndarray], path, params: dict, rows_of, compress
                     metadata=meta) as logger:
         for a in range(0, len(stamps), block):
             part = {k: v[a:a + block] for k, v in data.items()}
-            n_written += logger.write_rows(rows_of(part, stamps[a:a + block]), stamps[a:a + block])
+            n_written += logger.write_rows(rows_of(part, stamps[a:a + block], *frames), stamps[a:a + block])
     return {"messages": n_written, "bytes": Path(path).stat().st_size}

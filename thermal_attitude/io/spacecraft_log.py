@@ -11,7 +11,7 @@ import numpy as np
 
 from ..ros import spacecraft_messages as SM
 from .mcap_writer import DEFAULT_CHUNK_SIZE, DEFAULT_CHUNK_SPAN, select_topics, write_run
-from .telemetry import encoded_rows, flux_since, sample_row
+from .telemetry import encoded_rows, sample_row
 
 
 def telemetry_fields(names, booms=()) -> dict[str, dict[str, str]]:
@@ -57,17 +57,11 @@ def log_spacecraft_simulation(out: dict, path, params: dict, topics=None, compre
     """
     appendages = list(params["appendages.names"])
     names = select_topics(topics, list(SM.output_topics(appendages)))
-    if "t" not in out or len(out["t"]) == 0:
-        raise ValueError("simulation output has no samples (key 't')")
-    data = {k: np.asarray(v, dtype=float) for k, v in out.items()}
-    data.setdefault("t_S", flux_since(data["t"], data["S"]))
-    frame = params.get("node.frame_id", "body")
-    reference = params.get("node.reference_frame_id", "inertial")
 
-    def rows_of(part, stamps):
+    def rows_of(part, stamps, frame, reference):
         def messages_at(k):
             return SM.to_messages(sample_row(part, k), appendages, int(stamps[k]), frame, reference)
         return encoded_rows(messages_at, spacecraft_columns(part, appendages), stamps, names)
 
-    return write_run(data, path, params, rows_of, compression, chunk_size=chunk_size, chunk_span=chunk_span,
+    return write_run(out, path, params, rows_of, compression, chunk_size=chunk_size, chunk_span=chunk_span,
                      block=block)
