@@ -182,7 +182,7 @@ class OrbitSun:
         Parameters
         ----------
         t : float
-            Time, s.
+            Time, s: the orbit angle from noon is ``start_phase_deg`` + 360° t / :attr:`period`.
 
         Returns
         -------
@@ -210,11 +210,11 @@ class OrbitSun:
         Parameters
         ----------
         t : float
-            Time, s.
+            Time, s (as for :meth:`illumination`).
 
         Returns
         -------
         float
-            S = S0 × :meth:`illumination`, W/m².
+            S = S0 × illumination, W/m².
         """
         return self.S0 * self.illumination(t)

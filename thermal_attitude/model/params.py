@@ -302,7 +302,7 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
     Parameters
     ----------
     path : str or Path
-        The parameter file.
+        The planar parameter file (:func:`read_yaml`), checked against :data:`SCHEMA`.
 
     Returns
     -------
@@ -323,7 +323,7 @@ def read_yaml(path: str | Path) -> tuple[str, dict]:
     Parameters
     ----------
     path : str or Path
-        The parameter file.
+        A YAML file with one top-level key (the node name) and ``ros__parameters:`` under it.
 
     Returns
     -------
