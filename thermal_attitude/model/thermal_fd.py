@@ -543,7 +543,16 @@ class ThermalSchedule:
         self._S_last: float | None = None  # the flux of the last step
 
     def start(self, k: int, S: float, changed: bool) -> tuple[float, float, int]:
-        """A thermal step from physics step k with flux S (finite, ≥ 0) held (``changed``: S differs from step k − 1's).
+        """A thermal step from a physics step with the flux held.
+
+        Parameters
+        ----------
+        k : int
+            The physics step it starts at.
+        S : float
+            Sun flux held over it, W/m² (finite, ≥ 0).
+        changed : bool
+            Whether S differs from step k − 1's (the step is then one physics step long).
 
         Returns
         -------
