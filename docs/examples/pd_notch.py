@@ -124,8 +124,12 @@ def main(argv=None) -> int:
     ap.add_argument("--sunrise-duration", type=float, default=600.0, help="s")
     ap.add_argument("--bandwidth-ratio", type=float, default=0.2, help="ω_c / (2π f_system)")
     args = ap.parse_args(argv)
-    _, base = P.load_yaml(args.config)
-    params = P.validate(dict(P.parse_override(o) for o in args.set), base=base)
+    try:
+        params = P.load_config(args.config, args.set)
+    except ValueError as exc:
+        ap.error(str(exc))
+    if "appendages.names" in params:
+        ap.error(f"{args.config} is a 3-axis config; this example designs for the planar engine")
     out = run(params, args.sunrise_duration, args.bandwidth_ratio)
     for label, d in out["designs"].items():
         if d.f_notch is not None:
