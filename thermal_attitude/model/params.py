@@ -9,6 +9,7 @@ are dotted (``appendage.EI``); YAML files nest them under
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +41,13 @@ class Param:
         return type(self.default)
 
     def allowed(self) -> str:
-        """Human-readable allowed range."""
+        """Human-readable allowed range.
+
+        Returns
+        -------
+        str
+            E.g. ``(0, 1e+09]``, ``one of 'eq2', 'tube'`` or ``a list of strings``.
+        """
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind is bool:
@@ -54,7 +61,21 @@ class Param:
         return f"{'(' if self.lo_open else '['}{lo}, {hi}]"
 
     def check(self, name: str, value):
-        """Return the value coerced to the parameter's type, or raise ValueError naming it."""
+        """Check one value against the type and the allowed range.
+
+        Parameters
+        ----------
+        name : str
+            The parameter's dotted name, for the message.
+        value : object
+            The value to check.
+
+        Returns
+        -------
+        object
+            The value coerced to the parameter's type.  ValueError naming the parameter and its allowed
+            range otherwise.
+        """
         kind = self.kind
         bad = ValueError(f"parameter {name!r}: got {value!r}; allowed: {self.allowed()} {self.unit}".rstrip())
         if kind is str:
@@ -194,10 +215,22 @@ SCHEMA: dict[str, Param] = {
 def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param] | None = None) -> dict:
     """Complete and check a parameter set.
 
-    Unknown names are rejected (typos must not be silently ignored).  Missing
-    names take their value from ``base`` or the schema default.  Raises
-    ValueError naming the parameter and its allowed range.  ``schema`` is
-    :data:`SCHEMA` (the plant's) unless another node passes its own.
+    Unknown names are rejected (typos must not be silently ignored).
+
+    Parameters
+    ----------
+    values : dict
+        Dotted names → values to check.
+    base : dict, optional
+        A validated set that ``values`` update (default: the schema defaults).
+    schema : dict, optional
+        Name → :class:`Param`; :data:`SCHEMA` (the plant's) unless another node passes its own.
+
+    Returns
+    -------
+    dict
+        Every name of the schema, checked and coerced.  ValueError naming the parameter and its allowed
+        range otherwise.
     """
     schema = SCHEMA if schema is None else schema
     unknown = sorted(set(values) - set(schema))
@@ -209,8 +242,50 @@ def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param]
     return out
 
 
+class _YamlLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading ``1e5`` and ``1.0e5`` as floats, as ROS 2's parameter-file parser does.
+
+    PyYAML follows YAML 1.1, whose floats need a dot and a signed exponent: it reads ``1e5`` as a string,
+    so a file the plant node reads as 100000.0 would be rejected by the CLI.
+    """
+
+
+_YamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def parse_value(text: str) -> object:
+    """A parameter value written as YAML (``--set``, ``--vary`` lists, parameter files).
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+
+    Returns
+    -------
+    object
+        The value; numbers with an exponent (``1e5``) are floats, as ROS 2 reads them.
+    """
+    return yaml.load(text, Loader=_YamlLoader)
+
+
 def flatten(tree: dict, prefix: str = "") -> dict:
-    """Nested mapping → dotted names."""
+    """Nested mapping → dotted names.
+
+    Parameters
+    ----------
+    tree : dict
+        Groups as nested mappings.
+    prefix : str
+        Prepended to every name.
+
+    Returns
+    -------
+    dict
+        Dotted names → leaf values.
+    """
     flat = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
@@ -222,10 +297,18 @@ def flatten(tree: dict, prefix: str = "") -> dict:
 
 
 def load_yaml(path: str | Path) -> tuple[str, dict]:
-    """Read a ``node_name: ros__parameters:`` file → (node_name, validated parameters).
+    """Read and validate a planar ``node_name: ros__parameters:`` file.
 
-    Every failure (missing file, broken YAML, wrong layout, bad value) is a
-    ValueError with one clear line.
+    Parameters
+    ----------
+    path : str or Path
+        The planar parameter file (:func:`read_yaml`), checked against :data:`SCHEMA`.
+
+    Returns
+    -------
+    tuple[str, dict]
+        (node_name, validated parameters).  Every failure (missing file, broken YAML, wrong layout, bad
+        value) is a ValueError with one clear line.
     """
     node_name, flat = read_yaml(path)
     try:
@@ -235,13 +318,22 @@ def load_yaml(path: str | Path) -> tuple[str, dict]:
 
 
 def read_yaml(path: str | Path) -> tuple[str, dict]:
-    """Read a ``node_name: ros__parameters:`` file → (node_name, dotted names → raw values), not validated.
+    """Read a ``node_name: ros__parameters:`` file without validating it.
 
-    A missing file, broken YAML or a wrong layout is a ValueError with one clear line.
+    Parameters
+    ----------
+    path : str or Path
+        A YAML file with one top-level key (the node name) and ``ros__parameters:`` under it.
+
+    Returns
+    -------
+    tuple[str, dict]
+        (node_name, dotted names → raw values).  A missing file, broken YAML or a wrong layout is a
+        ValueError with one clear line.
     """
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = parse_value(path.read_text())
     except OSError as exc:
         raise ValueError(f"{path}: cannot read parameter file ({exc.strerror})") from None
     except yaml.YAMLError as exc:
@@ -259,32 +351,63 @@ def read_yaml(path: str | Path) -> tuple[str, dict]:
 def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
     """The parameter set of a ``node_name: ros__parameters:`` file with ``key=value`` overrides applied.
 
+    A file with an appendage list is a 3-axis spacecraft, checked against the 3-axis schema
+    (:mod:`thermal_attitude.model.spacecraft.config`, which imports no numba); any other file against
+    :data:`SCHEMA`.
+
     Parameters
     ----------
     path : str or Path
-        The parameter file (:func:`load_yaml`).
+        The parameter file (:func:`load_yaml`, or the 3-axis ``load_yaml``).
     overrides : iterable of str
         ``key=value`` texts (:func:`parse_override`), applied in order on top of the file.
 
     Returns
     -------
     dict
-        The complete, validated parameter set.  Every failure is a ValueError with one clear line.
+        The complete, validated parameter set of the engine the file selects.  Every failure is a
+        ValueError with one clear line.
     """
-    _, values = load_yaml(path)
-    return validate(dict(parse_override(o) for o in overrides), base=values)
+    from .spacecraft import config as spacecraft
+
+    three_axis = spacecraft.is_spacecraft(read_yaml(path)[1])
+    load, check = (spacecraft.load_yaml, spacecraft.validate) if three_axis else (load_yaml, validate)
+    _, values = load(path)
+    return check(dict(parse_override(o) for o in overrides), base=values)
 
 
 def parse_override(text: str) -> tuple[str, object]:
-    """``key=value`` (value parsed as YAML) → (key, value)."""
+    """One ``--set`` override.
+
+    Parameters
+    ----------
+    text : str
+        ``key=value``, the value parsed as YAML.
+
+    Returns
+    -------
+    tuple[str, object]
+        (key, value); ValueError without an ``=``.
+    """
     if "=" not in text:
         raise ValueError(f"--set expects key=value, got {text!r}")
     key, raw = text.split("=", 1)
-    return key.strip(), yaml.safe_load(raw)
+    return key.strip(), parse_value(raw)
 
 
 def nest(flat: dict) -> dict:
-    """Dotted names → nested mapping (the inverse of :func:`flatten`)."""
+    """Dotted names → nested mapping (the inverse of :func:`flatten`).
+
+    Parameters
+    ----------
+    flat : dict
+        Dotted names → values.
+
+    Returns
+    -------
+    dict
+        Groups as nested mappings.
+    """
     tree: dict = {}
     for name, value in flat.items():
         *groups, leaf = name.split(".")
@@ -296,14 +419,40 @@ def nest(flat: dict) -> dict:
 
 
 def dump_yaml(values: dict, node_name: str = "/**/plant", header: str = "") -> str:
-    """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order."""
+    """A complete parameter set as a ``node_name: ros__parameters:`` file, every schema key in schema order.
+
+    Parameters
+    ----------
+    values : dict
+        A complete planar parameter set.
+    node_name : str
+        The top-level key.
+    header : str
+        Comment lines put above the YAML.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     ordered = {name: values[name] for name in SCHEMA}
     comment = "".join(f"# {line}\n" for line in header.splitlines())
     return comment + yaml.safe_dump({node_name: {"ros__parameters": nest(ordered)}}, sort_keys=False)
 
 
 def config_text(preset: str) -> str:
-    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults."""
+    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults.
+
+    Parameters
+    ----------
+    preset : str
+        A name of :data:`~thermal_attitude.model.presets.PRESETS`.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     from .presets import PRESETS
 
     header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
@@ -343,7 +492,13 @@ def _default_text(param: Param) -> str:
 
 
 def parameters_markdown() -> str:
-    """The text of ``docs/parameters.md``: :data:`DOCS_INTRO` and one table row per :data:`SCHEMA` entry."""
+    """The text of ``docs/parameters.md``.
+
+    Returns
+    -------
+    str
+        :data:`DOCS_INTRO` and one table row per :data:`SCHEMA` entry.
+    """
     rows = ["| name | type | default | unit | allowed | description |", "| --- | --- | --- | --- | --- | --- |"]
     for name, param in SCHEMA.items():
         cells = (f"`{name}`", _type_name(param), _default_text(param), param.unit or "–", param.allowed(),
