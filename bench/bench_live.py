@@ -5,9 +5,11 @@
    bare rclpy loop that constructs and publishes the same ten telemetry
    messages plus /clock per sample, with no physics.  Both publish from a
    child process; the factor is read from the /clock ticks this process
-   receives (sim span / wall span of their arrival); every telemetry topic
-   has a matched reader here too, never taken from (see
-   ``live_harness.Listener.sink``), so the publisher pays for the send.
+   receives best effort (sim span / wall span of their arrival); every
+   telemetry topic has a matched reader here too, never taken from (see
+   ``live_harness.Listener.sink``), so the publisher pays for the send.  A
+   third arm subscribes to /clock reliably: what fraction of the ticks it
+   gets, and what that costs the plant.
 2. **Real time at 1 kHz physics, 100 Hz telemetry**: arrival lateness of
    ``imu`` in this process against a bare Python publisher of ``imu`` on
    absolute deadlines at 100 Hz (the floor: one message per sample, no
@@ -71,17 +73,20 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     with H.Children(domain) as children:
         listener = H.Listener(domain)
         try:
-            clock = listener.arrivals(Clock, M.CLOCK_TOPIC, qos(M.TELEMETRY, "reliable", 10))
+            reliable = arm == "plant+reliable-clock"
+            clock = listener.arrivals(Clock, M.CLOCK_TOPIC,
+                                      qos(M.TELEMETRY, "reliable", 10) if reliable else qos(M.TELEMETRY))
             for name in M.OUTPUT_TOPICS:
                 listener.sink(M.TOPICS[name][0], name, qos(M.TELEMETRY))
             listener.start()
-            if arm == "plant":
+            plant = arm.startswith("plant")
+            if plant:
                 children.node("plant_node", *H.plant_args(node__real_time_factor=0.0, node__publish_rate=RATE,
-                                                        sim__dt=FAST_DT, node__autostart=False))
+                                                          sim__dt=FAST_DT, node__autostart=False))
             else:
                 children.role("bare-fast")
             H.wait_until(listener.matched, H.DISCOVERY_TIMEOUT, "every telemetry topic and /clock", children)
-            if arm == "plant":
+            if plant:
                 listener.call(SetBool, "/plant/run", SetBool.Request(data=True), children)
             H.measure(clock, seconds, "/clock", children)
             ticks = list(clock)
@@ -98,9 +103,15 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     }
 
 
+FAST_ARMS = ("plant", "bare", "plant+reliable-clock")
+"""Fast-mode arms: /clock seen best effort (goal 1, both arms alike), then by a reliable subscriber."""
+
+
 def fast_rows(reps: list[dict]) -> list[dict]:
     plant = [r for arm, r in reps if arm == "plant"]
     bare = [r for arm, r in reps if arm == "bare"]
+    reliable = [r for arm, r in reps if arm == "plant+reliable-clock"]
+    slow = max(reliable, key=lambda r: r["rtf"])
     best, base = max(plant, key=lambda r: r["rtf"]), max(bare, key=lambda r: r["rtf"])
     ratio = best["rtf"] / base["rtf"]
     each = ", ".join(f"{r['rtf']:.3g}" for r in plant), ", ".join(f"{r['rtf']:.3g}" for r in bare)
@@ -108,11 +119,13 @@ def fast_rows(reps: list[dict]) -> list[dict]:
         row("fast mode, 100 Hz telemetry (10 topics + /clock), dt 10 ms: real-time factor", best["rtf"], "x",
             baseline="bare rclpy loop constructing and publishing the same 11 messages per sample, no physics",
             baseline_value=base["rtf"], ratio=ratio, goal=">= 3x the bare loop", goal_met=ratio >= 3.0,
-            note=f"from /clock arrivals in another process; repetitions plant [{each[0]}], bare [{each[1]}]"),
-        row("fast mode: fraction of /clock ticks a reliable subscriber received", best["clock_received"], "",
-            baseline="bare loop", baseline_value=base["clock_received"],
-            note=f"/clock reliable, keep last 10, one Python subscriber; monotone in every repetition: plant"
-                 f" {all(r['clock_monotone'] for r in plant)}, bare {all(r['clock_monotone'] for r in bare)}"),
+            note=f"from the arrivals of /clock (best effort) in another process; repetitions plant [{each[0]}],"
+                 f" bare [{each[1]}]; /clock ticks received: plant {best['clock_received']:.3g},"
+                 f" bare {base['clock_received']:.3g}"),
+        row("fast mode with a reliable /clock subscriber: fraction of ticks it received", slow["clock_received"], "",
+            note=f"one Python subscriber, keep last 10; the plant's real-time factor then {slow['rtf']:.3g}"
+                 f" (x{slow['rtf'] / best['rtf']:.2g} of the best-effort run); /clock monotone in every repetition:"
+                 f" {all(r['clock_monotone'] for r in plant + reliable)}"),
     ]
 
 
@@ -281,7 +294,7 @@ def lockstep_rows(reps: list[dict]) -> list[dict]:
 # --- driver -------------------------------------------------------------------------------------------------------
 
 GOALS = {
-    "fast": (fast_arm, fast_rows, ("plant", "bare")),
+    "fast": (fast_arm, fast_rows, FAST_ARMS),
     "realtime": (realtime_arm, realtime_rows, ("plant", "bare")),
     "lockstep": (lockstep_arm, lockstep_rows, LOCKSTEP_ARMS),
 }
@@ -320,11 +333,29 @@ def _print(result: dict) -> None:
     print(result["scenario"])
 
 
+def markdown(result: dict, quick: bool) -> str:
+    """bench/results_live.md: the rows beside their baselines, with the machine and the scenario."""
+    from run_all import fmt, machine
+
+    m = machine()
+    lines = ["# Live plant against the transport floor", "",
+             f"`python bench/bench_live.py{' --quick' if quick else ''} --write` on {m['date']}, {m['cpu']},"
+             f" {m['nproc']} logical CPUs, load average {m['loadavg_1_5_15']}. {result['scenario']}.", "",
+             "Ratio > 1 is better than the baseline measured in the same run.", "",
+             "| metric | value | unit | baseline | baseline value | ratio | goal | met | note |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in result["results"]:
+        lines.append("| " + " | ".join(fmt(r[k]) for k in (
+            "metric", "value", "unit", "baseline", "baseline_value", "ratio", "goal", "goal_met", "note")) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="one repetition per arm, short windows")
     ap.add_argument("--only", default=",".join(GOALS), help=f"comma-separated goals of {', '.join(GOALS)}")
     ap.add_argument("--json", action="store_true", help="print the result dict as JSON")
+    ap.add_argument("--write", action="store_true", help="also write bench/results_live.md")
     args = ap.parse_args(argv)
     only = tuple(g.strip() for g in args.only.split(",") if g.strip())
     unknown = [g for g in only if g not in GOALS]
@@ -333,6 +364,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     result = run(args.quick, only)
     print(json.dumps(result, indent=1)) if args.json else _print(result)
+    if args.write:
+        (HERE / "results_live.md").write_text(markdown(result, args.quick))
     return 0
 
 
