@@ -189,6 +189,7 @@ def realtime_arm(arm: str, domain: int, seconds: float) -> dict:
         "overruns": int(timing.get("overruns_total", "0")), "resyncs": int(timing.get("resyncs_total", "0")),
         "sim_time": float(timing.get("sim_time_s", "nan")),
         "own_p99": float(timing.get("lateness_p99_ms", "nan")),
+        "overhead": tuple(float(timing.get(f"overhead_per_sample_{q}_us", "nan")) for q in ("p50", "p99")),
     }
 
 
@@ -217,9 +218,10 @@ def realtime_rows(reps: list[dict]) -> list[dict]:
         row("real time 1 kHz: physics step rate (plant diagnostics)", best["step_rate"], "Hz",
             baseline="1 kHz schedule", baseline_value=1000.0, ratio=best["step_rate"] / 1000.0,
             goal="every step computed", goal_met=all(abs(r["step_rate"] / 1000.0 - 1.0) < 0.01 for r in plant),
-            note=f"last diagnostics window; slots started late (> 1 step): {best['overruns']} by sim time"
-                 f" {best['sim_time']:.4g} s; resyncs {best['resyncs']}; the plant's own step lateness p99"
-                 f" {best['own_p99']:.3g} ms"),
+            note=f"last diagnostics window; steps computed more than one step late: {best['overruns']} by sim"
+                 f" time {best['sim_time']:.4g} s; resyncs {best['resyncs']}; the plant's own wake lateness p99"
+                 f" {best['own_p99']:.3g} ms; its overhead per sample p50 {best['overhead'][0]:.3g} us, p99"
+                 f" {best['overhead'][1]:.3g} us (nan: not reported by this plant)"),
     ]
 
 
