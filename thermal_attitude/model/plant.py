@@ -97,11 +97,11 @@ class Plant:
         self._w[1] = u
 
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps with the held inputs."""
+        """Advance n physics steps with the held inputs (lag models: one product with Ψⁿ, ``propagator.advance``)."""
         if not self.fd:
-            for _ in range(n):
-                self.z = self.propagator.step(self.z, self._w)
-            self.k += n
+            if n > 0:
+                self.z = self.propagator.advance(self.z, self._w, n)
+                self.k += n
             return
         n_state = self.z.size
         for _ in range(n):
@@ -118,6 +118,37 @@ class Plant:
         dT_j = float(self.thermal.delta_T(st.T))
         slope = (float(self.thermal.delta_T(st.step(self.S))) - dT_j) / st.dt
         self._w[0], self._w_dot = lag_target(dT_j, slope, self.model.tau, 0.0), slope
+
+    @property
+    def max_ahead(self) -> int:
+        """Steps :meth:`samples_ahead` covers at once (0: not available, a finite-difference thermal model)."""
+        return 0 if self.fd else self.propagator.horizon
+
+    def samples_ahead(self, n: int, count: int):
+        """The outputs n, 2n, … count·n steps on with the held inputs, the plant standing at each as it is yielded.
+
+        Parameters
+        ----------
+        n, count : int
+            Steps between samples and how many (count·n ≤ :attr:`max_ahead`); stop iterating to stay at the
+            last sample yielded.
+
+        Yields
+        ------
+        dict[str, float]
+            As :meth:`outputs`.  All count states come from one product (:meth:`ExactPropagator.ahead`).
+        """
+        if self.fd:
+            raise ValueError("samples_ahead needs a lag thermal model (the FD model steps boundary by boundary)")
+        rows = self.propagator.ahead(self.z, self._w, n, count)
+        outputs = (rows @ self.model.output_map.T).tolist()
+        n_state = self.propagator.n_state
+        for row, y in zip(rows, outputs, strict=True):
+            self.z = row[:n_state]
+            self.k += n
+            out = dict(zip(SCALAR_OUTPUTS, y, strict=True))
+            out["t"], out["S"], out["u"] = self.t, self.S, self.u
+            yield out
 
     def outputs(self) -> dict[str, float]:
         """Scalar outputs at the current time (see :meth:`CoupledModel.outputs`), plus t and S.

@@ -52,6 +52,8 @@ class _BlockPowers:
     def __init__(self, Psi: np.ndarray, n: int):
         self.Psi, self.n = Psi, n
         self._powers: np.ndarray | None = None
+        self._power_list: list[np.ndarray] | None = None  # (Ψʲ)ᵀ, j = 1 … b: views of the stacked powers
+        self._every: dict[int, np.ndarray] = {}  # m -> [(Ψᵐ)ᵀ (Ψ²ᵐ)ᵀ …] up to the horizon
 
     def powers_T(self) -> np.ndarray:
         """[Ψ¹ᵀ Ψ²ᵀ … Ψᵇᵀ] as one (size, b·size) matrix; b from BLOCK_ENTRIES, 16 … 512."""
@@ -60,6 +62,32 @@ class _BlockPowers:
             P = matrix_powers(self.Psi, int(np.clip(BLOCK_ENTRIES // size**2, 16, 512)))
             self._powers = np.ascontiguousarray(P.transpose(2, 0, 1).reshape(size, -1))
         return self._powers
+
+    @property
+    def horizon(self) -> int:
+        """b: the most steps one stored power covers."""
+        return self.powers_T().shape[1] // self.Psi.shape[0]
+
+    def advance(self, start: np.ndarray, m: int) -> np.ndarray:
+        """Ψᵐ ẑ for m ≥ 0: one product with a stored power for m ≤ b, chained by Ψᵇ beyond."""
+        if self._power_list is None:
+            powers_T, size = self.powers_T(), self.Psi.shape[0]
+            self._power_list = [powers_T[:, j * size : (j + 1) * size] for j in range(powers_T.shape[1] // size)]
+        powers, b = self._power_list, len(self._power_list)
+        while m > b:
+            start = start @ powers[-1]
+            m -= b
+        return start @ powers[m - 1] if m > 0 else start
+
+    def every(self, start: np.ndarray, m: int, count: int) -> np.ndarray:
+        """(Ψᵐ ẑ, Ψ²ᵐ ẑ, … Ψ^(count·m) ẑ) as (count, size) rows, from one product (count·m ≤ b)."""
+        if not 1 <= m * count <= self.horizon:
+            raise ValueError(f"{count} x {m} steps at once: at most {self.horizon} steps")
+        size = self.Psi.shape[0]
+        stacked = self._every.get(m)
+        if stacked is None:
+            stacked = self._every[m] = self.powers_T().reshape(size, -1, size)[:, m - 1 :: m].reshape(size, -1)
+        return (start @ stacked[:, : count * size]).reshape(count, size)
 
     def fill(self, Z: np.ndarray, k0: int, k1: int, start: np.ndarray) -> None:
         """Fill Z[k0+1 … k1] (model states) from the augmented state ``start`` at k0.
@@ -123,6 +151,47 @@ class ExactPropagator:
     def step(self, z: np.ndarray, w: np.ndarray) -> np.ndarray:
         """One step with inputs w = (ΔT_target, u) held over it."""
         return self.Phi @ z + self.Gamma @ w
+
+    def advance(self, z: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
+        """The state n steps on with the inputs held over all of them.
+
+        Parameters
+        ----------
+        z : numpy.ndarray
+            State at the start.
+        w : numpy.ndarray
+            Inputs (ΔT_target, u) held over the n steps.
+        n : int
+            Number of steps, ≥ 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            Ψⁿ (z, w) restricted to the state: one product with a stored power for n ≤ :attr:`horizon`.
+        """
+        return self._zoh.advance(np.concatenate((z, w)), n)[: self.n_state]
+
+    def ahead(self, z: np.ndarray, w: np.ndarray, n: int, count: int) -> np.ndarray:
+        """The states n, 2n, … count·n steps on with the inputs held, each with w appended.
+
+        Parameters
+        ----------
+        z, w : numpy.ndarray
+            State and held inputs (ΔT_target, u) at the start.
+        n, count : int
+            Steps between the states, and how many (count·n ≤ :attr:`horizon`).
+
+        Returns
+        -------
+        numpy.ndarray
+            (count, n_state + 2) rows (z, w), from one product with the stored powers.
+        """
+        return self._zoh.every(np.concatenate((z, w)), n, count)
+
+    @property
+    def horizon(self) -> int:
+        """The most steps :meth:`advance` and :meth:`ahead` cover with one product (the block length b)."""
+        return self._zoh.horizon
 
     def run(self, z0: np.ndarray, W: np.ndarray) -> np.ndarray:
         """States z_0 … z_K for held inputs W (K, 2); returns (K+1, n_state)."""

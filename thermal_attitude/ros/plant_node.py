@@ -102,6 +102,7 @@ from . import messages as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run
+from .wire import SampleWire, clock_bytes
 
 NODE_NAME = "plant"
 START_ONLY = frozenset(
@@ -153,6 +154,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._sink_errors = 0
         self._mcap = self._rerun = None
         self._shape_sampler = None
+        self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
         self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values, plant)
         logger = self.get_logger()
@@ -282,6 +284,12 @@ class PlantNode(ros_params.GatedParameters, Node):
             stamp = round(self._rt.t * 1e9) if stamp is None else stamp
             self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
 
+    def _log_serialized(self, topic: str, msg_type: type, data: bytes, stamp: int) -> None:
+        """Record CDR ``data`` as published on the resolved name of ``topic``."""
+        mcap = self._mcap
+        if mcap is not None:
+            self._sink("mcap", mcap.write_serialized, self._names[topic], msg_type, data, self._log_time(stamp), stamp)
+
     def _log_input(self, item) -> None:
         if item.tag is not None:
             self._log(item.topic, item.tag)
@@ -292,24 +300,39 @@ class PlantNode(ros_params.GatedParameters, Node):
         if mcap is not None:
             self._sink("mcap", mcap.poll)
 
+    def _sample_wire(self, values: dict, out: dict) -> SampleWire:
+        """The telemetry skeletons for these frame ids and outputs (found again when either changes)."""
+        frames = (values["node.frame_id"], values["node.reference_frame_id"])
+        key = (frames, tuple(out))
+        if self._wire is None or self._wire[0] != key:
+            wire = SampleWire(partial(_to_messages, frames), out, _derived)
+            if wire.fallback:
+                self.get_logger().warning(f"telemetry serialised from messages (no skeleton): {wire.fallback}")
+            self._wire = (key, wire)
+        return self._wire[1]
+
     def _publish(self, t: float, out: dict) -> None:
+        """One sample: serialised once (:mod:`.wire`); the same bytes go to DDS and to the MCAP file."""
         values = self._rt.values
         stamp = round(t * 1e9)
-        msgs = M.to_messages(out, stamp, values["node.frame_id"], values["node.reference_frame_id"])
+        wire = self._sample_wire(values, out)
+        data = wire.encode(out, stamp)
         if clock_enabled(values):
             self._publish_clock(stamp)
-        for name, msg in msgs.items():
-            self._pubs[name].publish(msg)
-        for name, msg in msgs.items():
-            self._log(name, msg, stamp)
+        pubs = self._pubs
+        for name, payload in data.items():
+            pubs[name].publish(payload)
+        if self._mcap is not None:
+            types = wire.types
+            for name, payload in data.items():
+                self._log_serialized(name, types[name], payload, stamp)
         if self._rerun is not None:
             self._mirror(t, out)
 
     def _publish_clock(self, stamp: int) -> None:
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
-        self._clock_pub.publish(clock)
-        self._log(M.CLOCK_TOPIC, clock, stamp)
+        data = clock_bytes(stamp)
+        self._clock_pub.publish(data)
+        self._log_serialized(M.CLOCK_TOPIC, Clock, data, stamp)
 
     def _mirror(self, t: float, out: dict) -> None:
         p = self._rt.plant.plant
@@ -371,6 +394,8 @@ class PlantNode(ros_params.GatedParameters, Node):
         rtf = v["node.real_time_factor"]
         state = ("held at stop_time" if rt.held() else "running") if rt.running else "paused"
         n_late, p50, p99, worst = lateness
+        overhead, s.overhead = np.asarray(s.overhead) * 1e6, []
+        o50, o99, omax = np.percentile(overhead, [50.0, 99.0, 100.0]) if overhead.size else (math.nan,) * 3
         timing = self._status("timing")
         timing.level = DiagnosticStatus.ERROR if s.loop_errors else (
             DiagnosticStatus.WARN if new_overruns else DiagnosticStatus.OK)
@@ -380,7 +405,9 @@ class PlantNode(ros_params.GatedParameters, Node):
             achieved_real_time_factor=f"{sim_span / span:.6g}", achieved_step_rate_hz=f"{steps / span:.6g}",
             achieved_publish_rate_hz=f"{samples / span:.6g}", publish_rate_sim_hz=f"{v['node.publish_rate']:g}",
             lateness_samples=n_late, lateness_p50_ms=f"{p50 * 1e3:.4g}", lateness_p99_ms=f"{p99 * 1e3:.4g}",
-            lateness_max_ms=f"{worst * 1e3:.4g}", overruns_total=rt.pacer.overruns,
+            lateness_max_ms=f"{worst * 1e3:.4g}", overhead_per_sample_p50_us=f"{o50:.4g}",
+            overhead_per_sample_p99_us=f"{o99:.4g}", overhead_per_sample_max_us=f"{omax:.4g}",
+            overruns_total=rt.pacer.overruns,
             overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=rt.pacer.resyncs,
             resync_skipped_s=f"{rt.pacer.skipped:.6g}", samples_total=s.samples, loop_errors=s.loop_errors,
             last_loop_error=s.last_loop_error, sink_errors=self._sink_errors,
@@ -424,6 +451,18 @@ class PlantNode(ros_params.GatedParameters, Node):
                 except Exception as exc:  # report, but finish shutting down
                     print(f"plant: closing {type(sink).__name__} failed: {exc}", file=sys.stderr)
         self._mcap = self._rerun = None
+
+
+def _to_messages(frames: tuple[str, str], out: dict, stamp: int) -> dict:
+    return M.to_messages(out, stamp, *frames)
+
+
+def _derived(out: dict) -> dict:
+    """What the telemetry computes from the outputs rather than copies: the quaternion of θ about B3."""
+    if "theta" not in out:
+        return {}
+    _, _, qz, qw = M.quaternion_z(out["theta"])
+    return {"quaternion.z": qz, "quaternion.w": qw}
 
 
 def _key_values(**items) -> list[KeyValue]:

@@ -1,5 +1,8 @@
 """Inputs between arrival and the step boundary: checked on arrival, applied by the stepping thread.
 
+Every queued item carries its arrival time (the inbox's clock when it was
+queued), from which the runtime finds the step boundary it applies at.
+
 An input is offered as ``(topic, setter, read)``: ``read()`` returns the
 checked value or raises ValueError (the input is rejected, counted, and
 nothing is queued).  An accepted input is queued as ``(setter, value)`` and
@@ -16,6 +19,7 @@ structure besides the counters, which only the offering thread writes.
 from __future__ import annotations
 
 import queue
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -69,7 +73,8 @@ class Counts:
 class Inbox:
     """The queue of accepted inputs, with the verdict counts and the newest accepted stamp."""
 
-    def __init__(self, topics, on_reject: Callable[[str, ValueError], None] | None = None):
+    def __init__(self, topics, on_reject: Callable[[str, ValueError], None] | None = None, clock=time.monotonic):
+        self.clock = clock
         self.counts = Counts(dict.fromkeys(topics, 0), dict.fromkeys(topics, 0))
         self.newest_stamp = -1  # ns; -1 before any stamped input (and after a reset)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -90,17 +95,21 @@ class Inbox:
             return None
         item = Input(topic, setter, value, stamp_ns, tag)
         self.counts.accepted[topic] += 1
-        self._queue.put(item)
+        self._queue.put((self.clock(), item))
         if stamp_ns is not None:
             self.newest_stamp = stamp_ns
         return item
 
     def put(self, item) -> None:
         """Queue an item that needs no check (a service request, a parameter set)."""
-        self._queue.put(item)
+        self._queue.put((self.clock(), item))
 
-    def take(self) -> list:
-        """Everything queued so far, in arrival order."""
+    def empty(self) -> bool:
+        """Nothing queued."""
+        return self._queue.empty()
+
+    def take(self) -> list[tuple[float, object]]:
+        """(arrival time, item) of everything queued so far, in arrival order."""
         items = []
         while True:
             try:

@@ -13,6 +13,7 @@ skipped, so the physics stays continuous).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -51,11 +52,19 @@ class Pacer:
             self.restart(k)
         return self._anchor + (k - self._k0) * self.period
 
-    def wait(self, k: int, stop: threading.Event) -> bool:
+    def boundary(self, t: float) -> int | None:
+        """The first step due at or after wall time ``t`` (monotonic s); None when unlimited or not yet scheduled."""
+        if self.period == 0.0 or self._anchor is None:
+            return None
+        return self._k0 + max(0, math.ceil((t - self._anchor) / self.period))
+
+    def wait(self, k: int, stop: threading.Event, steps: int = 1) -> bool:
         """Sleep until step k is due; returns False if ``stop`` was set meanwhile.
 
-        Records the lateness (now − deadline, ≥ 0) and counts an overrun when
-        a step starts more than one period late (its slot was missed).
+        Records the lateness (now − deadline, ≥ 0) and counts ``steps``
+        overruns when step k starts more than one period late (its slot was
+        missed): the steps that lead up to k, which an event-stepping loop
+        computes only then.
         """
         if self.period == 0.0:
             return not stop.is_set()
@@ -67,7 +76,7 @@ class Pacer:
         self._late.append(late)
         self.last_late = late
         if late > self.period:
-            self.overruns += 1
+            self.overruns += steps
         if self.max_lag > 0.0 and late > self.max_lag:
             self.resyncs += 1
             self.skipped += late

@@ -5,16 +5,42 @@ whole steps of ``dt`` and calls ``on_sample(t, outputs)`` every ``n_pub``
 steps (the sample at step k is computed after the inputs due at step k are
 applied).  Everything that changes the plant goes through it:
 
+* **Stepping by events.**  The stepping thread does not wake for every
+  physics step.  It wakes at the next *event* (a telemetry instant, the
+  ``node.stop_time`` boundary, a torque timeout) and when an input arrives,
+  and advances the plant to the boundary it needs in one call
+  (``plant.step(n)``: one product with Ψⁿ for the planar engine).  Every
+  step is computed (sim time is always a whole number of steps); only the
+  states between events are not materialised.
 * **Inputs** (:meth:`Runtime.offer`, any thread): checked on arrival
-  (:mod:`.inbox`), applied at the next step boundary, so an input acts over
-  step k exactly as in the batch :func:`~thermal_attitude.model.simulate.simulate`.
-  The last value of each setter is held: it is applied again to a rebuilt model.
+  (:mod:`.inbox`) and applied at a step boundary, so an input acts over whole
+  steps exactly as in the batch :func:`~thermal_attitude.model.simulate.simulate`.
+  Which boundary (the *input-timing semantics*):
+
+  - paced (real time or a factor of it): the first boundary whose wall-clock
+    deadline is at or after the input's arrival (the instant the runtime
+    queued it), i.e. an input arriving in (deadline(j−1), deadline(j)] acts
+    from step j on and shows in the sample at j.  This holds whether or not
+    the thread was awake at that instant, and while it catches up after a
+    stall;
+  - unlimited (``node.real_time_factor`` 0): wall time does not map to sim
+    time, so an input acts from the first boundary the thread has not
+    published yet when it takes the input; it takes inputs at every event,
+    before and after publishing (with one step per sample: from the step
+    after the last sample sent);
+  - paused or held at ``stop_time``: from the boundary where the plant stands;
+  - an input that would fall on a boundary already published (it was queued
+    while the sample there was going out) acts from the next one.
+
+  Inputs that fall on the same boundary act in arrival order; a parameter
+  set waits for the first sample instant at or after its boundary.  The last
+  value of each setter is held: it is applied again to a rebuilt model.
 * **Lockstep** (``node.lockstep``): after each sample the runtime holds the
   next step until a stamped input (the control torque) stamped with that
   sample's time is in, or ``node.lockstep_timeout`` wall seconds pass.  Only
-  stamped inputs act over that step; other inputs that came in meanwhile wait
-  for the next boundary, so every sample shows the flux that acts from its
-  instant on.
+  stamped inputs act from the sample's own boundary; other inputs that came
+  in meanwhile act from the next boundary, so every sample shows the flux
+  that acts from its instant on.
 * **Torque timeout** (``node.torque_timeout`` > 0): a torque not refreshed
   within that much sim time is set to zero at the step boundary where it expires.
 * **Services** (:meth:`Runtime.request`, blocking until the stepping thread has
@@ -24,14 +50,22 @@ applied).  Everything that changes the plant goes through it:
   possibly a new plant, applied at the next sample instant (the sample grid
   is kept).  A new plant starts from rest at the current sim time with the
   held inputs.
+  Unlimited, with nothing pending, the runtime computes up to :data:`BURST`
+  samples ahead from one product (``plant.samples_ahead``, where the plant
+  has it) and sends them one by one, the plant standing at each as it goes
+  out; it stops at the first arrival, so the timing above is unchanged.
 * **Pacing** (:class:`.pacing.Pacer`): real time, a factor of it, or unlimited;
-  ``node.stop_time`` holds the stepping at that sim time.
+  ``node.stop_time`` holds the stepping at that sim time.  The lateness the
+  pacer records is that of each wake for an event; ``Stats.overhead`` holds,
+  per sample, the wall time from that wake to the end of ``on_sample`` (the
+  plant's own work: stepping, inputs, outputs, publishing).
 
 The runtime imports nothing of ROS: the node adapts it to topics and services.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -46,6 +80,9 @@ SERVICE_TIMEOUT = 10.0
 """Wall seconds :meth:`Runtime.request` waits for the stepping thread to serve a request."""
 STALL_WARNING = 0.5
 """Wall seconds of lag behind the real-time schedule that the runtime reports with a warning."""
+BURST = 64
+"""Most samples an unlimited runtime computes from one product and sends before it looks at its inbox again
+(it also stops at the first arrival)."""
 TORQUE_SETTER = "set_torque"
 """The setter of the stamped control input (lockstep, torque timeout)."""
 
@@ -80,6 +117,7 @@ class Stats:
     loop_errors: int = 0
     last_loop_error: str = ""
     control_latency: list = field(default_factory=list)  # sim s from a stamped input's stamp to its application
+    overhead: list = field(default_factory=list)  # wall s per sample, from the wake for it to on_sample's return
 
 
 def _ignore(*_args) -> None:
@@ -94,7 +132,8 @@ class Runtime:
     * ``on_sample(t, outputs)``: one telemetry sample;
     * ``on_input(item)``: an accepted :class:`~.inbox.Input` was applied;
     * ``on_reject(topic, exc)``: an input was rejected (on the offering thread);
-    * ``on_tick()``: once per pass of the loop (the node's periodic diagnostics);
+    * ``on_tick()``: once per pass of the loop, after the sample if there is one (the node's periodic
+      diagnostics);
     * ``on_reset(t)``: a reset at sim time t (before the plant goes back to 0);
     * ``on_rebuild(t)``: a new plant took over at sim time t;
     * ``warn(text)``: something the user should hear of (a stall, a torque timeout);
@@ -105,7 +144,7 @@ class Runtime:
                  on_reject=None, on_tick=_ignore, on_reset=_ignore, on_rebuild=_ignore, warn=_ignore,
                  on_error=_ignore, clock=time.monotonic):
         self.plant, self.values, self.n_pub = plant, dict(values), n_pub
-        self.inbox = Inbox(topics, on_reject)
+        self.inbox = Inbox(topics, on_reject, clock)
         self.stats = Stats()
         self.running = bool(values["node.autostart"])
         self.pacer = Pacer(plant.dt, values["node.real_time_factor"], values["node.max_lag"], clock=clock)
@@ -113,7 +152,10 @@ class Runtime:
         self._on_sample, self._on_input, self._on_tick = on_sample, on_input, on_tick
         self._on_reset, self._on_rebuild, self._warn, self._on_error = on_reset, on_rebuild, warn, on_error
         self._held: dict[str, object] = {}  # setter → last value applied, in order of application
-        self._deferred: list[Input] = []  # inputs that came in during a lockstep wait, for the next step
+        self._pending: list[tuple[int, int, int, object]] = []  # (boundary, arrival order, epoch, item) taken, not due
+        self._order = 0  # arrival counter of taken items
+        self._paced = False  # the pacing schedule maps arrivals to boundaries (running, scheduled this epoch)
+        self._clock = clock
         self._t_torque: float | None = None  # sim time the torque was last refreshed (None: timeout disarmed)
         self._epoch = 0  # bumps at every reset and rebuild
         self._published: tuple[int, int] | None = None  # (epoch, k) of the last sample sent
@@ -133,6 +175,8 @@ class Runtime:
         item = self.inbox.offer(topic, setter, read, stamp=stamp, sim_time_ns=round(self.t * 1e9),
                                 max_lead=self.values["node.max_stamp_lead"], tag=tag)
         self._wake.set()  # after the stamp is recorded: the lockstep wait clears, checks, then waits
+        if item is not None and item.stamp_ns is not None and self.values["node.lockstep"]:
+            time.sleep(0)  # let the stepping thread, waiting for this input, take the GIL now (not in 0.5 ms)
         return item is not None
 
     def request(self, action: str, value: bool = False, timeout: float = SERVICE_TIMEOUT) -> str:
@@ -173,26 +217,15 @@ class Runtime:
     # --- the stepping thread (public for tests that step the runtime themselves) ----------------------------------
 
     def drain(self) -> None:
-        """Apply what is due at this step boundary: queued inputs, requests, sample-grid reconfiguration, timeout."""
-        items, self._deferred = self._deferred + self.inbox.take(), []
-        pending = []
-        for item in items:
-            if isinstance(item, Reconfiguration):
-                pending.append(item)
-            else:
-                self._apply(item)
-        for i, item in enumerate(pending):
-            if self.k % self.n_pub != 0:  # off the sample grid: wait for the next sample instant
-                self._deferred.extend(pending[i:])
-                break
-            self._reconfigure(item)
-        self._expire_torque()
+        """Apply everything queued, and what else is due, at the boundary where the plant stands."""
+        self._take(self.k)
+        self._apply_due()
 
     def advance(self, n: int = 1) -> None:
-        """n boundaries and steps without pacing or samples: drain, step (what the loop does, for tests)."""
+        """n boundaries and steps without pacing or samples: drain, step (for tests that step the runtime)."""
         for _ in range(n):
             self.drain()
-            self._step()
+            self._step_to(self.k + 1)
 
     def sample(self) -> None:
         """Hand the sample at this instant to ``on_sample`` (once per instant)."""
@@ -200,10 +233,93 @@ class Runtime:
         self.stats.samples += 1
         self._published = (self._epoch, self.k)
 
-    def _step(self) -> None:
-        self.plant.step(1)
-        self.k += 1
-        self.stats.steps += 1
+    def _step_to(self, k: int) -> None:
+        """Advance the plant from boundary self.k to boundary k in one call."""
+        n = k - self.k
+        if n > 0:
+            self.plant.step(n)
+            self.k = k
+            self.stats.steps += n
+
+    def _earliest(self) -> int:
+        """The first boundary an input may still act from: this one, or the next once its sample went out
+        while the plant steps on (paused or held, inputs act where the plant stands)."""
+        stepping = self.running and not self.held()
+        return self.k + (stepping and self._published == (self._epoch, self.k))
+
+    def _take(self, boundary: int | None = None) -> None:
+        """Move what the inbox holds to the pending list, each at its boundary (see the module docstring)."""
+        if self.inbox.empty():
+            return
+        earliest = self._earliest()
+        for arrival, item in self.inbox.take():
+            j = boundary if boundary is not None else self.pacer.boundary(arrival) if self._paced else None
+            self._order += 1
+            self._pending.append((max(earliest, earliest if j is None else j), self._order, self._epoch, item))
+
+    def _apply_due(self) -> None:
+        """Apply the pending items due at this boundary, in arrival order; then the torque timeout."""
+        while self._pending:
+            self._pending.sort(key=lambda p: (p[0] if p[2] == self._epoch else self.k, p[1]))
+            j, order, epoch, item = self._pending[0]
+            if epoch == self._epoch and j > self.k:
+                break
+            del self._pending[0]
+            if isinstance(item, Reconfiguration) and self.k % self.n_pub != 0:
+                grid = (self.k // self.n_pub + 1) * self.n_pub  # off the sample grid: the next sample instant
+                self._pending.append((grid, order, self._epoch, item))
+                continue
+            if isinstance(item, Reconfiguration):
+                self._reconfigure(item)
+            else:
+                self._apply(item)
+        self._expire_torque()
+
+    def _next_event(self) -> tuple[int, int | None, bool]:
+        """The next boundary to stop at, the next that is not a sample instant (stop, timeout; or None), and
+        whether the first is an event to wait for (else an input is due there now)."""
+        k, n_pub = self.k, self.n_pub
+        event, other = k + n_pub - k % n_pub, None
+        stop, limit = self.values["node.stop_time"], self.values["node.torque_timeout"]
+        if stop > 0.0 or (limit > 0.0 and self._t_torque is not None):
+            dt, t, ends = self.plant.dt, self.t, []
+            if stop > 0.0:
+                ends.append(k + max(1, math.ceil((stop - 0.5 * dt - t) / dt)))
+            if limit > 0.0 and self._t_torque is not None:
+                ends.append(k + max(1, math.ceil((limit - 0.5 * dt - (t - self._t_torque)) / dt)))
+            other = min(ends)
+            event = min(event, other)
+        if self._pending:
+            due = [p[0] for p in self._pending if p[2] == self._epoch and p[0] < event]
+            if due:
+                return min(due), other, False
+        return event, other, True
+
+    def _burst(self, other: int | None) -> bool:
+        """Unlimited, nothing pending, at a sample sent: run and send the next samples from one product.
+
+        Up to :data:`BURST` samples (short of the next stop or timeout boundary ``other``); the plant stands at
+        each as it goes out, and the burst ends early when anything arrives.  False if no burst applies.
+        """
+        n_pub, k = self.n_pub, self.k
+        if self.pacer.period != 0.0 or self.values["node.lockstep"] or not hasattr(self.plant, "samples_ahead"):
+            return False
+        count = min(BURST, self.plant.max_ahead(n_pub), BURST if other is None else (other - 1 - k) // n_pub)
+        if count < 2 or self._pending or k % n_pub != 0 or self._published != (self._epoch, k):
+            return False
+        woke = self._clock()
+        for out in self.plant.samples_ahead(n_pub, count):
+            self.k += n_pub
+            self.stats.steps += n_pub
+            self._on_sample(self.t, out)
+            self.stats.samples += 1
+            self._published = (self._epoch, self.k)
+            now = self._clock()
+            self.stats.overhead.append(now - woke)
+            woke = now
+            if not self.inbox.empty() or self._stop.is_set():
+                break
+        return True
 
     def _apply(self, item) -> None:
         if isinstance(item, Request):
@@ -259,6 +375,7 @@ class Runtime:
         if new is not None or any(old[k] != self.values[k] for k in ("node.real_time_factor", "node.max_lag")):
             self.pacer.configure(self.plant.dt, self.values["node.real_time_factor"], self.values["node.max_lag"])
             self.pacer.restart(self.k)
+            self._paced = self.running and self.pacer.period > 0.0
 
     def _expire_torque(self) -> None:
         limit = self.values["node.torque_timeout"]
@@ -276,33 +393,44 @@ class Runtime:
         self._set(TORQUE_SETTER, float(zero) if zero.ndim == 0 else zero)
 
     def _await_control(self, stamp_ns: int) -> None:
-        """Lockstep: hold the next step until a stamped input at ``stamp_ns`` or later is in, then apply it."""
-        deadline = time.monotonic() + self.values["node.lockstep_timeout"]
+        """Lockstep: hold the next step until a stamped input at ``stamp_ns`` or later is in, then apply it.
+
+        Stamped inputs act from this boundary (the sample that they answer is
+        out); everything else that came in meanwhile acts from the next one.
+        """
+        deadline = self._clock() + self.values["node.lockstep_timeout"]
         while True:
             self._wake.clear()
             if self.inbox.newest_stamp >= stamp_ns:
                 break
-            remaining = deadline - time.monotonic()
+            remaining = deadline - self._clock()
             if remaining <= 0.0 or self._stop.is_set():
                 self.stats.lockstep_timeouts += 1
                 return
             self._wake.wait(remaining)
-        for item in self.inbox.take():  # only stamped inputs act now; the rest waits for the next step
+        for _, item in self.inbox.take():
             if isinstance(item, Input) and item.stamp_ns is not None:
                 self._apply(item)
             else:
-                self._deferred.append(item)
+                self._order += 1
+                self._pending.append((self.k + 1, self._order, self._epoch, item))
 
     def _idle(self) -> None:
         """Wait for an input or request (at most 0.1 s, so that ``on_tick`` keeps its period) while paused or held."""
         self._wake.wait(0.1)
         self._wake.clear()
 
-    def _pace(self) -> None:
-        """Wait until step k is due; report a stall (catch-up or a resync of the schedule)."""
+    def _wait_for(self, event: int) -> bool:
+        """Wait until boundary ``event`` is due; False if an input (or the stop) came first.
+
+        Reports a stall (catch-up or a resync of the schedule).
+        """
         pacer = self.pacer
+        if pacer.period == 0.0:
+            return not self._wake.is_set()
         resyncs = pacer.resyncs
-        pacer.wait(self.k, self._stop)
+        if not pacer.wait(event, self._wake, event - self.k):
+            return False
         late = pacer.last_late
         if pacer.resyncs != resyncs:
             self._warn(f"pacing: {late:.3g} s behind real time at t = {self.t:.9g} s > node.max_lag ="
@@ -311,26 +439,39 @@ class Runtime:
         elif late > STALL_WARNING:
             self._warn(f"pacing: {late:.3g} s behind real time at t = {self.t:.9g} s: catching up"
                        " (node.max_lag = 0)")
+        return True
 
     def _loop(self) -> None:
         paced = None  # the epoch the pacing schedule belongs to (None: restart it)
+        woke = None  # wall time of the wake for the event at this boundary (the sample's overhead starts there)
         while not self._stop.is_set():
             try:
-                self.drain()
-                self._on_tick()
+                if self._wake.is_set():
+                    self._wake.clear()  # before taking: an input queued from now on wakes the next wait
+                self._take()
+                self._apply_due()
                 if self.running and self.k % self.n_pub == 0 and self._published != (self._epoch, self.k):
                     self.sample()
+                    if woke is not None:
+                        self.stats.overhead.append(self._clock() - woke)
                     if self.values["node.lockstep"]:
                         self._await_control(round(self.t * 1e9))
+                woke = None
+                self._on_tick()  # after the sample: periodic work never delays one
                 if not self.running or self.held():
-                    paced = None
+                    paced, self._paced = None, False
                     self._idle()
                     continue
                 if paced != self._epoch:  # start, resume, reset or rebuild: step k is due now
                     self.pacer.restart(self.k)
-                    paced = self._epoch
-                self._step()
-                self._pace()
+                    paced, self._paced = self._epoch, self.pacer.period > 0.0
+                target, other, wait = self._next_event()
+                if wait and self._burst(other):
+                    continue
+                if wait and not self._wait_for(target):
+                    continue  # an input came first: take it, then wait again
+                woke = self._clock()
+                self._step_to(target)
             except Exception as exc:  # the plant must keep running; report and carry on
                 if self._stop.is_set():
                     return

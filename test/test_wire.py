@@ -1,0 +1,90 @@
+"""Telemetry serialised once: the skeleton bytes are the encoder's, and rclpy reads back the same messages."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+
+from procs import REPO_ROOT
+from thermal_attitude.io.cdr import serialize
+from thermal_attitude.model import params as P
+from thermal_attitude.model.plant import Plant
+from thermal_attitude.ros import messages as M
+from thermal_attitude.ros.plant_node import _derived, _to_messages
+from thermal_attitude.ros.wire import SampleWire, clock_bytes
+
+FRAMES = ("body", "inertial")
+
+
+def boom_outputs() -> dict:
+    _, values = P.load_yaml(REPO_ROOT / "config" / "boom.yaml")
+    plant = Plant(values)
+    plant.set_flux(1367.0)
+    plant.step(250)
+    out = plant.outputs()
+    out["t_S"] = 0.0
+    return out
+
+
+def random_samples(keys, n: int, seed: int = 1):
+    rng = random.Random(seed)
+    for _ in range(n):
+        out = {k: rng.choice([0.0, -0.0, 1.0]) if rng.random() < 0.1 else rng.uniform(-1e3, 1e3) for k in keys}
+        yield out, rng.randrange(0, 2**31) * 10**9 + rng.randrange(10**9)
+
+
+def build(out: dict, stamp: int) -> dict:
+    return _to_messages(FRAMES, out, stamp)
+
+
+def as_dict(msg) -> dict:
+    """Every field of a message, recursively (arrays as lists), for comparing what two paths produce."""
+    out = {}
+    for name in msg.get_fields_and_field_types():
+        v = getattr(msg, name)
+        out[name] = as_dict(v) if hasattr(v, "get_fields_and_field_types") else np.asarray(v).tolist()
+    return out
+
+
+def test_every_planar_topic_has_a_skeleton_that_gives_the_encoders_bytes():
+    out = boom_outputs()
+    wire = SampleWire(build, out, _derived)
+    assert wire.fallback == () and wire.topics == M.OUTPUT_TOPICS
+    for sample, stamp in [(out, 0), *random_samples(out, 200)]:
+        got = wire.encode(sample, stamp)
+        expected = {topic: serialize(msg) for topic, msg in build(sample, stamp).items()}
+        assert got == expected
+
+
+def test_rclpy_reads_the_skeleton_bytes_back_as_the_messages():
+    out = boom_outputs()
+    wire = SampleWire(build, out, _derived)
+    for sample, stamp in [(out, 123_456_789_012), *random_samples(out, 20, seed=2)]:
+        msgs = build(sample, stamp)
+        for topic, data in wire.encode(sample, stamp).items():
+            cls = wire.types[topic]
+            assert len(data) == len(serialize_message(msgs[topic]))
+            assert as_dict(deserialize_message(data, cls)) == as_dict(msgs[topic]), topic
+
+
+def test_a_field_computed_otherwise_falls_back_to_the_encoder():
+    def doubled(out: dict, stamp: int) -> dict:
+        msg = Vector3Stamped(header=M.header(stamp, "body"))
+        msg.vector.x, msg.vector.y = out["a"], 2.0 * out["b"]
+        return {"plain": Vector3Stamped(header=M.header(stamp, "body")), "doubled": msg}
+
+    wire = SampleWire(doubled, ["a", "b"])
+    assert wire.fallback == ("doubled",)
+    for sample, stamp in random_samples(["a", "b"], 20, seed=3):
+        assert wire.encode(sample, stamp) == {k: serialize(m) for k, m in doubled(sample, stamp).items()}
+
+
+def test_clock_bytes_are_rclpys():
+    for stamp in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012_345):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+        assert clock_bytes(stamp) == serialize_message(msg)

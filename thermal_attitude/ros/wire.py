@@ -1,0 +1,154 @@
+"""Telemetry serialised once per sample: message skeletons whose numeric fields are filled in place.
+
+:class:`SampleWire` turns one sample of the plant's outputs into the CDR
+bytes of every telemetry message, the bytes that
+:func:`thermal_attitude.io.cdr.serialize` gives for the messages of
+:func:`~thermal_attitude.ros.messages.to_messages` (and that rclpy publishes
+with ``Publisher.publish(bytes)`` and the MCAP logger records as they are).
+
+The skeletons are found, not written down: the wire builds the messages of
+a probe sample whose every output (and stamp) has a distinct random value,
+serialises them once as templates, and locates each numeric field that
+carries an output (:func:`~thermal_attitude.io.cdr.leaf_offset`).  Fields
+that carry no output (covariances, frame ids, variance) stay as in the
+template.  Fields computed from outputs rather than copied (the quaternion
+of θ) come from ``derived(outputs)``, extra named values the wire treats
+like outputs.  A second random probe then checks every topic byte for byte
+against the encoder; a topic that differs (a field computed some other way)
+is serialised from its message instead, so the bytes are always the
+encoder's.
+
+Per sample, every float64 field of every topic is written by one numpy
+assignment into one buffer that holds all templates (each starts 8-aligned,
+so CDR's doubles, aligned relative to the 4-byte encapsulation header, share
+one float64 view), the stamps by another, and each topic's bytes are a slice.
+"""
+
+from __future__ import annotations
+
+import random
+import struct
+from collections.abc import Callable
+
+import numpy as np
+from rosidl_parser import definition as D
+
+from ..io.cdr import leaf_offset, serialize
+from ..io.ros_types import fields, nested_class
+
+SEC, NANOSEC = "<stamp.sec>", "<stamp.nanosec>"
+"""Names of the stamp's two parts among the values a field may carry."""
+_CLOCK = struct.Struct("<4siI")
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
+
+
+def clock_bytes(stamp_ns: int) -> bytes:
+    """CDR of rosgraph_msgs/Clock at ``stamp_ns`` (its only field is the time)."""
+    return _CLOCK.pack(_ENCAPSULATION, *divmod(int(stamp_ns), 1_000_000_000))
+
+
+def _leaves(cls, prefix: str = ""):
+    """Dotted paths of the numeric primitive fields of a message class (arrays, sequences and strings excluded)."""
+    for name, t in fields(cls):
+        if isinstance(t, D.BasicType) and t.typename in ("double", "int32", "uint32"):
+            yield prefix + name
+        elif isinstance(t, D.NamespacedType):
+            yield from _leaves(nested_class(t), f"{prefix}{name}.")
+
+
+def _get(msg, path: str):
+    for part in path.split("."):
+        msg = getattr(msg, part)
+    return msg
+
+
+class SampleWire:
+    """CDR bytes of every telemetry topic for one sample (see the module docstring).
+
+    Parameters
+    ----------
+    build
+        ``build(outputs, stamp_ns) -> {topic: message}``, the reference mapping (frame ids bound).
+    keys
+        The output names a sample carries (the keys of the ``outputs`` dict).
+    derived
+        ``derived(outputs) -> {name: float}``: values computed from the outputs that fields carry.
+    """
+
+    def __init__(self, build: Callable[[dict, int], dict], keys, derived: Callable[[dict], dict] | None = None):
+        self._build, self._derived = build, derived or (lambda _out: {})
+        self.keys = tuple(keys)
+        rng = random.Random(0x5EED)
+        probe, stamp = self._probe(rng)
+        msgs = build(probe, stamp)
+        self.topics = tuple(msgs)
+        self.types = {topic: type(msg) for topic, msg in msgs.items()}
+        self._layout(msgs, self._values(probe, stamp))
+        probe, stamp = self._probe(rng)
+        expected = {topic: serialize(msg) for topic, msg in build(probe, stamp).items()}
+        got = self.encode(probe, stamp)
+        self.fallback = tuple(topic for topic in self.topics if got[topic] != expected[topic])
+        """Topics serialised from their message (no skeleton reproduces the encoder's bytes)."""
+
+    def _probe(self, rng: random.Random) -> tuple[dict, int]:
+        """Outputs with distinct random values, and a stamp with a random second and nanosecond."""
+        return {k: rng.uniform(1.0, 2.0) for k in self.keys}, rng.randrange(1, 2**31) * 10**9 + rng.randrange(10**9)
+
+    def _values(self, outputs: dict, stamp_ns: int) -> dict:
+        values = dict(outputs)
+        values.update(self._derived(outputs))
+        values[SEC], values[NANOSEC] = divmod(int(stamp_ns), 1_000_000_000)
+        return values
+
+    def _layout(self, msgs: dict, values: dict) -> None:
+        """Templates in one buffer; the float64 slot of each field that carries a value, and of each stamp."""
+        seen: dict = {}
+        for name, v in values.items():
+            seen.setdefault((type(v) is int, v), []).append(name)
+        by_value = {v: names[0] for v, names in seen.items() if len(names) == 1}  # ambiguous values map nowhere
+        self._names = [k for k in values if k not in (SEC, NANOSEC)]
+        position = {name: i for i, name in enumerate(self._names)}
+        chunks, spans, f_slot, f_src, stamp_slot = [], {}, [], [], []
+        start = 0
+        for topic, msg in msgs.items():
+            template = serialize(msg)
+            spans[topic] = (start, start + len(template))
+            for path in _leaves(type(msg)):
+                value = _get(msg, path)
+                name = by_value.get((isinstance(value, int), value))
+                if name is None or name == NANOSEC:
+                    continue  # a constant of the template, or the second half of a stamp
+                offset, dtype = leaf_offset(msg, path)
+                at = start + offset
+                if at % 8 != 4:
+                    continue  # not in a slot: the check below sends the topic to the fallback
+                if name == SEC and dtype.itemsize == 4:
+                    stamp_slot.append((at - 4) // 8)  # (sec, nanosec): two uint32 = one 8-byte slot
+                elif dtype == np.float64 and name in position:
+                    f_slot.append((at - 4) // 8)
+                    f_src.append(position[name])
+            padded = len(template) + (-len(template) % 8)
+            chunks.append(template + bytes(padded - len(template)))
+            start += padded
+        self._buf = bytearray(b"".join(chunks) + bytes(8))
+        slots = memoryview(self._buf)[4:4 + 8 * ((len(self._buf) - 4) // 8)]
+        self._f64, self._u64 = np.frombuffer(slots, dtype="<f8"), np.frombuffer(slots, dtype="<u8")
+        self._f_slot, self._f_src = np.array(f_slot, dtype=np.intp), np.array(f_src, dtype=np.intp)
+        self._stamp_slot = np.array(stamp_slot, dtype=np.intp)
+        self._outputs = [k for k in self._names if k in self.keys]
+        self._spans = list(spans.items())
+        self.fallback = ()
+
+    def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
+        """{topic: CDR bytes} of the sample ``outputs`` stamped ``stamp_ns`` (ns), in :attr:`topics` order."""
+        values = [outputs[k] for k in self._outputs]
+        values += self._derived(outputs).values()
+        self._f64[self._f_slot] = np.array(values, dtype=float)[self._f_src]
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        self._u64[self._stamp_slot] = sec | nanosec << 32
+        data = bytes(self._buf)
+        out = {topic: data[a:b] for topic, (a, b) in self._spans}
+        if self.fallback:
+            msgs = self._build(outputs, stamp_ns)
+            out.update({topic: serialize(msgs[topic]) for topic in self.fallback})
+        return out
