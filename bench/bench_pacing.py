@@ -1,7 +1,9 @@
 """Pacing and throughput of the plant node.
 
 1. Real time (real_time_factor 1) at 100 Hz and 1 kHz physics: lateness of
-   each step against its absolute deadline (p50, p99, max), missed slots and
+   each wake of the plant's stepping thread against its absolute deadline (it
+   wakes at the 50 Hz telemetry instants and steps by events in between; p50,
+   p99, max), steps computed more than one step late, and
    the final sim-to-wall lag, side by side with a plain rclpy timer of the
    same period in the same process and executor (its lateness against its
    own schedule, and the slots it skipped).
@@ -96,13 +98,13 @@ def real_time(dt: float, seconds: float) -> list[dict]:
     hz = f"{1 / dt:g} Hz"
     scen = f"{seconds:g} s wall, dt = {dt:g} s, 50 Hz telemetry (10 topics) from the same process"
     return [
-        row(f"real time {hz}: step lateness p50", p50 * 1e3, "ms", baseline="rclpy timer, same period",
+        row(f"real time {hz}: wake lateness p50", p50 * 1e3, "ms", baseline="rclpy timer, same period",
             baseline_value=q50 * 1e3, ratio=q50 / p50 if p50 else None, note=scen),
-        row(f"real time {hz}: step lateness p99", p99 * 1e3, "ms", baseline="rclpy timer, same period",
+        row(f"real time {hz}: wake lateness p99", p99 * 1e3, "ms", baseline="rclpy timer, same period",
             baseline_value=q99 * 1e3, ratio=q99 / p99 if p99 else None),
-        row(f"real time {hz}: step lateness max", worst * 1e3, "ms", baseline="rclpy timer, same period",
+        row(f"real time {hz}: wake lateness max", worst * 1e3, "ms", baseline="rclpy timer, same period",
             baseline_value=qmax * 1e3, ratio=qmax / worst if worst else None),
-        row(f"real time {hz}: missed slots (late > one period)", overruns, "steps",
+        row(f"real time {hz}: steps computed late (> one period)", overruns, "steps",
             baseline="rclpy timer: skipped slots", baseline_value=skipped,
             note=f"plant {steps} steps (late ones caught up, none skipped); timer {len(stamps)} calls: a sim "
                  f"stepped by that timer would have fallen {skipped * dt:.3g} s behind wall time"),
