@@ -11,7 +11,11 @@ applied).  Everything that changes the plant goes through it:
   and advances the plant to the boundary it needs in one call
   (``plant.step(n)``: one product with Ψⁿ for the planar engine).  Every
   step is computed (sim time is always a whole number of steps); only the
-  states between events are not materialised.
+  states between events are not materialised.  Unlimited, with nothing
+  pending, the runtime computes up to :data:`BURST` samples ahead from one
+  product (``plant.samples_ahead``, where the plant has it) and sends them
+  one by one, the plant standing at each as it goes out; it stops at the
+  first arrival, so the input timing below is unchanged.
 * **Inputs** (:meth:`Runtime.offer`, any thread): checked on arrival
   (:mod:`.inbox`) and applied at a step boundary, so an input acts over whole
   steps exactly as in the batch :func:`~thermal_attitude.model.simulate.simulate`.
@@ -50,10 +54,6 @@ applied).  Everything that changes the plant goes through it:
   possibly a new plant, applied at the next sample instant (the sample grid
   is kept).  A new plant starts from rest at the current sim time with the
   held inputs.
-  Unlimited, with nothing pending, the runtime computes up to :data:`BURST`
-  samples ahead from one product (``plant.samples_ahead``, where the plant
-  has it) and sends them one by one, the plant standing at each as it goes
-  out; it stops at the first arrival, so the timing above is unchanged.
 * **Pacing** (:class:`.pacing.Pacer`): real time, a factor of it, or unlimited;
   ``node.stop_time`` holds the stepping at that sim time.  The lateness the
   pacer records is that of each wake for an event; ``Stats.overhead`` holds,
