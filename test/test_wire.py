@@ -15,7 +15,7 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.plant_node import _derived, _to_messages
-from thermal_attitude.ros.wire import SampleWire, clock_bytes
+from thermal_attitude.ros.wire import MessageWire, SampleWire, clock_bytes
 
 FRAMES = ("body", "inertial")
 
@@ -77,7 +77,7 @@ def test_a_field_computed_otherwise_falls_back_to_the_encoder():
         msg.vector.x, msg.vector.y = out["a"], 2.0 * out["b"]
         return {"plain": Vector3Stamped(header=M.header(stamp, "body")), "doubled": msg}
 
-    wire = SampleWire(doubled, ["a", "b"])
+    wire = SampleWire(doubled, {"a": 0.0, "b": 0.0})
     assert wire.fallback == ("doubled",)
     for sample, stamp in random_samples(["a", "b"], 20, seed=3):
         assert wire.encode(sample, stamp) == {k: serialize(m) for k, m in doubled(sample, stamp).items()}
@@ -88,3 +88,26 @@ def test_clock_bytes_are_rclpys():
         msg = Clock()
         msg.clock.sec, msg.clock.nanosec = divmod(stamp, 1_000_000_000)
         assert clock_bytes(stamp) == serialize_message(msg)
+
+
+def test_array_outputs_map_element_by_element_and_unprobeable_outputs_fall_back():
+    def three_axis(out: dict, stamp: int) -> dict:
+        att = M.header(stamp, "inertial")
+        msg = Vector3Stamped(header=att)
+        msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in out["w"])
+        return {"rate": msg}
+
+    example = {"w": np.zeros(3), "t": 0.0}
+    wire = SampleWire(three_axis, example)
+    assert wire.fallback == ()
+    rng = np.random.default_rng(4)
+    for stamp in (0, 7, 123_456_789_012):
+        sample = {"w": rng.normal(size=3), "t": 1.0}
+        assert wire.encode(sample, stamp) == {"rate": serialize(three_axis(sample, stamp)["rate"])}
+
+    def named(out: dict, stamp: int) -> dict:
+        return {"plain": Vector3Stamped(header=M.header(stamp, out["frame"]))}
+
+    plain = MessageWire(named, {"frame": "body"})
+    assert plain.fallback == ("plain",)
+    assert plain.encode({"frame": "body"}, 5) == {"plain": serialize(named({"frame": "body"}, 5)["plain"])}

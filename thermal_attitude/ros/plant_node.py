@@ -102,7 +102,7 @@ from . import messages as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run
-from .wire import SampleWire, clock_bytes
+from .wire import MessageWire, SampleWire, clock_bytes
 
 NODE_NAME = "plant"
 START_ONLY = frozenset(
@@ -300,13 +300,18 @@ class PlantNode(ros_params.GatedParameters, Node):
         if mcap is not None:
             self._sink("mcap", mcap.poll)
 
-    def _sample_wire(self, values: dict, out: dict) -> SampleWire:
+    def _sample_wire(self, values: dict, out: dict) -> SampleWire | MessageWire:
         """The telemetry skeletons for these frame ids and outputs (found again when either changes)."""
         frames = (values["node.frame_id"], values["node.reference_frame_id"])
         key = (frames, tuple(out))
         if self._wire is None or self._wire[0] != key:
-            wire = SampleWire(partial(_to_messages, frames), out, _derived)
-            if wire.fallback:
+            build = partial(_to_messages, frames)
+            try:
+                wire = SampleWire(build, out, _derived)
+            except Exception as exc:  # outputs the probe cannot imitate: serialise every message instead
+                self.get_logger().warning(f"telemetry serialised from messages: no skeletons ({exc})")
+                wire = MessageWire(build, out)
+            if wire.fallback and isinstance(wire, SampleWire):
                 self.get_logger().warning(f"telemetry serialised from messages (no skeleton): {wire.fallback}")
             self._wire = (key, wire)
         return self._wire[1]

@@ -69,15 +69,18 @@ class SampleWire:
     ----------
     build
         ``build(outputs, stamp_ns) -> {topic: message}``, the reference mapping (frame ids bound).
-    keys
-        The output names a sample carries (the keys of the ``outputs`` dict).
+    example
+        One sample's outputs: their names, and their shapes (a float, or an array whose elements
+        fields may carry).
     derived
         ``derived(outputs) -> {name: float}``: values computed from the outputs that fields carry.
     """
 
-    def __init__(self, build: Callable[[dict, int], dict], keys, derived: Callable[[dict], dict] | None = None):
+    def __init__(self, build: Callable[[dict, int], dict], example: dict,
+                 derived: Callable[[dict], dict] | None = None):
         self._build, self._derived = build, derived or (lambda _out: {})
-        self.keys = tuple(keys)
+        self.keys = tuple(example)
+        self._shapes = {k: np.shape(v) for k, v in example.items()}
         rng = random.Random(0x5EED)
         probe, stamp = self._probe(rng)
         msgs = build(probe, stamp)
@@ -91,11 +94,28 @@ class SampleWire:
         """Topics serialised from their message (no skeleton reproduces the encoder's bytes)."""
 
     def _probe(self, rng: random.Random) -> tuple[dict, int]:
-        """Outputs with distinct random values, and a stamp with a random second and nanosecond."""
-        return {k: rng.uniform(1.0, 2.0) for k in self.keys}, rng.randrange(1, 2**31) * 10**9 + rng.randrange(10**9)
+        """Outputs with distinct random values (of each output's shape), and a random stamp."""
+        def value(shape):
+            return rng.uniform(1.0, 2.0) if shape == () else np.array(
+                [rng.uniform(1.0, 2.0) for _ in range(int(np.prod(shape)))]).reshape(shape)
+
+        probe = {k: value(shape) for k, shape in self._shapes.items()}
+        return probe, rng.randrange(1, 2**31) * 10**9 + rng.randrange(10**9)
+
+    def _flat(self, outputs: dict) -> list:
+        """The outputs' values in order, arrays element by element."""
+        values = []
+        for k, shape in self._shapes.items():
+            if shape == ():
+                values.append(outputs[k])
+            else:
+                values.extend(np.ravel(outputs[k]).tolist())
+        return values
 
     def _values(self, outputs: dict, stamp_ns: int) -> dict:
-        values = dict(outputs)
+        names = [k if shape == () else f"{k}[{i}]" for k, shape in self._shapes.items()
+                 for i in range(1 if shape == () else int(np.prod(shape)))]
+        values = dict(zip(names, self._flat(outputs), strict=True))
         values.update(self._derived(outputs))
         values[SEC], values[NANOSEC] = divmod(int(stamp_ns), 1_000_000_000)
         return values
@@ -135,13 +155,12 @@ class SampleWire:
         self._f64, self._u64 = np.frombuffer(slots, dtype="<f8"), np.frombuffer(slots, dtype="<u8")
         self._f_slot, self._f_src = np.array(f_slot, dtype=np.intp), np.array(f_src, dtype=np.intp)
         self._stamp_slot = np.array(stamp_slot, dtype=np.intp)
-        self._outputs = [k for k in self._names if k in self.keys]
         self._spans = list(spans.items())
         self.fallback = ()
 
     def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
         """{topic: CDR bytes} of the sample ``outputs`` stamped ``stamp_ns`` (ns), in :attr:`topics` order."""
-        values = [outputs[k] for k in self._outputs]
+        values = self._flat(outputs)
         values += self._derived(outputs).values()
         self._f64[self._f_slot] = np.array(values, dtype=float)[self._f_src]
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
@@ -152,3 +171,19 @@ class SampleWire:
             msgs = self._build(outputs, stamp_ns)
             out.update({topic: serialize(msgs[topic]) for topic in self.fallback})
         return out
+
+
+class MessageWire:
+    """The same interface as :class:`SampleWire`, every topic serialised from its message (outputs it cannot probe)."""
+
+    def __init__(self, build: Callable[[dict, int], dict], example: dict):
+        self._build = build
+        self.keys = tuple(example)
+        msgs = build(example, 0)
+        self.topics = tuple(msgs)
+        self.types = {topic: type(msg) for topic, msg in msgs.items()}
+        self.fallback = self.topics
+
+    def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
+        """{topic: CDR bytes} of the sample, each from :func:`~thermal_attitude.io.cdr.serialize`."""
+        return {topic: serialize(msg) for topic, msg in self._build(outputs, stamp_ns).items()}
