@@ -16,7 +16,9 @@ of θ) come from ``derived(outputs)``, extra named values the wire treats
 like outputs.  A second random probe then checks every topic byte for byte
 against the encoder; a topic that differs (a field computed some other way)
 is serialised from its message instead, so the bytes are always the
-encoder's.
+encoder's.  An array-valued output is probed element by element.  Outputs
+the probe cannot imitate at all (the reference mapping fails on random
+floats) go to :class:`MessageWire`, which serialises every message.
 
 Per sample, every float64 field of every topic is written by one numpy
 assignment into one buffer that holds all templates (each starts 8-aligned,
