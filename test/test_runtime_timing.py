@@ -58,11 +58,11 @@ def wait_samples(rt: Runtime, samples: list, n: int, timeout: float = 60.0) -> N
         time.sleep(0.001)
 
 
-def recording(values: dict) -> tuple[Runtime, list]:
+def recording(values: dict, **callbacks) -> tuple[Runtime, list]:
     """A runtime that keeps every sample's outputs."""
     samples: list = []
     return Runtime(build_plant(values), values, publish_every(values), TOPICS,
-                   on_sample=lambda t, out: samples.append(out)), samples
+                   on_sample=lambda t, out: samples.append(out), **callbacks), samples
 
 
 def steps_of(t) -> np.ndarray:
@@ -148,7 +148,8 @@ def test_unlimited_inputs_from_another_thread_act_at_boundaries_and_match_the_ba
 
 def test_real_time_input_acts_from_the_first_boundary_due_at_or_after_its_arrival():
     values = boom_values(real_time_factor=1.0, max_lag=0.0)
-    rt, samples = recording(values)
+    prepared: list = []
+    rt, samples = recording(values, on_prepare=lambda t, out: prepared.append((t, out)))
     windows = []
     rt.start()
     try:
@@ -168,6 +169,8 @@ def test_real_time_input_acts_from_the_first_boundary_due_at_or_after_its_arriva
         assert rt.pacer.deadline(j - 1) < after, "not after it either"
     assert_matches_batch(values, samples, changes)
     assert len(rt.stats.overhead) == len(samples) - 1 and all(x >= 0.0 for x in rt.stats.overhead)
+    sent_ahead = {id(out) for _, out in prepared} & {id(s) for s in samples}
+    assert sent_ahead, "samples computed before their deadline went out as prepared"
 
 
 @pytest.mark.parametrize("rtf", [0.0, 1.0])

@@ -124,6 +124,18 @@ class Plant:
         """Steps :meth:`samples_ahead` covers at once (0: not available, a finite-difference thermal model)."""
         return 0 if self.fd else self.propagator.horizon
 
+    def peek(self, n: int) -> dict[str, float]:
+        """The outputs (as :meth:`outputs`) n steps on with the held inputs, the plant not moved (lag models).
+
+        :meth:`step` (n) then reaches the same state by the same product, bit for bit.
+        """
+        if self.fd:
+            raise ValueError("peek needs a lag thermal model (the FD model steps boundary by boundary)")
+        y = self.model.output_map @ np.concatenate((self.propagator.advance(self.z, self._w, n), self._w))
+        out = dict(zip(SCALAR_OUTPUTS, y.tolist(), strict=True))
+        out["t"], out["S"], out["u"] = (self.k + n) * self.dt, self.S, self.u
+        return out
+
     def samples_ahead(self, n: int, count: int):
         """The outputs n, 2n, … count·n steps on with the held inputs, the plant standing at each as it is yielded.
 

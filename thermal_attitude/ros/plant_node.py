@@ -155,6 +155,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._mcap = self._rerun = None
         self._shape_sampler = None
         self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
+        self._prepared: tuple | None = None  # (outputs, their bytes, wire) of the sample computed ahead
         self._names = {name: self.resolve_topic_name(name) for name in (*M.TOPICS, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values, plant)
         logger = self.get_logger()
@@ -163,6 +164,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
             on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
             on_error=lambda text: logger.error(f"plant loop error: {text}", throttle_duration_sec=5.0),
+            on_prepare=self._prepare_sample if self._rerun is None else None,
         )
         self._make_interfaces(values)
         self._gate = ros_params.ParameterGate(self, P.SCHEMA, values, self._prepare, self._apply_params,
@@ -316,12 +318,21 @@ class PlantNode(ros_params.GatedParameters, Node):
             self._wire = (key, wire)
         return self._wire[1]
 
+    def _prepare_sample(self, t: float, out: dict) -> None:
+        """Serialise the sample due at t ahead of its deadline (the runtime's ``on_prepare``)."""
+        wire = self._sample_wire(self._rt.values, out)
+        self._prepared = (out, wire.encode(out, round(t * 1e9)), wire)
+
     def _publish(self, t: float, out: dict) -> None:
-        """One sample: serialised once (:mod:`.wire`); the same bytes go to DDS and to the MCAP file."""
+        """One sample: serialised once (:mod:`.wire`), ahead when prepared; the same bytes to DDS and MCAP."""
         values = self._rt.values
         stamp = round(t * 1e9)
-        wire = self._sample_wire(values, out)
-        data = wire.encode(out, stamp)
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared[0] is out:
+            data, wire = prepared[1], prepared[2]
+        else:
+            wire = self._sample_wire(values, out)
+            data = wire.encode(out, stamp)
         if clock_enabled(values):
             self._publish_clock(stamp)
         pubs = self._pubs

@@ -33,6 +33,13 @@ class PlanarPlant(Sunlit):
             out["t_S"] = t_S
             yield out
 
+    def peek(self, n: int) -> dict:
+        """The outputs n steps on (:meth:`Plant.peek`), t in sim time, and t_S; the plant not moved."""
+        out = self.plant.peek(n)
+        out["t"] += self.t0
+        out["t_S"] = self.t_S
+        return out
+
     def max_ahead(self, n: int) -> int:
         """How many samples n steps apart :meth:`samples_ahead` gives at once."""
         return self.plant.max_ahead // n

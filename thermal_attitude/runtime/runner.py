@@ -137,12 +137,16 @@ class Runtime:
     * ``on_reset(t)``: a reset at sim time t (before the plant goes back to 0);
     * ``on_rebuild(t)``: a new plant took over at sim time t;
     * ``warn(text)``: something the user should hear of (a stall, a torque timeout);
-    * ``on_error(text)``: the loop caught an exception and carries on.
+    * ``on_error(text)``: the loop caught an exception and carries on;
+    * ``on_prepare(t, outputs)``: optional, paced: the sample due at t, computed before its deadline
+      (``plant.peek``); if nothing arrives before the deadline, the same ``outputs`` object then goes to
+      ``on_sample`` as soon as the thread wakes, before the plant is stepped there, so work done
+      ahead (serialising it) need not be done again.
     """
 
     def __init__(self, plant, values: dict, n_pub: int, topics, *, on_sample: Callable, on_input=_ignore,
                  on_reject=None, on_tick=_ignore, on_reset=_ignore, on_rebuild=_ignore, warn=_ignore,
-                 on_error=_ignore, clock=time.monotonic):
+                 on_error=_ignore, on_prepare=None, clock=time.monotonic):
         self.plant, self.values, self.n_pub = plant, dict(values), n_pub
         self.inbox = Inbox(topics, on_reject, clock)
         self.stats = Stats()
@@ -156,6 +160,8 @@ class Runtime:
         self._order = 0  # arrival counter of taken items
         self._paced = False  # the pacing schedule maps arrivals to boundaries (running, scheduled this epoch)
         self._clock = clock
+        self._on_prepare = on_prepare
+        self._prepared: tuple[tuple[int, int], dict] | None = None  # ((epoch, k), outputs) handed to on_prepare
         self._t_torque: float | None = None  # sim time the torque was last refreshed (None: timeout disarmed)
         self._epoch = 0  # bumps at every reset and rebuild
         self._published: tuple[int, int] | None = None  # (epoch, k) of the last sample sent
@@ -251,6 +257,7 @@ class Runtime:
         """Move what the inbox holds to the pending list, each at its boundary (see the module docstring)."""
         if self.inbox.empty():
             return
+        self._prepared = None  # an input may act before the prepared sample
         earliest = self._earliest()
         for arrival, item in self.inbox.take():
             j = boundary if boundary is not None else self.pacer.boundary(arrival) if self._paced else None
@@ -319,6 +326,29 @@ class Runtime:
             woke = now
             if not self.inbox.empty() or self._stop.is_set():
                 break
+        return True
+
+    def _prepare(self, target: int, other: int | None) -> None:
+        """Paced, a sample next with nothing pending: compute it before its deadline (``on_prepare``)."""
+        if (self._on_prepare is None or not self._paced or self._prepared is not None or self._pending
+                or target % self.n_pub != 0 or (other is not None and other <= target)
+                or not hasattr(self.plant, "peek") or self.plant.max_ahead(1) == 0):
+            return
+        out = self.plant.peek(target - self.k)
+        self._on_prepare(out["t"], out)
+        self._prepared = ((self._epoch, target), out)
+
+    def _send_prepared(self, target: int, woke: float) -> bool:
+        """At the deadline of a prepared sample with nothing arrived: send it first, then step the plant there."""
+        prepared, self._prepared = self._prepared, None
+        if prepared is None or prepared[0] != (self._epoch, target) or not self.inbox.empty():
+            return False
+        out = prepared[1]
+        self._on_sample(out["t"], out)
+        self._step_to(target)
+        self.stats.samples += 1
+        self._published = (self._epoch, target)
+        self.stats.overhead.append(self._clock() - woke)
         return True
 
     def _apply(self, item) -> None:
@@ -468,9 +498,13 @@ class Runtime:
                 target, other, wait = self._next_event()
                 if wait and self._burst(other):
                     continue
+                if wait:
+                    self._prepare(target, other)
                 if wait and not self._wait_for(target):
                     continue  # an input came first: take it, then wait again
                 woke = self._clock()
+                if self._send_prepared(target, woke):
+                    continue
                 self._step_to(target)
             except Exception as exc:  # the plant must keep running; report and carry on
                 if self._stop.is_set():
