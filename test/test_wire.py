@@ -14,7 +14,7 @@ from thermal_attitude.io.cdr import serialize
 from thermal_attitude.model import params as P
 from thermal_attitude.model.plant import Plant
 from thermal_attitude.ros import messages as M
-from thermal_attitude.ros.plant_node import _derived, _to_messages
+from thermal_attitude.ros.plant_node import _derived
 from thermal_attitude.ros.wire import MessageWire, SampleWire, clock_bytes
 
 FRAMES = ("body", "inertial")
@@ -38,7 +38,7 @@ def random_samples(keys, n: int, seed: int = 1):
 
 
 def build(out: dict, stamp: int) -> dict:
-    return _to_messages(FRAMES, out, stamp)
+    return M.to_messages(out, stamp, *FRAMES)
 
 
 def as_dict(msg) -> dict:
