@@ -156,6 +156,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._names = {name: self.resolve_topic_name(name)
                        for name in (*engine.outputs, *engine.inputs, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values, plant)
+        self._sample_wire(values, plant.outputs())  # the skeletons now, not at the first sample
         logger = self.get_logger()
         self._rt = Runtime(
             plant, values, n_pub, tuple(engine.inputs), on_sample=self._publish, on_input=self._log_input,
