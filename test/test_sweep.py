@@ -256,6 +256,7 @@ def dask_cluster():
         yield cluster
 
 
+@pytest.mark.slow
 def test_dask_and_local_runs_give_identical_results(dask_cluster):
     address = dask_cluster.scheduler_address
     assert address.startswith("tcp://127.0.0.1:")
@@ -269,6 +270,7 @@ def test_dask_and_local_runs_give_identical_results(dask_cluster):
     assert "evaluate_chunk" in dask_cluster.scheduler.task_prefixes  # the work ran on the cluster
 
 
+@pytest.mark.slow
 def test_a_killed_worker_is_a_clear_error():
     """SIGKILL one local worker (a process this test's sweep started, by pid) while the sweep runs.
 
@@ -303,6 +305,12 @@ def test_a_killed_worker_is_a_clear_error():
     assert isinstance(outcome.get("error"), OSError) and "a sweep worker process died" in str(outcome["error"])
 
 
+@pytest.mark.parametrize("method", ["forkserver", "spawn"])
+def test_local_workers_start_with_the_configured_method(monkeypatch, method):
+    monkeypatch.setattr(S, "START_METHOD", method)
+    assert S._context().get_start_method() == method
+
+
 def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(S, "DASK_CONNECT_TIMEOUT", "1s")
     with pytest.raises(OSError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
@@ -318,6 +326,7 @@ def run_cli(*args) -> subprocess.CompletedProcess:
                           env=env, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_cli_grid_writes_parquet_equal_to_the_api(tmp_path):
     out = tmp_path / "fig6.parquet"
     res = run_cli("config/boom.yaml", "--vary", "hub.I_hub=125:12500:3:log", "--duration", "120", "--dt", "0.05",
@@ -331,6 +340,7 @@ def test_cli_grid_writes_parquet_equal_to_the_api(tmp_path):
     assert_same_rows(table, expected)
 
 
+@pytest.mark.slow
 def test_cli_monte_carlo_prints_percentiles_and_writes_every_sample(tmp_path):
     out = tmp_path / "mc.csv"
     args = ("config/boom.yaml", "--sample", "appendage.EI=normal:84:4.2", "--sample", "hub.I_hub=uniform:1000:1500",

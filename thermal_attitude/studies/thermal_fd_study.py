@@ -144,10 +144,8 @@ def orbit_histories(preset: str, orbits: int = 3, dt: float = 0.1) -> dict:
     for name, q in runs.items():
         r = simulate(q, duration=duration, dt=dt, flux=flux)
         out["t"], out[name] = r["t"], r["dT"]
-    m = max(1, round(th.auto_dt(dt) / dt))
-    T_per = th.periodic_state(flux, period, m * dt)
-    S = flux(np.arange(int(round(duration / (m * dt)))) * m * dt)
-    out["fd_periodic"] = np.interp(out["t"], np.arange(S.size + 1) * m * dt, th.delta_T(th.solve(S, m * dt, T_per)))
+    T_per = th.periodic_state(flux, period, th.auto_dt(dt))  # the state at t = 0, found at the coarser step
+    out["fd_periodic"] = th.delta_T(th.solve(flux(out["t"][:-1]), dt, T_per))
     out["S"] = flux(out["t"])
     return out
 
@@ -321,7 +319,7 @@ def attitude_figure(plt, directory: Path, orbit: bool) -> Path:
     for col, preset in enumerate(("boom", "solar_panel")):
         if orbit:
             flux, period = orbit_schedule(1)
-            runs, span = attitude_pair(preset, period, 0.1, flux), period
+            runs, span = attitude_pair(preset, period, 0.02, flux), period
         else:
             span = 300.0 if preset == "boom" else 60.0
             runs = attitude_pair(preset, span, 0.01)

@@ -15,6 +15,7 @@ import numpy as np
 
 from .batch import columns
 from .stepper import Stepper, build_model
+from .thermal_fd import FDDrive
 
 
 def _vector3(name: str, v) -> np.ndarray:
@@ -43,6 +44,7 @@ class SpacecraftPlant:
         self.body_frame = self.params["sun.frame"] == "body"
         self.stepper = Stepper(self.model, self.dt, self.S0, self.body_frame)
         self.names = tuple(self.params["appendages.names"])
+        self.drive = FDDrive(self.model, self.params, self.dt) if FDDrive.needed(self.model) else None
         self.reset()
 
     def reset(self) -> None:
@@ -53,6 +55,21 @@ class SpacecraftPlant:
         self._nu = np.zeros(1)
         self._sun = np.array([self.params["sun.direction"]], dtype=float)
         self._u = np.zeros((1, 3))
+        if self.drive is not None:
+            self.drive.reset()
+            self.z[self.model.layout.dT] += self.drive.delta_T()
+            self._plan()
+
+    def _plan(self) -> None:
+        """At a thermal boundary: the FD appendages' step with the held sun and flux, and their targets."""
+        self._at_boundary = self.drive.snapshot()
+        self._held = self.drive.plan(self.q, self._sun[0], self._nu[0] * self.S0, self.body_frame)
+
+    def _replan(self) -> None:
+        """A sun input set on a thermal boundary: redo the thermal step that starts there."""
+        if self.drive is not None and self.k % self.drive.m == 0:
+            self.drive.restore(self._at_boundary)
+            self._plan()
 
     @property
     def t(self) -> float:
@@ -85,6 +102,7 @@ class SpacecraftPlant:
         if norm == 0.0:
             raise ValueError("sun vector must not be zero")
         self._sun[0] = s / norm
+        self._replan()
 
     def set_illumination(self, nu: float) -> None:
         """Hold the illumination factor ν ∈ [0, 1] (eclipse 0, full sun 1)."""
@@ -92,6 +110,7 @@ class SpacecraftPlant:
         if not (math.isfinite(nu) and 0.0 <= nu <= 1.0):
             raise ValueError(f"illumination must be in [0, 1], got {nu!r}")
         self._nu[0] = nu
+        self._replan()
 
     def set_flux(self, S: float) -> None:
         """Hold the sun flux S = ν S0 (W/m², finite, ≥ 0; above S0 is allowed) from the next step on."""
@@ -99,18 +118,34 @@ class SpacecraftPlant:
         if not (math.isfinite(S) and S >= 0.0):
             raise ValueError(f"sun flux S must be finite and >= 0 W/m^2, got {S!r}")
         self._nu[0] = S / self.S0
+        self._replan()
 
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps with the held inputs."""
-        self.stepper.advance(self.z, self.q, n, self._nu, self._sun, self._u)
-        self.k += n
+        """Advance n physics steps with the held inputs (the FD appendages' sun from their thermal step's start)."""
+        if self.drive is None:
+            self.stepper.advance(self.z, self.q, n, self._nu, self._sun, self._u)
+            self.k += n
+            return
+        while n > 0:
+            j = self.k % self.drive.m
+            count = min(n, self.drive.m - j)
+            self.stepper.advance(self.z, self.q, count, self._nu, self._sun, self._u, held=self._held_rows(j))
+            self.k += count
+            n -= count
+            if self.k % self.drive.m == 0:
+                self._plan()
+
+    def _held_rows(self, j: int) -> tuple:
+        targets, mask = self._held
+        return targets[j:], mask
 
     def _record(self) -> tuple:
         """(Z, Q, W, S) of the current sample, with the inputs that the next step holds."""
         m = self.model
         rec = (np.empty((1, m.n_state)), np.empty((1, 4)), np.empty((1, m.n_input)),
                np.empty((1, len(m.appendages))))
-        self.stepper.advance(self.z.copy(), self.q.copy(), 0, self._nu, self._sun, self._u, rec)
+        held = None if self.drive is None else self._held_rows(self.k % self.drive.m)
+        self.stepper.advance(self.z.copy(), self.q.copy(), 0, self._nu, self._sun, self._u, rec, held)
         return rec
 
     def outputs(self) -> dict[str, float]:
