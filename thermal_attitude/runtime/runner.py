@@ -138,7 +138,7 @@ class Runtime:
     * ``on_rebuild(t)``: a new plant took over at sim time t;
     * ``warn(text)``: something the user should hear of (a stall, a torque timeout);
     * ``on_error(text)``: the loop caught an exception and carries on;
-    * ``on_prepare(t, outputs)``: optional, paced: the sample due at t, computed before its deadline
+    * ``on_prepare(t, outputs)``: optional, paced and not lockstep: the sample due at t, computed before its deadline
       (``plant.peek``); if nothing arrives before the deadline, the same ``outputs`` object then goes to
       ``on_sample`` as soon as the thread wakes, before the plant is stepped there, so work done
       ahead (serialising it) need not be done again.
@@ -329,8 +329,9 @@ class Runtime:
         return True
 
     def _prepare(self, target: int, other: int | None) -> None:
-        """Paced, a sample next with nothing pending: compute it before its deadline (``on_prepare``)."""
-        if (self._on_prepare is None or not self._paced or self._prepared is not None or self._pending
+        """Paced, not lockstep, a sample next with nothing pending: compute it before its deadline (``on_prepare``)."""
+        if (self._on_prepare is None or not self._paced or self.values["node.lockstep"] or self._prepared is not None
+                or self._pending
                 or target % self.n_pub != 0 or (other is not None and other <= target)
                 or not hasattr(self.plant, "peek") or self.plant.max_ahead(1) == 0):
             return
