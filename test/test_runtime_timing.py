@@ -12,6 +12,7 @@ machine is; nothing here asserts a duration.
 
 from __future__ import annotations
 
+import queue
 import threading
 import time
 
@@ -174,24 +175,47 @@ def test_real_time_input_acts_from_the_first_boundary_due_at_or_after_its_arriva
 
 
 @pytest.mark.parametrize("rtf", [0.0, 1.0])
-def test_lockstep_torque_acts_from_its_sample_and_other_inputs_from_the_next_step(rtf):
+@pytest.mark.parametrize("answered_on", ["the stepping thread", "another thread"])
+def test_lockstep_torque_acts_from_its_sample_and_other_inputs_from_the_next_step(rtf, answered_on):
+    """The controller answers in ``on_sample`` itself, or on a thread of its own (as the node's executor does:
+    unlimited, the answer is then served on that thread, the next sample sent from there)."""
     values = boom_values(real_time_factor=rtf, lockstep=True, lockstep_timeout=30.0, stop_time=2.0)
     samples: list = []
+    sent: queue.SimpleQueue = queue.SimpleQueue()
+    done = threading.Event()
     rt: Runtime
 
     def law(out) -> float:
         return -300.0 * out["theta"] - 900.0 * out["theta_dot"] + 1.0
 
-    def controller(t, out):  # answers each sample from the callback, as a fast controller would
-        samples.append(out)
+    def answer(t, out):
         if len(samples) == 40:
             rt.offer("sun_flux", "set_sun_flux", lambda: FLUXES[0])
         sec, nanosec = divmod(round(t * 1e9), 1_000_000_000)
         rt.offer("control_torque", "set_torque", lambda: law(out), stamp=(sec, nanosec))
 
+    def controller(t, out):
+        samples.append(out)
+        answer(t, out) if answered_on == "the stepping thread" else sent.put((t, out))
+
+    def controller_thread():
+        while not done.is_set():
+            try:
+                answer(*sent.get(timeout=0.05))
+            except queue.Empty:
+                pass
+
     rt = Runtime(build_plant(values), values, publish_every(values), TOPICS, on_sample=controller)
-    run_until(rt, lambda: rt.held() and len(samples) == 201)
+    thread = threading.Thread(target=controller_thread, daemon=True)
+    thread.start()
+    try:
+        run_until(rt, lambda: rt.held() and len(samples) == 201)
+    finally:
+        done.set()
+        thread.join()
     assert rt.stats.lockstep_timeouts == 0
+    served_there = answered_on == "another thread" and rtf == 0.0
+    assert (rt.stats.answers_served_on_arrival > 100) == served_there, rt.stats.answers_served_on_arrival
     assert flux_changes(samples) == [(EVERY * 39 + 1, FLUXES[0])], "the flux offered at sample 39 acts from 391"
     for before, after in zip(samples, samples[1:], strict=False):
         assert after["u"] == law(before), "the torque of sample m acts over the steps after it"

@@ -81,8 +81,13 @@ class Inbox:
         self._on_reject = on_reject
 
     def offer(self, topic: str, setter: str, read: Callable[[], object], *, stamp: tuple[int, int] | None = None,
-              sim_time_ns: int = 0, max_lead: float = 0.0, tag=None) -> Input | None:
-        """Check and queue one input; returns it, or None if it was rejected (counted, state untouched)."""
+              sim_time_ns: int = 0, max_lead: float = 0.0, tag=None,
+              direct: Callable[[Input], bool] | None = None) -> Input | None:
+        """Check and queue one input; returns it, or None if it was rejected (counted, state untouched).
+
+        ``direct(item)``, if given, is offered a stamped input first: True means it was applied there and is not
+        queued.  The newest stamp is recorded only after the item is queued or applied.
+        """
         try:
             value = read()
             stamp_ns = None if stamp is None else checked_stamp(*stamp, self.newest_stamp, sim_time_ns, max_lead,
@@ -95,7 +100,8 @@ class Inbox:
             return None
         item = Input(topic, setter, value, stamp_ns, tag)
         self.counts.accepted[topic] += 1
-        self._queue.put((self.clock(), item))
+        if stamp_ns is None or direct is None or not direct(item):
+            self._queue.put((self.clock(), item))
         if stamp_ns is not None:
             self.newest_stamp = stamp_ns
         return item

@@ -44,7 +44,14 @@ applied).  Everything that changes the plant goes through it:
   sample's time is in, or ``node.lockstep_timeout`` wall seconds pass.  Only
   stamped inputs act from the sample's own boundary; other inputs that came
   in meanwhile act from the next boundary, so every sample shows the flux
-  that acts from its instant on.
+  that acts from its instant on.  Unlimited, the answer is served on the
+  thread it arrives on (:meth:`Runtime.offer`, the node's executor): the
+  torque applied, the plant stepped to the next sample instant and that
+  sample sent before the offer returns, with no handoff to the stepping
+  thread, whenever that is all the stepping thread would do (nothing else
+  queued or pending, running, no stop or torque-timeout boundary before the
+  next sample); otherwise the stepping thread serves it.  Either way the
+  same steps, in the same order, give the same samples.
 * **Torque timeout** (``node.torque_timeout`` > 0): a torque not refreshed
   within that much sim time is set to zero at the step boundary where it expires.
 * **Services** (:meth:`Runtime.request`, blocking until the stepping thread has
@@ -76,6 +83,8 @@ import numpy as np
 from .inbox import Inbox, Input
 from .pacing import Pacer
 
+IDLE_WAIT = 0.1
+"""Wall seconds the stepping thread waits at most, while paused, held or in a lockstep wait, before ``on_tick``."""
 SERVICE_TIMEOUT = 10.0
 """Wall seconds :meth:`Runtime.request` waits for the stepping thread to serve a request."""
 STALL_WARNING = 0.5
@@ -113,6 +122,7 @@ class Stats:
     steps: int = 0
     samples: int = 0
     lockstep_timeouts: int = 0
+    answers_served_on_arrival: int = 0  # lockstep answers served on the offering thread (Runtime.offer)
     torque_timeouts: int = 0
     loop_errors: int = 0
     last_loop_error: str = ""
@@ -171,6 +181,10 @@ class Runtime:
         self._epoch = 0  # bumps at every reset and rebuild
         self._published: tuple[int, int] | None = None  # (epoch, k) of the last sample sent
         self._stop, self._wake = threading.Event(), threading.Event()
+        self._lock = threading.Lock()  # lockstep: held by whichever thread touches the plant while an answer is due
+        self._answerable: int | None = None  # lockstep: stamp (ns) of the sample whose answer is awaited
+        self._sent_at = 0.0  # wall time that sample went out
+        self._handed_back = False  # an answer served on arrival left the rest of the boundary to the stepping thread
         self._thread: threading.Thread | None = None
 
     # --- any thread ---------------------------------------------------------------------------------------------------
@@ -183,10 +197,14 @@ class Runtime:
     def offer(self, topic: str, setter: str, read: Callable[[], object], *, stamp: tuple[int, int] | None = None,
               tag=None) -> bool:
         """Check an input now and queue it for the next step boundary; False if it was rejected (see :mod:`.inbox`)."""
+        lockstep, served = self.values["node.lockstep"], self.stats.answers_served_on_arrival
         item = self.inbox.offer(topic, setter, read, stamp=stamp, sim_time_ns=round(self.t * 1e9),
-                                max_lead=self.values["node.max_stamp_lead"], tag=tag)
+                                max_lead=self.values["node.max_stamp_lead"], tag=tag,
+                                direct=self._answer if lockstep else None)
+        if item is not None and self.stats.answers_served_on_arrival != served:
+            return True
         self._wake.set()  # after the stamp is recorded: the lockstep wait clears, checks, then waits
-        if item is not None and item.stamp_ns is not None and self.values["node.lockstep"]:
+        if item is not None and item.stamp_ns is not None and lockstep:
             time.sleep(0)  # let the stepping thread, waiting for this input, take the GIL now (not in 0.5 ms)
         return item is not None
 
@@ -442,17 +460,27 @@ class Runtime:
 
         Stamped inputs act from this boundary (the sample that they answer is
         out); everything else that came in meanwhile acts from the next one.
+        Meanwhile answers may be served on arrival (:meth:`_answer`); each sample
+        sent there restarts the wait, for the answer to that sample.
         """
-        deadline = self._clock() + self.values["node.lockstep_timeout"]
+        timeout = self.values["node.lockstep_timeout"]
+        with self._lock:
+            self._answerable, self._sent_at, self._handed_back = stamp_ns, self._clock(), False
         while True:
-            self._wake.clear()
-            if self.inbox.newest_stamp >= stamp_ns:
-                break
-            remaining = deadline - self._clock()
-            if remaining <= 0.0 or self._stop.is_set():
-                self.stats.lockstep_timeouts += 1
-                return
-            self._wake.wait(remaining)
+            with self._lock:
+                self._wake.clear()
+                if self._handed_back:
+                    return  # the answer was applied on arrival; the loop goes on from this boundary
+                answered = self.inbox.newest_stamp >= self._answerable
+                remaining = self._sent_at + timeout - self._clock()
+                if answered or remaining <= 0.0 or self._stop.is_set():
+                    self._answerable = None
+                    break
+                self._on_tick()  # the wait may span many samples served on arrival
+            self._wake.wait(min(remaining, IDLE_WAIT))
+        if not answered:
+            self.stats.lockstep_timeouts += 1
+            return
         for _, item in self.inbox.take():
             if isinstance(item, Input) and item.stamp_ns is not None:
                 self._apply(item)
@@ -460,9 +488,40 @@ class Runtime:
                 self._order += 1
                 self._pending.append((self.k + 1, self._order, self._epoch, item))
 
+    def _answer(self, item: Input) -> bool:
+        """Lockstep, unlimited, on the offering thread: serve the answer to the sample last sent (see the module
+        docstring); False, untouched, when the stepping thread must serve it (the caller queues it).
+
+        Applied at that sample's boundary; then the plant steps to the next event, and if that is the next sample
+        instant with nothing queued, that sample is sent and its answer awaited; else the stepping thread goes on
+        from there.
+        """
+        if self._answerable is None:
+            return False
+        with self._lock:
+            if (self._answerable is None or item.stamp_ns < self._answerable or self._stop.is_set() or self._pending
+                    or not self.inbox.empty() or self.pacer.period != 0.0 or not self.running or self.held()):
+                return False
+            woke = self._clock()
+            self.stats.answers_served_on_arrival += 1
+            self._apply(item)
+            self._apply_due()
+            target, _, _ = self._next_event()  # nothing pending: the next sample instant, or a stop or timeout
+            self._step_to(target)
+            if target % self.n_pub != 0 or not self.inbox.empty():
+                self._answerable, self._handed_back = None, True
+                self._wake.set()
+                return True
+            self._apply_due()
+            self.sample()
+            self.stats.overhead.append(self._clock() - woke)
+            self._answerable, self._sent_at = round(self.t * 1e9), self._clock()
+            return True
+
     def _idle(self) -> None:
-        """Wait for an input or request (at most 0.1 s, so that ``on_tick`` keeps its period) while paused or held."""
-        self._wake.wait(0.1)
+        """Wait for an input or request (at most :data:`IDLE_WAIT`, so that ``on_tick`` keeps its period) while paused
+        or held."""
+        self._wake.wait(IDLE_WAIT)
         self._wake.clear()
 
     def _wait_for(self, event: int) -> bool:
