@@ -91,6 +91,7 @@ from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
@@ -184,8 +185,17 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _make_interfaces(self, values: dict) -> None:
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
-        self._pubs = {name: self.create_publisher(cls, name, telemetry) for name, cls in self._engine.outputs.items()}
-        self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, self._clock_qos(values))
+        # No QoS event handlers on the outputs (rclpy's default ones log an incompatible QoS or type offered to a
+        # reader, which the reader's node logs too): each is a waitable the executor adds to its wait set at every
+        # wake, and 24 of them cost the control_torque callback about as much as the plant's work per sample.
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self._pubs = {name: self.create_publisher(cls, name, telemetry, event_callbacks=quiet)
+                      for name, cls in self._engine.outputs.items()}
+        self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, self._clock_qos(values), event_callbacks=quiet)
+        # rclpy's serialized publish without Publisher.publish's per-call guard against a concurrent destroy: these
+        # publishers live as long as the node, and the runtime stops before the node is destroyed (close)
+        self._send = {name: pub.handle.publish_raw for name, pub in self._pubs.items()}
+        self._send_clock = self._clock_pub.handle.publish_raw
         self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND))
         command = qos(M.COMMAND)
         self._subs = [self.create_subscription(cls, name, partial(self._on_input, name), command)
@@ -336,11 +346,15 @@ class PlantNode(ros_params.GatedParameters, Node):
         else:
             wire = self._sample_wire(values, out)
             data = wire.encode(out, stamp)
+        send = self._send
+        first = data.get("imu")
+        if first is not None:
+            send["imu"](first)  # the controller's input leaves first
         if clock_enabled(values):
             self._publish_clock(stamp)
-        pubs = self._pubs
         for name, payload in data.items():
-            pubs[name].publish(payload)
+            if name != "imu":
+                send[name](payload)
         if self._mcap is not None:
             types = wire.types
             for name, payload in data.items():
@@ -350,7 +364,7 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _publish_clock(self, stamp: int) -> None:
         data = clock_bytes(stamp)
-        self._clock_pub.publish(data)
+        self._send_clock(data)
         self._log_serialized(M.CLOCK_TOPIC, Clock, data, stamp)
 
     def _mirror(self, t: float, out: dict) -> None:

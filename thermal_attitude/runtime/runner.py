@@ -504,19 +504,27 @@ class Runtime:
                 return False
             woke = self._clock()
             self.stats.answers_served_on_arrival += 1
-            self._apply(item)
-            self._apply_due()
-            target, _, _ = self._next_event()  # nothing pending: the next sample instant, or a stop or timeout
-            self._step_to(target)
-            if target % self.n_pub != 0 or not self.inbox.empty():
-                self._answerable, self._handed_back = None, True
-                self._wake.set()
-                return True
-            self._apply_due()
-            self.sample()
-            self.stats.overhead.append(self._clock() - woke)
-            self._answerable, self._sent_at = round(self.t * 1e9), self._clock()
+            try:
+                self._apply(item)
+                self._apply_due()
+                target, _, _ = self._next_event()  # nothing pending: the next sample instant, or a stop or timeout
+                self._step_to(target)
+                if target % self.n_pub == 0 and self.inbox.empty():
+                    self._apply_due()
+                    self.sample()
+                    self.stats.overhead.append(self._clock() - woke)
+                    self._answerable, self._sent_at = round(self.t * 1e9), self._clock()
+                    return True
+            except Exception as exc:  # as on the stepping thread: reported, and the plant carries on from there
+                self._report(exc)
+            self._answerable, self._handed_back = None, True
+            self._wake.set()
             return True
+
+    def _report(self, exc: Exception) -> None:
+        self.stats.loop_errors += 1
+        self.stats.last_loop_error = f"{type(exc).__name__}: {exc}"
+        self._on_error(self.stats.last_loop_error)
 
     def _idle(self) -> None:
         """Wait for an input or request (at most :data:`IDLE_WAIT`, so that ``on_tick`` keeps its period) while paused
@@ -585,7 +593,5 @@ class Runtime:
             except Exception as exc:  # the plant must keep running; report and carry on
                 if self._stop.is_set():
                     return
-                self.stats.loop_errors += 1
-                self.stats.last_loop_error = f"{type(exc).__name__}: {exc}"
-                self._on_error(self.stats.last_loop_error)
+                self._report(exc)
                 self._stop.wait(0.1)
