@@ -166,6 +166,7 @@ def lockstep_run(probe, path: Path) -> list[tuple]:
 
     inputs = wait_until(done, 60, "the run to STOP with every torque applied", plant)
     assert inputs["lockstep_timeouts"] == "0", "every step waited for its torque"
+    assert int(inputs["lockstep_answers_on_arrival"]) > N // 2, "answers served on the executor, as they arrive"
     assert procs.stop(plant) == 0, procs.output(plant)
     procs.stop(controller)
     with open(path, "rb") as f:

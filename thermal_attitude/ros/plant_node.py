@@ -486,7 +486,8 @@ class PlantNode(ros_params.GatedParameters, Node):
             control_latency_samples=len(latency),
             control_latency_p50_s=f"{lat[0]:.6g}", control_latency_p99_s=f"{lat[1]:.6g}",
             control_latency_max_s=f"{max(latency) if latency else math.nan:.6g}",
-            lockstep_timeouts=s.lockstep_timeouts, torque_timeouts=s.torque_timeouts,
+            lockstep_timeouts=s.lockstep_timeouts, lockstep_answers_on_arrival=s.answers_served_on_arrival,
+            torque_timeouts=s.torque_timeouts,
             torque_age_s="" if age is None else f"{age:.6g}",
         )
         return inputs
