@@ -118,8 +118,8 @@ class PdController(ros_params.GatedParameters, Node):
 
     def _on_imu(self, msg: Imu) -> None:
         o, w = msg.orientation, msg.angular_velocity
-        q, omega = np.array([o.w, o.x, o.y, o.z]), np.array([w.x, w.y, w.z])
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(omega))):
+        q, omega = (o.w, o.x, o.y, o.z), (w.x, w.y, w.z)
+        if not all(map(math.isfinite, q + omega)):  # scalars: numpy's per-call cost is most of the callback
             self._skipped += 1
             self.get_logger().warning(f"non-finite measurement skipped ({self._skipped} so far)",
                                       throttle_duration_sec=5.0)

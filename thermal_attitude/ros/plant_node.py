@@ -91,7 +91,7 @@ from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
@@ -185,9 +185,9 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _make_interfaces(self, values: dict) -> None:
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
-        # No QoS event handlers on the outputs (rclpy's default ones log an incompatible QoS or type offered to a
-        # reader, which the reader's node logs too): each is a waitable the executor adds to its wait set at every
-        # wake, and 24 of them cost the control_torque callback about as much as the plant's work per sample.
+        # No QoS event handlers (rclpy's default ones log an incompatible QoS or type between a writer and a reader,
+        # which the other end's node logs too): each is a waitable the executor polls at every wake, and the 34 of
+        # them cost each lockstep answer more than the plant's own work for it (docs/live.md)
         quiet = PublisherEventCallbacks(use_default_callbacks=False)
         self._pubs = {name: self.create_publisher(cls, name, telemetry, event_callbacks=quiet)
                       for name, cls in self._engine.outputs.items()}
@@ -196,9 +196,11 @@ class PlantNode(ros_params.GatedParameters, Node):
         # publishers live as long as the node, and the runtime stops before the node is destroyed (close)
         self._send = {name: pub.handle.publish_raw for name, pub in self._pubs.items()}
         self._send_clock = self._clock_pub.handle.publish_raw
-        self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND))
+        self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND),
+                                               event_callbacks=quiet)
         command = qos(M.COMMAND)
-        self._subs = [self.create_subscription(cls, name, partial(self._on_input, name), command)
+        deaf = SubscriptionEventCallbacks(use_default_callbacks=False)
+        self._subs = [self.create_subscription(cls, name, partial(self._on_input, name), command, event_callbacks=deaf)
                       for name, cls in self._engine.inputs.items()]
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_sunlight", partial(self._srv_bool, "sunlight"))
