@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from ros_util import CONFIG, params, start_node, wait_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
@@ -57,8 +58,10 @@ def test_fast_mode_clock_stamps_and_counts(probe, rtf):
 
 
 def test_real_time_mode_does_not_run_ahead_of_the_wall_clock(probe):
-    plant = start_node("plant_node", *params(node__publish_rate=RATE, node__autostart=False),
-                       params_file=CONFIG / "boom.yaml")
+    """Also: /diagnostics report the wake lateness and the plant's own overhead per sample, as percentiles."""
+    plant = start_node("plant_node", *params(node__publish_rate=RATE, node__autostart=False,
+                                             node__diagnostics_period=0.5), params_file=CONFIG / "boom.yaml")
+    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
     arrivals = []
     probe.node.create_subscription(Imu, "imu", lambda m: arrivals.append((time.monotonic(), M.stamp_ns(m.header))),
                                    qos(M.TELEMETRY))
@@ -69,3 +72,17 @@ def test_real_time_mode_does_not_run_ahead_of_the_wall_clock(probe):
     (w0, s0), (w1, s1) = arrivals[0], arrivals[-1]
     assert (s1 - s0) * 1e-9 <= (w1 - w0) + 0.25, "sim time must not run ahead of wall time"
     assert not clock, "no /clock at real time with publish_clock = auto"
+
+    def timing():
+        for array in reversed(list(diag)):
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if status.name == "plant: timing" and int(values["lateness_samples"]) > 0:
+                    return values
+        return None
+
+    values = wait_until(timing, 10, "a timing status with samples", plant)
+    late = [float(values[f"lateness_{q}_ms"]) for q in ("p50", "p99", "max")]
+    cost = [float(values[f"overhead_per_sample_{q}_us"]) for q in ("p50", "p99", "max")]
+    assert 0.0 <= late[0] <= late[1] <= late[2], values
+    assert 0.0 < cost[0] <= cost[1] <= cost[2] < 1e6, values
