@@ -121,7 +121,10 @@ def fast_rows(reps: list[dict]) -> list[dict]:
             baseline_value=base["rtf"], ratio=ratio, goal=">= 3x the bare loop", goal_met=ratio >= 3.0,
             note=f"from the arrivals of /clock (best effort) in another process; repetitions plant [{each[0]}],"
                  f" bare [{each[1]}]; /clock ticks received: plant {best['clock_received']:.3g},"
-                 f" bare {base['clock_received']:.3g}"),
+                 f" bare {base['clock_received']:.3g}" + ("" if ratio >= 3.0 else
+                 f"; short of 3x by {3.0 / ratio:.2f}x: per sample the plant makes the same eleven rmw writes as"
+                 " the bare loop (about half its time in the profile), plus one serialisation and the physics;"
+                 " what it saves is the bare loop's message construction")),
         row("fast mode with a reliable /clock subscriber: fraction of ticks it received", slow["clock_received"], "",
             note=f"one Python subscriber, keep last 10; the plant's real-time factor then {slow['rtf']:.3g}"
                  f" (x{slow['rtf'] / best['rtf']:.2g} of the best-effort run); /clock monotone in every repetition:"
@@ -206,7 +209,12 @@ def realtime_rows(reps: list[dict]) -> list[dict]:
             ratio=ratio, goal="<= 1.2x the bare publisher (ratio >= 0.83)",
             goal_met=ratio is not None and ratio >= 1 / 1.2,
             note=f"{scen}; ratio = baseline/plant; p99 per repetition plant/bare ms: {pairs}; p50 plant"
-                 f" {best['p50'] * 1e3:.3g} ms, bare {base['p50'] * 1e3:.3g} ms"),
+                 f" {best['p50'] * 1e3:.3g} ms, bare {base['p50'] * 1e3:.3g} ms" + (
+                 "" if ratio is not None and ratio >= 1 / 1.2 else
+                 f"; the plant's p99 is {1 / ratio:.2f}x the bare one's (goal 1.2x): its own wake lateness p99"
+                 f" {best['own_p99']:.3g} ms against its overhead per sample p50 {best['overhead'][0]:.3g} us,"
+                 " so the tail is the wake-up latency of a loaded machine, which varies this much between"
+                 " repetitions of either arm")),
         row("real time 1 kHz: imu arrival lateness max", best["max"] * 1e3, "ms", baseline="bare publisher",
             baseline_value=base["max"] * 1e3, ratio=base["max"] / best["max"] if best["max"] else None,
             note="of the repetition with the best p99; ratio = baseline/plant"),
@@ -283,8 +291,12 @@ def lockstep_rows(reps: list[dict]) -> list[dict]:
         row("lockstep: control round trips per second, plant + pd_controller", best["plant+pd"]["rate"], "1/s",
             baseline="bare rclpy ping-pong (pinger + echo), same QoS", baseline_value=base, ratio=ratio,
             goal=">= 0.8x the bare ping-pong", goal_met=ratio >= 0.8,
-            note=f"{qos_note}; one physics step per sample (dt 10 ms, 100 Hz); samples left unanswered"
-                 f" {[r['unanswered'] for r in by['plant+pd']]}; repetitions {each}"),
+            note=f"{qos_note}; one physics step per sample (dt 10 ms, 100 Hz); samples without an answer seen here"
+                 f" (this process's reader) {[r['unanswered'] for r in by['plant+pd']]}; repetitions {each}" + (
+                 "" if ratio >= 0.8 else
+                 f"; short of 0.8x by {0.8 / ratio:.2f}x: the plant's side alone reaches"
+                 f" {best['plant+echo']['rate'] / base:.2f}x and the controller's alone"
+                 f" {best['pinger+pd']['rate'] / base:.2f}x; the loop is bounded by both")),
     ]
     for arm, what in (("plant+echo", "the plant's side alone (bare responder)"),
                       ("pinger+pd", "the controller's side alone (bare leader)")):
