@@ -91,6 +91,7 @@ from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
@@ -102,6 +103,7 @@ from . import messages as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run
+from .wire import MessageWire, SampleWire, clock_bytes
 
 NODE_NAME = "plant"
 SHAPE_POINTS = 33
@@ -150,15 +152,19 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._sink_errors = 0
         self._mcap = self._rerun = None
         self._shape_sampler = None
+        self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
+        self._prepared: tuple | None = None  # (outputs, their bytes, wire) of the sample computed ahead
         self._names = {name: self.resolve_topic_name(name)
                        for name in (*engine.outputs, *engine.inputs, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
         self._open_sinks(values, plant)
+        self._sample_wire(values, plant.outputs())  # the skeletons now, not at the first sample
         logger = self.get_logger()
         self._rt = Runtime(
             plant, values, n_pub, tuple(engine.inputs), on_sample=self._publish, on_input=self._log_input,
             on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
             on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
             on_error=lambda text: logger.error(f"plant loop error: {text}", throttle_duration_sec=5.0),
+            on_prepare=self._prepare_sample if self._rerun is None else None,
             lockstep_peers=self._lockstep_peers,
         )
         self._make_interfaces(values)
@@ -179,11 +185,22 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _make_interfaces(self, values: dict) -> None:
         telemetry = qos(M.TELEMETRY, values["node.telemetry_reliability"], values["node.telemetry_depth"])
-        self._pubs = {name: self.create_publisher(cls, name, telemetry) for name, cls in self._engine.outputs.items()}
-        self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, self._clock_qos(values))
-        self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND))
+        # No QoS event handlers (rclpy's default ones log an incompatible QoS or type between a writer and a reader,
+        # which the other end's node logs too): each is a waitable the executor polls at every wake, and the 34 of
+        # them cost each lockstep answer more than the plant's own work for it (docs/live.md)
+        quiet = PublisherEventCallbacks(use_default_callbacks=False)
+        self._pubs = {name: self.create_publisher(cls, name, telemetry, event_callbacks=quiet)
+                      for name, cls in self._engine.outputs.items()}
+        self._clock_pub = self.create_publisher(Clock, M.CLOCK_TOPIC, self._clock_qos(values), event_callbacks=quiet)
+        # rclpy's serialized publish without Publisher.publish's per-call guard against a concurrent destroy: these
+        # publishers live as long as the node, and the runtime stops before the node is destroyed (close)
+        self._send = {name: pub.handle.publish_raw for name, pub in self._pubs.items()}
+        self._send_clock = self._clock_pub.handle.publish_raw
+        self._diag_pub = self.create_publisher(DiagnosticArray, M.DIAGNOSTICS_TOPIC, qos(M.COMMAND),
+                                               event_callbacks=quiet)
         command = qos(M.COMMAND)
-        self._subs = [self.create_subscription(cls, name, partial(self._on_input, name), command)
+        deaf = SubscriptionEventCallbacks(use_default_callbacks=False)
+        self._subs = [self.create_subscription(cls, name, partial(self._on_input, name), command, event_callbacks=deaf)
                       for name, cls in self._engine.inputs.items()]
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_sunlight", partial(self._srv_bool, "sunlight"))
@@ -284,6 +301,12 @@ class PlantNode(ros_params.GatedParameters, Node):
             stamp = round(self._rt.t * 1e9) if stamp is None else stamp
             self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
 
+    def _log_serialized(self, topic: str, msg_type: type, data: bytes, stamp: int) -> None:
+        """Record CDR ``data`` as published on the resolved name of ``topic``."""
+        mcap = self._mcap
+        if mcap is not None:
+            self._sink("mcap", mcap.write_serialized, self._names[topic], msg_type, data, self._log_time(stamp), stamp)
+
     def _log_input(self, item) -> None:
         if item.tag is not None:
             self._log(item.topic, item.tag)
@@ -294,24 +317,57 @@ class PlantNode(ros_params.GatedParameters, Node):
         if mcap is not None:
             self._sink("mcap", mcap.poll)
 
+    def _sample_wire(self, values: dict, out: dict) -> SampleWire | MessageWire:
+        """The telemetry skeletons for these frame ids and outputs (found again when either changes)."""
+        frames = (values["node.frame_id"], values["node.reference_frame_id"])
+        key = (frames, tuple(out))
+        if self._wire is None or self._wire[0] != key:
+            build = partial(_engine_messages, self._engine, dict(values))
+            try:
+                wire = SampleWire(build, out, _derived)
+            except Exception as exc:  # outputs the probe cannot imitate: serialise every message instead
+                self.get_logger().warning(f"telemetry serialised from messages: no skeletons ({exc})")
+                wire = MessageWire(build, out)
+            if wire.fallback and isinstance(wire, SampleWire):
+                self.get_logger().warning(f"telemetry serialised from messages (no skeleton): {wire.fallback}")
+            self._wire = (key, wire)
+        return self._wire[1]
+
+    def _prepare_sample(self, t: float, out: dict) -> None:
+        """Serialise the sample due at t ahead of its deadline (the runtime's ``on_prepare``)."""
+        wire = self._sample_wire(self._rt.values, out)
+        self._prepared = (out, wire.encode(out, round(t * 1e9)), wire)
+
     def _publish(self, t: float, out: dict) -> None:
+        """One sample: serialised once (:mod:`.wire`), ahead when prepared; the same bytes to DDS and MCAP."""
         values = self._rt.values
         stamp = round(t * 1e9)
-        msgs = self._engine.to_messages(out, stamp, values)
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared[0] is out:
+            data, wire = prepared[1], prepared[2]
+        else:
+            wire = self._sample_wire(values, out)
+            data = wire.encode(out, stamp)
+        send = self._send
+        first = data.get("imu")
+        if first is not None:
+            send["imu"](first)  # the controller's input leaves first
         if clock_enabled(values):
             self._publish_clock(stamp)
-        for name, msg in msgs.items():
-            self._pubs[name].publish(msg)
-        for name, msg in msgs.items():
-            self._log(name, msg, stamp)
+        for name, payload in data.items():
+            if name != "imu":
+                send[name](payload)
+        if self._mcap is not None:
+            types = wire.types
+            for name, payload in data.items():
+                self._log_serialized(name, types[name], payload, stamp)
         if self._rerun is not None:
             self._mirror(t, out)
 
     def _publish_clock(self, stamp: int) -> None:
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
-        self._clock_pub.publish(clock)
-        self._log(M.CLOCK_TOPIC, clock, stamp)
+        data = clock_bytes(stamp)
+        self._send_clock(data)
+        self._log_serialized(M.CLOCK_TOPIC, Clock, data, stamp)
 
     def _mirror(self, t: float, out: dict) -> None:
         p = self._rt.plant.plant
@@ -391,6 +447,8 @@ class PlantNode(ros_params.GatedParameters, Node):
         rtf = v["node.real_time_factor"]
         state = ("held at stop_time" if rt.held() else "running") if rt.running else "paused"
         n_late, p50, p99, worst = lateness
+        overhead, s.overhead = np.asarray(s.overhead) * 1e6, []
+        o50, o99, omax = np.percentile(overhead, [50.0, 99.0, 100.0]) if overhead.size else (math.nan,) * 3
         timing = self._status("timing")
         timing.level = DiagnosticStatus.ERROR if s.loop_errors else (
             DiagnosticStatus.WARN if new_overruns else DiagnosticStatus.OK)
@@ -400,7 +458,9 @@ class PlantNode(ros_params.GatedParameters, Node):
             achieved_real_time_factor=f"{sim_span / span:.6g}", achieved_step_rate_hz=f"{steps / span:.6g}",
             achieved_publish_rate_hz=f"{samples / span:.6g}", publish_rate_sim_hz=f"{v['node.publish_rate']:g}",
             lateness_samples=n_late, lateness_p50_ms=f"{p50 * 1e3:.4g}", lateness_p99_ms=f"{p99 * 1e3:.4g}",
-            lateness_max_ms=f"{worst * 1e3:.4g}", overruns_total=rt.pacer.overruns,
+            lateness_max_ms=f"{worst * 1e3:.4g}", overhead_per_sample_p50_us=f"{o50:.4g}",
+            overhead_per_sample_p99_us=f"{o99:.4g}", overhead_per_sample_max_us=f"{omax:.4g}",
+            overruns_total=rt.pacer.overruns,
             overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=rt.pacer.resyncs,
             resync_skipped_s=f"{rt.pacer.skipped:.6g}", samples_total=s.samples, loop_errors=s.loop_errors,
             last_loop_error=s.last_loop_error, sink_errors=self._sink_errors,
@@ -428,7 +488,8 @@ class PlantNode(ros_params.GatedParameters, Node):
             control_latency_samples=len(latency),
             control_latency_p50_s=f"{lat[0]:.6g}", control_latency_p99_s=f"{lat[1]:.6g}",
             control_latency_max_s=f"{max(latency) if latency else math.nan:.6g}",
-            lockstep_timeouts=s.lockstep_timeouts, torque_timeouts=s.torque_timeouts,
+            lockstep_timeouts=s.lockstep_timeouts, lockstep_answers_on_arrival=s.answers_served_on_arrival,
+            torque_timeouts=s.torque_timeouts,
             torque_age_s="" if age is None else f"{age:.6g}",
         )
         return inputs
@@ -445,6 +506,18 @@ class PlantNode(ros_params.GatedParameters, Node):
                 except Exception as exc:  # report, but finish shutting down
                     print(f"plant: closing {type(sink).__name__} failed: {exc}", file=sys.stderr)
         self._mcap = self._rerun = None
+
+
+def _engine_messages(engine, values: dict, out: dict, stamp: int) -> dict:
+    return engine.to_messages(out, stamp, values)
+
+
+def _derived(out: dict) -> dict:
+    """What the telemetry computes from the outputs rather than copies: the quaternion of θ about B3."""
+    if "theta" not in out:
+        return {}
+    _, _, qz, qw = M.quaternion_z(out["theta"])
+    return {"quaternion.z": qz, "quaternion.w": qw}
 
 
 def _key_values(**items) -> list[KeyValue]:
