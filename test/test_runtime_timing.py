@@ -124,9 +124,9 @@ def test_unlimited_input_offered_at_a_sample_acts_from_the_next_step_and_matches
 
 
 def test_unlimited_inputs_from_another_thread_act_at_boundaries_and_match_the_batch():
-    values = boom_values(real_time_factor=0.0, stop_time=30.0)
+    values = boom_values(real_time_factor=0.0)  # no stop time: the run lasts until the feeder is done
     rt, samples = recording(values)
-    stop = threading.Event()
+    stop, done_at = threading.Event(), []
 
     def feeder():
         for S in FLUXES:
@@ -134,16 +134,17 @@ def test_unlimited_inputs_from_another_thread_act_at_boundaries_and_match_the_ba
             while len(samples) < n + 200 and not stop.is_set():
                 time.sleep(0.001)
             rt.offer("sun_flux", "set_sun_flux", lambda S=S: S)
+        done_at.append(len(samples))
 
     thread = threading.Thread(target=feeder)
     thread.start()
     try:
-        run_until(rt, lambda: rt.held() and len(samples) == 3001 and not thread.is_alive())
+        run_until(rt, lambda: done_at and len(samples) >= done_at[0] + 200)
     finally:
         stop.set()
         thread.join()
     changes = flux_changes(samples)
-    assert [S for _, S in changes] == list(FLUXES[:len(changes)]) and len(changes) >= 4
+    assert [S for _, S in changes] == list(FLUXES)
     assert_matches_batch(values, samples, changes)
 
 

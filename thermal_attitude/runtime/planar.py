@@ -25,30 +25,9 @@ class PlanarPlant(Sunlit):
         """The planar engine."""
         return self.engine
 
-    def samples_ahead(self, n: int, count: int):
-        """Yield the outputs n, 2n, … count·n steps ahead (:meth:`Plant.samples_ahead`), t in sim time, and t_S."""
-        t0, t_S = self.t0, self.t_S
-        for out in self.plant.samples_ahead(n, count):
-            out["t"] += t0
-            out["t_S"] = t_S
-            yield out
-
-    def peek(self, n: int) -> dict:
-        """The outputs n steps on (:meth:`Plant.peek`), t in sim time, and t_S; the plant not moved."""
-        out = self.plant.peek(n)
-        out["t"] += self.t0
-        out["t_S"] = self.t_S
-        return out
-
     def max_ahead(self, n: int) -> int:
         """How many samples n steps apart :meth:`samples_ahead` gives at once."""
         return self.plant.max_ahead // n
-
-    def outputs(self) -> dict:
-        """The model's outputs at the current time (:meth:`Plant.outputs`), t in sim time, and t_S."""
-        out = self.engine.outputs()
-        out["t"], out["t_S"] = self.t, self.t_S
-        return out
 
     def set_torque(self, u: float) -> None:
         """External hub torque u, N m."""

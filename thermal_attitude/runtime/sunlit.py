@@ -13,10 +13,14 @@ t after a model rebuild) and input setters taking one value each.
 
 The flux in use is 0 in eclipse, else the source flux; ``t_S`` is the sim
 time at which it took its current value.  Subclasses add the engine's own
-setters (torque, sun direction) and its outputs.
+setters (torque, sun direction).  ``outputs()``, ``peek(n)`` and
+``samples_ahead(n, count)`` pass the engine's on with t in sim time, the flux in
+use S and t_S.
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterator
 
 
 class Sunlit:
@@ -71,6 +75,28 @@ class Sunlit:
         """Source flux S0 (on) or 0, eclipse off."""
         self.S_src, self.eclipse = (self.S0 if on else 0.0), False
         self._update_flux()
+
+    def outputs(self) -> dict:
+        """The engine's outputs at the current time, t in sim time, the flux in use S and t_S."""
+        return self._in_sim_time(self.engine.outputs(), self.t0, self.S, self.t_S)
+
+    def peek(self, n: int) -> dict:
+        """The outputs n steps on with the held inputs (the engine's ``peek``), as :meth:`outputs`; not moved."""
+        return self._in_sim_time(self.engine.peek(n), self.t0, self.S, self.t_S)
+
+    def samples_ahead(self, n: int, count: int) -> Iterator[dict]:
+        """The outputs n, 2n, … count·n steps ahead (the engine's ``samples_ahead``), as :meth:`outputs`.
+
+        The plant stands at each sample as it is yielded; stop iterating to stay at the last one.
+        """
+        t0, S, t_S = self.t0, self.S, self.t_S
+        return (self._in_sim_time(out, t0, S, t_S) for out in self.engine.samples_ahead(n, count))
+
+    @staticmethod
+    def _in_sim_time(out: dict, t0: float, S: float, t_S: float) -> dict:
+        out["t"] += t0
+        out["S"], out["t_S"] = S, t_S
+        return out
 
     def _update_flux(self) -> None:
         S = 0.0 if self.eclipse else self.S_src
