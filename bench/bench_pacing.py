@@ -113,21 +113,6 @@ def real_time(dt: float, seconds: float, config: Path = CONFIG, label: str = "")
     ]
 
 
-def _anchor_free(path: Path) -> Path:
-    """A copy of a parameter file without YAML anchors and aliases (rcl's parser refuses them)."""
-    import tempfile
-
-    import yaml
-
-    class NoAliases(yaml.SafeDumper):
-        def ignore_aliases(self, data) -> bool:
-            return True
-
-    out = Path(tempfile.mkdtemp()) / path.name
-    out.write_text(yaml.dump(yaml.safe_load(path.read_text()), Dumper=NoAliases, sort_keys=False))
-    return out
-
-
 def _spin(executor) -> None:
     """Spin until the executor is shut down (the shutdown may interrupt a callback in flight)."""
     try:
@@ -218,7 +203,7 @@ def run(quick: bool = False) -> dict:
     sys.setswitchinterval(GIL_SWITCH_INTERVAL)  # as the plant's main() does; the rclpy timer shares it
     seconds = 10.0 if quick else 60.0
     results = real_time(0.01, seconds) + real_time(0.001, seconds)
-    results += real_time(0.001, seconds, _anchor_free(REPO / "config" / "two_wing.yaml"), " (3-axis two_wing)")
+    results += real_time(0.001, seconds, REPO / "config" / "two_wing.yaml", " (3-axis two_wing)")
     span = 5.0 if quick else 10.0
     results += fast_mode(10.0, span, rtf=20.0) + fast_mode(10.0, span) + fast_mode(100.0, span)
     load = os.getloadavg()

@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped, WrenchStamped
 from ros_util import CONFIG, params, start_node, wait_until
@@ -66,18 +65,10 @@ def assert_matches(name: str, received: dict, batch: np.ndarray, n: int) -> None
     assert err <= TOL, f"{name}: max error {err:.3g} of peak {scale:.3g}"
 
 
-class _NoAliases(yaml.SafeDumper):
-    def ignore_aliases(self, data) -> bool:
-        return True
-
-
 @pytest.fixture
-def config_file(tmp_path) -> Path:
-    """The shipped two-wing config written out without YAML anchors and aliases, which rcl's parser refuses."""
-    path = tmp_path / "two_wing.yaml"
-    path.write_text(yaml.dump(yaml.safe_load(SHIPPED.read_text()), Dumper=_NoAliases, sort_keys=False))
-    assert spacecraft.load_yaml(path) == spacecraft.load_yaml(SHIPPED)
-    return path
+def config_file() -> Path:
+    """The shipped two-wing config, passed to the node as a user would (rcl's parser reads it as it is)."""
+    return SHIPPED
 
 
 def paused_spacecraft(config_file: Path):

@@ -62,14 +62,6 @@ EVENTS = st.one_of(
     st.tuples(st.just("reset")),
 )
 """One event of a stream: steps, a good or bad message of one input, or a ~/reset."""
-BAD_KINDS = {
-    "sun_flux": ["NaN", "+inf", "-inf", "negative", "> node.max_flux (1e30)"],
-    "illumination": ["NaN", "+inf", "-inf", "< 0", "> 1 (1e30)"],
-    "control_torque": ["non-finite force.x/y/z", "non-finite torque.x/y/z", "|torque| > node.max_torque (1e30)",
-                       "stamp older than the last accepted", "stamp > sim time + node.max_stamp_lead",
-                       "negative stamp", "nanosec >= 1e9"],
-}
-"""The bad-message kinds the stream test draws (eclipse is std_msgs/Bool: no value of it is bad)."""
 
 
 class Stamps:

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from thermal_attitude import cli
 from thermal_attitude.model import spacecraft
 from thermal_attitude.studies import sweep as S
-from thermal_attitude.studies.metrics import SETTLED_TAUS, pointing_error, spacecraft_metrics
+from thermal_attitude.studies.metrics import SETTLED_TAUS, SPACECRAFT_METRICS, pointing_error, spacecraft_metrics
 
 CONFIG = "config/two_wing.yaml"
 DURATION = 25.0  # past 10 tau (tau = 2.05 s for these wings)
@@ -55,6 +55,8 @@ def test_metrics_equal_the_independent_values():
     _close(got, exp)
     assert got["pointing_peak_deg"] > 0.1 and all(got[f"T{a}_peak_Nm"] > 0 for a in "xyz")
     assert got["wing_pos.tip_peak_m"] > 1e-4  # the wings bent under the sun
+    documented = [k for k in SPACECRAFT_METRICS if not k.startswith("<name>")]
+    assert list(got) == documented + [f"{n}.tip_peak_m" for n in p["appendages.names"]], "the documented keys, in order"
 
 
 def test_pointing_error_is_the_rotation_angle_either_sign():

@@ -26,7 +26,7 @@ from .coupled import SCALAR_OUTPUTS
 from .presets import coupled_model, fd_start, thermal_model
 from .propagate import ExactPropagator
 from .simulate import lag_target, ramp_output_column
-from .thermal import _check_flux
+from .thermal import check_flux
 from .thermal_fd import FDThermal, ThermalSchedule
 
 
@@ -87,7 +87,7 @@ class Plant:
             W/m², finite and ≥ 0 (ValueError otherwise, the plant unchanged).
         """
         if self.fd:
-            S = _check_flux(S)
+            S = check_flux(S)
             if S != self.S:
                 self.S = S
                 if self.k == self._schedule.k0:  # redo the thermal step that starts now

@@ -52,7 +52,19 @@ def tau_conduction(L_char: float, k: float, rho: float, c: float) -> float:
     return L_char**2 * rho * c / k
 
 
-def _check_flux(S: float) -> float:
+def check_flux(S: float) -> float:
+    """The sun flux as a float, checked.
+
+    Parameters
+    ----------
+    S : float
+        Sun flux, W/m².
+
+    Returns
+    -------
+    float
+        S; ValueError unless finite and ≥ 0.
+    """
     S = float(S)
     if not math.isfinite(S) or S < 0.0:
         raise ValueError(f"sun flux S must be finite and >= 0 W/m^2, got {S!r}")
@@ -98,7 +110,7 @@ class GenericThermal:
         float
             K, linear in S.
         """
-        return self.dT_ss * _check_flux(S) / self.S0
+        return self.dT_ss * check_flux(S) / self.S0
 
 
 @dataclass(frozen=True)
@@ -169,7 +181,7 @@ class BoomTubeThermal:
         float
             αSτ/(ρch) with the selected τ, K.
         """
-        return self.absorptivity * _check_flux(S) * self.tau / (self.rho * self.c * self.h_wall)
+        return self.absorptivity * check_flux(S) * self.tau / (self.rho * self.c * self.h_wall)
 
 
 @dataclass(frozen=True)
@@ -225,7 +237,7 @@ class HoneycombPanelThermal:
         tuple[float, float]
             (T_upper, T_lower), K.
         """
-        S = _check_flux(S)
+        S = check_flux(S)
         if S == 0.0:
             return 0.0, 0.0
         cond = self.k / self.t_core
@@ -255,7 +267,7 @@ class HoneycombPanelThermal:
         float
             K (cached per flux value).
         """
-        S = _check_flux(S)
+        S = check_flux(S)
         if S not in self._cache:
             if len(self._cache) > 4096:
                 self._cache.clear()

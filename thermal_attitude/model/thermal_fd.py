@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .thermal import SIGMA_SB, BoomTubeThermal, HoneycombPanelThermal, _check_flux
+from .thermal import SIGMA_SB, BoomTubeThermal, HoneycombPanelThermal, check_flux
 
 NEWTON_TOL = 1e-8
 """Newton stops when the estimated error of the temperatures left is below this, K."""
@@ -225,7 +225,7 @@ class FDThermal:
         numpy.ndarray
             (n,) K; zero for S = 0.  Cached per flux value.
         """
-        S = _check_flux(S)
+        S = check_flux(S)
         if S not in self._steady_cache:
             if S == 0.0:
                 T = np.zeros(self.n_nodes)
@@ -437,7 +437,7 @@ class FDStepper:
         numpy.ndarray
             (n,) the new temperatures, K.
         """
-        return self.step_absorbed(self.model.absorbed(_check_flux(S)))
+        return self.step_absorbed(self.model.absorbed(check_flux(S)))
 
     def step_absorbed(self, a: np.ndarray, restart: bool | None = None) -> np.ndarray:
         """Advance one step with the absorbed power per node held.

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .thermal import S0_DEFAULT, HoneycombPanelThermal, _check_flux
+from .thermal import S0_DEFAULT, HoneycombPanelThermal, check_flux
 from .thermal_fd import FDThermal
 
 N_CORE_DEFAULT = 16
@@ -96,5 +96,5 @@ class HoneycombPanelFD(FDThermal):
         tuple[float, float]
             (T_upper, T_lower), K: the Eq 26–27 solution.
         """
-        T = self.steady_state(_check_flux(S))
+        T = self.steady_state(check_flux(S))
         return float(T[0]), float(T[-1])

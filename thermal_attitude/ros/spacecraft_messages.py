@@ -41,8 +41,6 @@ from sensor_msgs.msg import Imu
 
 from . import messages as M
 
-FIXED_OUTPUTS = ("attitude", "imu", "disturbance_torque", "angular_momentum", "sun_flux_applied",
-                 "control_torque_applied")
 INPUT_TOPICS = ("sun_flux", "illumination", "eclipse", "control_torque", "sun_vector")
 INPUT_SETTERS = {**M.INPUT_SETTERS, "sun_vector": "set_sun_vector"}
 STAMPED_INPUTS = M.STAMPED_INPUTS
