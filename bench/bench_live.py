@@ -9,7 +9,9 @@
    telemetry topic has a matched reader here too, never taken from (see
    ``live_harness.Listener.sink``), so the publisher pays for the send.  A
    third arm subscribes to /clock reliably: what fraction of the ticks it
-   gets, and what that costs the plant.
+   gets, and what that costs the plant.  A fourth runs the 3-axis plant
+   (``config/two_wing.yaml``: ten telemetry topics plus /clock, the bare
+   loop's message count) against the same bare loop: goal 4, both engines.
 2. **Real time at 1 kHz physics, 100 Hz telemetry**: arrival lateness of
    ``imu`` in this process against a bare Python publisher of ``imu`` on
    absolute deadlines at 100 Hz (the floor: one message per sample, no
@@ -70,19 +72,21 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
 
+    config = SPACECRAFT_CONFIG if arm == "plant-3axis" else H.CONFIG
     with H.Children(domain) as children:
         listener = H.Listener(domain)
         try:
             reliable = arm == "plant+reliable-clock"
             clock = listener.arrivals(Clock, M.CLOCK_TOPIC,
                                       qos(M.TELEMETRY, "reliable", 10) if reliable else qos(M.TELEMETRY))
-            for name in M.OUTPUT_TOPICS:
-                listener.sink(M.TOPICS[name][0], name, qos(M.TELEMETRY))
+            for name, msg_type in telemetry_topics(config).items():
+                listener.sink(msg_type, name, qos(M.TELEMETRY))
             listener.start()
             plant = arm.startswith("plant")
             if plant:
-                children.node("plant_node", *H.plant_args(node__real_time_factor=0.0, node__publish_rate=RATE,
-                                                          sim__dt=FAST_DT, node__autostart=False))
+                children.node("plant_node", *H.plant_args(config, node__real_time_factor=0.0,
+                                                          node__publish_rate=RATE, sim__dt=FAST_DT,
+                                                          node__autostart=False))
             else:
                 children.role("bare-fast")
             H.wait_until(listener.matched, H.DISCOVERY_TIMEOUT, "every telemetry topic and /clock", children)
@@ -103,14 +107,32 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     }
 
 
-FAST_ARMS = ("plant", "bare", "plant+reliable-clock")
-"""Fast-mode arms: /clock seen best effort (goal 1, both arms alike), then by a reliable subscriber."""
+SPACECRAFT_CONFIG = REPO / "config" / "two_wing.yaml"
+"""The 3-axis arm's plant: two wings, ten telemetry topics plus /clock, as many messages as the bare loop's."""
+
+
+def telemetry_topics(config: Path) -> dict:
+    """Telemetry topic → message class of the plant a parameter file selects."""
+    from thermal_attitude.model import spacecraft
+    from thermal_attitude.ros import messages as M
+    from thermal_attitude.ros import spacecraft_messages as SM
+
+    if config == SPACECRAFT_CONFIG:
+        return SM.output_topics(spacecraft.load_yaml(config)[1]["appendages.names"])
+    return {name: M.TOPICS[name][0] for name in M.OUTPUT_TOPICS}
+
+
+FAST_ARMS = ("plant", "bare", "plant+reliable-clock", "plant-3axis")
+"""Fast-mode arms: /clock seen best effort (goal 1, both arms alike), then by a reliable subscriber, then the 3-axis
+plant (goal 4) against the same bare loop."""
 
 
 def fast_rows(reps: list[dict]) -> list[dict]:
     plant = [r for arm, r in reps if arm == "plant"]
     bare = [r for arm, r in reps if arm == "bare"]
     reliable = [r for arm, r in reps if arm == "plant+reliable-clock"]
+    sc3_reps = [r for arm, r in reps if arm == "plant-3axis"]
+    sc3, sc3_each = max(sc3_reps, key=lambda r: r["rtf"]), ", ".join(f"{r['rtf']:.3g}" for r in sc3_reps)
     slow = max(reliable, key=lambda r: r["rtf"])
     best, base = max(plant, key=lambda r: r["rtf"]), max(bare, key=lambda r: r["rtf"])
     ratio = best["rtf"] / base["rtf"]
@@ -125,6 +147,11 @@ def fast_rows(reps: list[dict]) -> list[dict]:
                  f"; short of 3x by {3.0 / ratio:.2f}x: per sample the plant makes the same eleven rmw writes as"
                  " the bare loop (about half its time in the profile), plus one serialisation and the physics;"
                  " what it saves is the bare loop's message construction")),
+        row("fast mode, 3-axis two_wing (10 topics + /clock), dt 10 ms: real-time factor", sc3["rtf"], "x",
+            baseline="the same bare loop (11 messages per sample)", baseline_value=base["rtf"],
+            ratio=sc3["rtf"] / base["rtf"], goal=">= 3x the bare loop", goal_met=sc3["rtf"] / base["rtf"] >= 3.0,
+            note="the 3-axis engine (numba split step, outputs in one compiled pass); repetitions"
+                 f" [{sc3_each}]; /clock ticks received {sc3['clock_received']:.3g}"),
         row("fast mode with a reliable /clock subscriber: fraction of ticks it received", slow["clock_received"], "",
             note=f"one Python subscriber, keep last 10; the plant's real-time factor then {slow['rtf']:.3g}"
                  f" (x{slow['rtf'] / best['rtf']:.2g} of the best-effort run); /clock monotone in every repetition:"

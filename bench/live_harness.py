@@ -169,9 +169,9 @@ def steady(got: list) -> list:
     return [g for g in got if (g[0] if isinstance(g, tuple) else g) >= t0 + WARM_UP]
 
 
-def plant_args(**values) -> list[str]:
-    """``--params-file boom.yaml -p name:=value ...`` (keyword ``a__b`` = parameter ``a.b``)."""
-    out = ["--params-file", str(CONFIG)]
+def plant_args(config: Path = CONFIG, **values) -> list[str]:
+    """``--params-file <config> -p name:=value ...`` (boom.yaml unless given; keyword ``a__b`` = parameter ``a.b``)."""
+    out = ["--params-file", str(config)]
     for key, value in values.items():
         text = str(value).lower() if isinstance(value, bool) else str(value)
         out += ["-p", f"{key.replace('__', '.')}:={text}"]
