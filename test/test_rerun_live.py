@@ -87,37 +87,52 @@ def test_serve_binds_loopback_by_default(capsys):
     assert mirror.viewer_process.poll() is not None, "close() stops the web viewer it started"
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known defect: with rows arriving far faster than real time, the server's "
-                   "4 MiB history keeps the drawing frames and drops every scalar series, so the joiner sees no plots")
-def test_late_joiner_gets_a_bounded_backlog_and_the_static_styles(tmp_path):
-    """The server keeps at most SERVER_MEMORY_LIMIT of history: a viewer joining after 1500 s at 50 Hz
-    receives the newest part, contiguous up to the last sample (the oldest is dropped), and the static styles.
+def _row(tk: float) -> dict:
+    """A sample whose every output differs, so that each series read back is checked against its own formula."""
+    return {"theta": 1e-3 * math.sin(tk), "theta_qs": 2e-3 * math.sin(tk), "T_TID": math.cos(tk),
+            "tip": 1e-2 * math.sin(2 * tk), "dT": 10.0 + math.cos(3 * tk), "M_T": 0.1 * math.sin(tk / 7),
+            "S": 1367.0}
 
-    The rows go out in micro batches of 10 ms (50 ms while logging runs faster than real time), so that each
-    batch spans well under the history the limit holds, as for a plant running live.
+
+@pytest.mark.slow
+def test_late_joiner_gets_a_bounded_backlog_and_the_static_styles(tmp_path):
+    """The server keeps at most SERVER_MEMORY_LIMIT of history: a viewer joining after 1500 s at 50 Hz, all
+    queued before the sender drains once (rows arriving far faster than real time, at the extreme), receives
+    every series' newest part, contiguous up to the last sample (the oldest is dropped), and the static styles.
+
+    The server drops whole messages, oldest first; the mirror's micro batches hold at most BATCH_ROWS rows,
+    so the series' kept histories start within one batch of each other (none is dropped for the drawing).
     """
-    mirror = mir.RerunMirror("serve", grpc_port=0, web_port=0, flush_period=0.01)
+    mirror = mir.RerunMirror("serve", grpc_port=0, web_port=0, flush_period=3600.0)  # drains on send_now only
     try:
         assert mirror.wait_ready(60), mirror.error
         x = np.linspace(0.0, 1.0, D.SHAPE_POINTS)
         t = np.arange(1, 75_001) * 0.02
         for tk in t:
             v = 1e-3 * math.sin(tk) * x**2 if mirror.wants_shape(tk) else None
-            assert mirror.log(tk, {"theta": 1e-3 * math.sin(tk), "T_TID": math.cos(tk), "S": 1367.0}, x, v)
+            assert mirror.log(tk, _row(tk), x, v)
+        assert mirror.sent_rows == 0
+        mirror.send_now()
         wait_until(lambda: mirror.sent_rows == t.size, 120, "the mirror to send every sample")
         out = tmp_path / "late.rrd"
         saver = _save_from(mirror.url, out)
-        got = wait_until(lambda: (lambda s: s if s and s[0][-1] == R.to_ns(t[-1]) else None)(
-            _saved(out, "torque/T_TID", 1)), 120, "the late joiner to reach the newest sample", saver)
+        # sun/S is the last series of each batch: once it has the newest sample, every series has been saved
+        wait_until(lambda: (lambda s: s and s[0][-1] == R.to_ns(t[-1]))(_saved(out, "sun/S", 1)), 120,
+                   "the late joiner to reach the newest sample", saver)
         procs.stop(saver)
     finally:
         mirror.close()
-    first = got[0][0] * 1e-9
-    assert 0.0 < first < t[-1], f"the backlog was bounded: the joiner's data starts at {first} s"
-    k = np.searchsorted(R.to_ns(t), got[0])
-    np.testing.assert_array_equal(k, np.arange(k[0], t.size))  # every sample from the first kept to the last
-    np.testing.assert_array_equal(got[1], np.cos(t[k]))
+    expected = {k: np.array([_row(tk)[k] for tk in t]) for k in B.OUTPUT_KEYS}
+    first = {}
+    for s in B.SERIES:
+        t_ns, values = R.read_series(out, s.entity)
+        assert t_ns.size and t_ns[-1] == R.to_ns(t[-1]), f"{s.entity} reaches the newest sample"
+        k = np.searchsorted(R.to_ns(t), t_ns)
+        np.testing.assert_array_equal(k, np.arange(k[0], t.size), err_msg=s.entity)  # contiguous to the last
+        np.testing.assert_allclose(values, expected[s.key][k] * s.factor, rtol=1e-15, err_msg=s.entity)
+        first[s.entity] = k[0]
+    assert 0 < min(first.values()), f"the backlog was bounded: {first}"
+    assert max(first.values()) - min(first.values()) <= mir.BATCH_ROWS, f"every series kept alike: {first}"
     assert _has_static(out, "torque/T_TID", "SeriesLines:names"), "static styles are never dropped"
 
 

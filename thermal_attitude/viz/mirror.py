@@ -18,7 +18,9 @@ counted in :attr:`RerunMirror.dropped` and never raise into the caller.
 The ``serve`` mode's gRPC server keeps at most ``server_memory_limit`` of
 history for viewers that join late (oldest data dropped first, static data
 kept), so a late joiner replays a bounded backlog and is live within seconds
-instead of replaying the whole run.
+instead of replaying the whole run.  Micro batches hold at most
+:data:`BATCH_ROWS` rows, so that the bounded history holds every series up
+to the newest sample even when rows arrive far faster than real time.
 """
 
 from __future__ import annotations
@@ -63,6 +65,10 @@ FAST_FLUSH_FACTOR × ``flush_period``: fewer, larger batches, fewer hand-overs o
 physics loop and the sender thread; at real time the viewer keeps its short latency."""
 SHAPE_PERIOD = 0.1
 """Sim seconds between drawing frames (the system modes have periods of 4-10 s: 40+ frames per cycle)."""
+BATCH_ROWS = 500
+"""Most rows per micro batch (10 s of sim time at 50 Hz). The serve mode's history drops whole messages, oldest
+first, and each batch is one message per entity sent series first, drawing last: a batch much smaller than the
+history means a late joiner gets every series up to the newest sample, however fast the rows arrived."""
 
 log = logging.getLogger(__name__)
 
@@ -115,6 +121,7 @@ class RerunMirror:
         self._rec = rr.RecordingStream(application_id=application_id, recording_id=uuid.uuid4())
         self.ready = threading.Event()
         self._stop = threading.Event()
+        self._wake = threading.Event()  # set: drain now (send_now, close)
         self._closed = False
         self._worker = threading.Thread(target=self._run, name=f"rerun-mirror-{mode}", daemon=True)
         self._worker.start()
@@ -189,6 +196,10 @@ class RerunMirror:
             return
         self._queue.append(batch)
 
+    def send_now(self) -> None:
+        """Wake the sender: what is queued goes out now, not at the end of the micro-batch period; returns at once."""
+        self._wake.set()
+
     @property
     def dropped(self) -> int:
         """Rows not delivered to Rerun: queue full or closed, unusable sample, or a failed send."""
@@ -209,6 +220,7 @@ class RerunMirror:
         self._closed = True
         atexit.unregister(self.close)
         self._stop.set()
+        self._wake.set()
         self._worker.join(timeout)
         if self._worker.is_alive():
             log.warning("rerun mirror: sender still busy after %.0f s; %d rows may be lost", timeout,
@@ -231,7 +243,11 @@ class RerunMirror:
             log.warning("rerun mirror (%s): %s; samples will be dropped", self.mode, self.error)
         self.ready.set()
         period, wall, sim = self.flush_period, time.monotonic(), self._last_t
-        while not self._stop.wait(period):
+        while not self._stop.is_set():
+            self._wake.wait(period)
+            self._wake.clear()
+            if self._stop.is_set():
+                break
             self._drain()
             now, t = time.monotonic(), self._last_t
             fast = t - sim > FAST_FACTOR * (now - wall)
@@ -298,8 +314,8 @@ class RerunMirror:
         if not items:
             return
         rows = [it for it in items if isinstance(it, tuple)]
-        batches = [it for it in items if not isinstance(it, tuple)]
-        batches = ([self.layout.rows_to_batch(rows)] if rows else []) + batches
+        batches = [self.layout.rows_to_batch(rows[i:i + BATCH_ROWS]) for i in range(0, len(rows), BATCH_ROWS)]
+        batches += [it for it in items if not isinstance(it, tuple)]
         for batch in batches:
             if self.error is not None:
                 self._dropped_send += batch.rows
