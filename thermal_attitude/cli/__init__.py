@@ -25,11 +25,19 @@ SUBCOMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every available subcommand."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The top-level parser with every available subcommand, or with subcommand ``only`` alone.
+
+    Each subcommand's module is imported to register it, and some import
+    SciPy, Rerun or Dask: a command line that names its subcommand imports that
+    module alone, so that ``thermal-attitude info FILE`` starts in a fraction
+    of the time.
+    """
     parser = argparse.ArgumentParser(prog="thermal-attitude", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in SUBCOMMANDS.values():
+    for name, module in SUBCOMMANDS.items():
+        if only is not None and name != only:
+            continue
         try:
             importlib.import_module(module).register(sub)
         except ModuleNotFoundError as exc:
@@ -38,9 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _subcommand(argv: list[str]) -> str | None:
+    """The subcommand that ``argv`` names first, if it names one before any option (else None: --help, errors)."""
+    return argv[0] if argv and argv[0] in SUBCOMMANDS else None
+
+
 def main(argv=None) -> int:
     """Entry point; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(_subcommand(argv)).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ValueError, OSError) as exc:
