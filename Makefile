@@ -42,16 +42,22 @@ system-deps:
 
 # pytest with one BLAS thread per process; the 15 slowest tests are listed at the end.
 PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --durations=15
+# The tests without DDS or a browser run on one worker per core (pytest-xdist); the DDS and browser tests
+# then run one at a time (nodes started in parallel would share one ROS domain and the cores their timing).
+PARALLEL := -n auto
 # The fast tier: no test that starts nodes (ros), drives chromium (browser) or takes long (slow, incl. colcon).
 FAST_MARKERS := not ros and not browser and not slow
 
-# Lint, then the whole test suite.
+# Lint, then the whole test suite in two phases (each test runs once); fails if either phase fails.
 test: lint system-deps
-	$(PYTEST)
+	status=0; \
+	$(PYTEST) $(PARALLEL) -m "not ros and not browser" || status=$$?; \
+	$(PYTEST) -m "ros or browser" || status=$$?; \
+	exit $$status
 
 # Lint, then the fast tier.
 test-fast: lint
-	$(PYTEST) -m "$(FAST_MARKERS)"
+	$(PYTEST) $(PARALLEL) -m "$(FAST_MARKERS)"
 
 # ruff, and the import-direction contracts of pyproject.toml ([tool.importlinter]).
 lint: $(STAMP)
