@@ -10,13 +10,13 @@ the sun arrow pointing from the sun at the spacecraft.
 
 from __future__ import annotations
 
-import subprocess
 import warnings
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pytest
+from cli_util import run_here, run_process
 from rerun.chunk import RrdReader
 from rerun.components import AggregationPolicy
 
@@ -198,19 +198,14 @@ def test_live_mirror_saves_what_the_plant_computed(tmp_path):
                                atol=1e-15)
 
 
-def _cli(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli", *map(str, args)], env=procs.ros_env(),
-                          capture_output=True, text=True, timeout=300)
-
-
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_view_converts_a_3axis_table(tmp_path, suffix):
     config = CONFIG / "two_wing.yaml"
     table = tmp_path / f"run{suffix}"
-    done = _cli("simulate", config, "--duration", "10", "--out", table)
+    done = run_here("simulate", config, "--duration", "10", "--out", table)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "run.rrd"
-    done = _cli("view", table, "--config", config, "-o", out)
+    done = run_here("view", table, "--config", config, "-o", out)
     assert done.returncode == 0, done.stderr
     columns = V.read_table(table)
     for column, entity in (("qz", "attitude/qz"), ("Tz", "torque/Tz"), ("Hx", "momentum/Hx")):
@@ -218,14 +213,14 @@ def test_view_converts_a_3axis_table(tmp_path, suffix):
         np.testing.assert_array_equal(t_ns, R.to_ns(columns["t"]))
         np.testing.assert_array_equal(values, columns[column])
     assert _column(out, B3.BODY, "Transform3D:quaternion")[0].size > 0
-    no_config = _cli("view", table, "-o", tmp_path / "bare.rrd")
+    no_config = run_here("view", table, "-o", tmp_path / "bare.rrd")
     assert no_config.returncode == 2 and "--config" in no_config.stderr
     assert len(no_config.stderr.strip().splitlines()) == 1, no_config.stderr
 
 
 def test_view_refuses_a_planar_log_with_a_3axis_config(tmp_path):
     table = tmp_path / "planar.csv"
-    assert _cli("simulate", CONFIG / "boom.yaml", "--duration", "2", "--out", table).returncode == 0
-    done = _cli("view", table, "--config", CONFIG / "two_wing.yaml", "-o", tmp_path / "x.rrd")
+    assert run_here("simulate", CONFIG / "boom.yaml", "--duration", "2", "--out", table).returncode == 0
+    done = run_process("view", table, "--config", CONFIG / "two_wing.yaml", "-o", tmp_path / "x.rrd")
     assert done.returncode == 2 and "is a 3-axis spacecraft" in done.stderr, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr

@@ -2,17 +2,18 @@
 
 The MCAP log is a real file written by the project's ``McapLogger`` from the
 plant's own messages (``messages.to_messages``), exactly as the node records
-it; the command runs as a separate process; the .rrd is read back with
+it; the conversions run the command in this process, the exit-status and
+one-line-error checks as a separate process; the .rrd is read back with
 ``rerun.chunk.RrdReader``.
 """
 
 from __future__ import annotations
 
 import math
-import subprocess
 
 import numpy as np
 import pytest
+from cli_util import run_here, run_process
 from rerun.chunk import RrdReader
 
 import procs
@@ -28,11 +29,6 @@ from thermal_attitude.viz import view as V
 
 CONFIG = procs.REPO_ROOT / "config" / "boom.yaml"
 DEG = 180.0 / math.pi
-
-
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([procs.PYTHON, "-m", "thermal_attitude.cli", *map(str, args)], env=procs.ros_env(),
-                          capture_output=True, text=True, timeout=300)
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +53,7 @@ def plant_log(tmp_path_factory):
 def test_mcap_log_converts_with_the_plant_values(plant_log, tmp_path):
     path, seen = plant_log
     out = tmp_path / "plant.rrd"
-    done = _cli("view", path, "--config", CONFIG, "-o", out)
+    done = run_here("view", path, "--config", CONFIG, "-o", out)
     assert done.returncode == 0, done.stderr
     assert f"wrote {out}" in done.stdout
     stamps = np.arange(2001, dtype=np.int64) * 10_000_000
@@ -83,7 +79,7 @@ def test_mcap_without_config_still_converts_and_says_what_is_missing(plant_log, 
     path, seen = plant_log
     log_copy = tmp_path / "copy.mcap"
     log_copy.write_bytes(path.read_bytes())
-    done = _cli("view", log_copy)
+    done = run_here("view", log_copy)
     assert done.returncode == 0, done.stderr
     assert "no --config" in done.stderr and "θ_qs is not shown" in done.stderr
     out = log_copy.with_suffix(".rrd")  # the default output name
@@ -98,7 +94,7 @@ def test_rosbag2_directory_converts(plant_log, tmp_path):
     bag.mkdir()
     (bag / "bag_0.mcap").write_bytes(path.read_bytes())
     out = tmp_path / "bag.rrd"
-    done = _cli("view", bag, "--config", CONFIG, "-o", out)
+    done = run_here("view", bag, "--config", CONFIG, "-o", out)
     assert done.returncode == 0, done.stderr
     np.testing.assert_array_equal(R.read_series(out, "tip/v_L")[1], seen["tip"])
 
@@ -107,11 +103,11 @@ def test_rosbag2_directory_converts(plant_log, tmp_path):
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_simulate_table_converts(tmp_path, suffix):
     table = tmp_path / f"run{suffix}"
-    done = _cli("simulate", CONFIG, "--duration", "30", "--set", "sun.mode=eclipses", "--set",
+    done = run_here("simulate", CONFIG, "--duration", "30", "--set", "sun.mode=eclipses", "--set",
                 "sun.events=[2.0, 20.0]", "--out", table)
     assert done.returncode == 0, done.stderr
     out = tmp_path / "run.rrd"
-    done = _cli("view", table, "--config", CONFIG, "-o", out, "--scale", "8")
+    done = run_here("view", table, "--config", CONFIG, "-o", out, "--scale", "8")
     assert done.returncode == 0, done.stderr
     columns = V.read_table(table)
     for s in B.SERIES:
@@ -127,7 +123,7 @@ def test_config_sizes_the_drawing(tmp_path, plant_log):
 
     path, seen = plant_log
     out = tmp_path / "drawn.rrd"
-    assert _cli("view", path, "--config", CONFIG, "-o", out).returncode == 0
+    assert run_here("view", path, "--config", CONFIG, "-o", out).returncode == 0
     model = coupled_model(P.load_yaml(CONFIG)[1])
     column = f"/{B.APPENDAGE}:LineStrips2D:strips"
     table = RrdReader(out).stream().collect().reader(index=B.TIMELINE, contents=f"/{B.APPENDAGE}").to_arrow_table()
@@ -150,7 +146,7 @@ def test_bad_input_is_one_line_and_status_2(tmp_path, args, message):
         from std_msgs.msg import Float64
 
         logger.write("sun_flux", Float64(data=1367.0), 0)
-    done = _cli("view", *[a.format(empty=empty) for a in args])
+    done = run_process("view", *[a.format(empty=empty) for a in args])
     assert done.returncode == 2, done.stdout + done.stderr
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 
@@ -163,7 +159,7 @@ def test_truncated_mcap_converts_up_to_the_cut_with_one_warning(plant_log, tmp_p
     data = path.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
     out = tmp_path / "cut.rrd"
-    done = _cli("view", cut, "--config", CONFIG, "-o", out)
+    done = run_process("view", cut, "--config", CONFIG, "-o", out)
     assert done.returncode == 0, done.stderr
     warnings = [line for line in done.stderr.splitlines() if "warning" in line]
     assert len(warnings) == 1 and f"{cut} is truncated" in warnings[0] and "messages recovered" in warnings[0], \
@@ -171,5 +167,5 @@ def test_truncated_mcap_converts_up_to_the_cut_with_one_warning(plant_log, tmp_p
     t_ns, torque = R.read_series(out, "torque/T_TID")
     assert 0 < t_ns.size < len(seen["T_TID"])
     np.testing.assert_array_equal(torque, seen["T_TID"][: t_ns.size])
-    complete = _cli("view", path, "--config", CONFIG, "-o", tmp_path / "whole.rrd")
+    complete = run_process("view", path, "--config", CONFIG, "-o", tmp_path / "whole.rrd")
     assert "warning" not in complete.stderr, complete.stderr
