@@ -374,13 +374,12 @@ with McapLogger(sys.argv[1], flush_interval=None) as log:
 
 
 def test_same_inputs_give_byte_identical_payloads_across_runs(tmp_path):
-    paths = []
-    for i, churn in enumerate((0, 37)):
-        path = tmp_path / f"run{i}" / "same.mcap"
+    paths = [tmp_path / f"run{i}" / "same.mcap" for i in range(2)]
+    writers = []
+    for path, churn in zip(paths, (0, 37), strict=True):  # two fresh processes, run side by side
         path.parent.mkdir()
-        subprocess.run([procs.PYTHON, "-c", WRITER_SCRIPT, str(path), str(churn)], check=True, timeout=60,
-                       env=procs.ros_env())
-        paths.append(path)
+        writers.append(procs.spawn([procs.PYTHON, "-c", WRITER_SCRIPT, path, churn], procs.ros_env()))
+    assert [w.wait(timeout=60) for w in writers] == [0, 0], [procs.output(w) for w in writers]
     runs = []
     for path in paths:
         with open(path, "rb") as f:
