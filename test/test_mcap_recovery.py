@@ -9,6 +9,7 @@ file and a missing path give one-line messages from ``info`` and ``replay``.
 
 from __future__ import annotations
 
+import functools
 import json
 import random
 import signal
@@ -263,13 +264,19 @@ def test_corrupt_chunk_in_a_complete_file_is_a_clear_error(complete, tmp_path):
 
 
 def shipped_boom():
-    """The shipped boom bag's bytes, chunk indexes and messages (as the mcap library reads them)."""
+    """The shipped boom bag's bytes (a fresh copy to modify), chunk indexes and messages (read by mcap)."""
+    data, chunks, messages = _shipped_boom()
+    return bytearray(data), chunks, messages
+
+
+@functools.cache
+def _shipped_boom():
     shipped = procs.REPO_ROOT / "bags" / "boom_sunrise.mcap"
     with open(shipped, "rb") as f:
         reader = make_reader(f)
         chunks = reader.get_summary().chunk_indexes
         messages = [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
-    return bytearray(shipped.read_bytes()), chunks, messages
+    return shipped.read_bytes(), chunks, messages
 
 
 def flip16(data: bytearray, offset: int) -> bytes:

@@ -74,7 +74,8 @@ def test_panel_lit_from_behind_heats_its_lower_face():
         return [a * S0 - SIGMA * eu * Tu**4 - SIGMA * el * Tl**4, k * (Tl - Tu) / t - SIGMA * eu * Tu**4]
 
     Tu, Tl = fsolve(residual, [300.0, 305.0], xtol=1e-14)
-    out = simulate(spacecraft("panel", sun=(0.0, -1.0, 0.0), **{"sim.dt": 0.05}), duration=3000.0, dt=0.05)
+    # 3000 s to the steady state at dt = 0.5 s: the final ΔT is the same to 1e-12 at dt = 0.05 s (10× the steps)
+    out = simulate(spacecraft("panel", sun=(0.0, -1.0, 0.0), **{"sim.dt": 0.5}), duration=3000.0, dt=0.5)
     assert out["a.dT"][-1] < 0.0
     assert_allclose(out["a.dT"][-1], Tu - Tl, rtol=2e-3)
     theta = 2.0 * np.arctan2(out["qz"], out["qw"])
