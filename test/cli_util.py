@@ -17,9 +17,13 @@ import subprocess
 import procs
 
 
-def run_here(*args) -> subprocess.CompletedProcess:
-    """``thermal-attitude ARGS`` in this process: (args, returncode, stdout, stderr) as from subprocess.run."""
-    from thermal_attitude.cli import main
+def run_here(*args, main=None) -> subprocess.CompletedProcess:
+    """``thermal-attitude ARGS`` in this process: (args, returncode, stdout, stderr) as from subprocess.run.
+
+    ``main`` is another console script's ``main(argv)`` (e.g. replay's), for what it does before starting a node.
+    """
+    if main is None:
+        from thermal_attitude.cli import main
 
     argv = [str(a) for a in args]
     out, err = io.StringIO(), io.StringIO()

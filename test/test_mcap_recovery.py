@@ -17,6 +17,7 @@ import subprocess
 import time
 
 import pytest
+from cli_util import run_here
 from mcap.reader import make_reader
 from std_msgs.msg import Float64
 
@@ -187,6 +188,16 @@ def run(cmd, timeout=60):
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=procs.ros_env())
 
 
+PROGS = (("info", "thermal-attitude info"), ("replay", "replay"))
+
+
+def here(prog: str, *args) -> subprocess.CompletedProcess:
+    """``thermal-attitude info ARGS`` or ``replay ARGS`` in this process (replay: what it does before its node)."""
+    from thermal_attitude.ros import replay
+
+    return run_here("info", *args) if prog == "info" else run_here(*args, main=replay.main)
+
+
 @pytest.fixture
 def bad_files(complete, tmp_path):
     path, _, _ = complete
@@ -205,16 +216,25 @@ def bad_files(complete, tmp_path):
 def test_bad_files_give_one_line_errors(bad_files, kind, message):
     with pytest.raises(McapReadError, match=message):
         McapReader(bad_files[kind])
-    for cmd, prog in ((CLI + ["info"], "thermal-attitude info"), (REPLAY, "replay")):
-        done = run(cmd + [str(bad_files[kind])])
+    for prog, name in PROGS:
+        done = here(prog, bad_files[kind])
         assert done.returncode == 2, done
         assert "Traceback" not in done.stderr
         assert done.stderr.strip() == done.stderr.strip().splitlines()[0]
-        assert done.stderr.startswith(f"{prog}: error: ") and message in done.stderr
+        assert done.stderr.startswith(f"{name}: error: ") and message in done.stderr
+
+
+def test_a_bad_file_is_one_line_and_exit_2_from_a_real_process(bad_files):
+    """What a shell sees of each program: status 2 and one line on stderr, no traceback (the checks in this
+    process cannot see what a real interpreter adds: warnings, native libraries' output, an uncaught trace)."""
+    for cmd, prog in ((CLI + ["info"], "thermal-attitude info"), (REPLAY, "replay")):
+        done = run(cmd + [str(bad_files["not_mcap"])])
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"{prog}: error: ")
 
 
 def test_truncated_file_is_described_with_a_warning(bad_files, complete):
-    done = run(CLI + ["info", "--json", str(bad_files["truncated"])])
+    done = here("info", "--json", bad_files["truncated"])
     assert done.returncode == 0 and "Traceback" not in done.stderr
     assert done.stderr.startswith("thermal-attitude info: warning:") and "truncated" in done.stderr
     s = json.loads(done.stdout)
@@ -225,7 +245,7 @@ def test_truncated_file_is_described_with_a_warning(bad_files, complete):
 
 def test_info_lists_topics_types_counts_duration_and_rates(complete):
     path, messages, _ = complete
-    done = run(CLI + ["info", str(path)])
+    done = here("info", path)
     assert done.returncode == 0, done.stderr
     text = done.stdout
     assert "Status:            complete" in text and "Duration:          20.000000000s" in text
@@ -233,7 +253,7 @@ def test_info_lists_topics_types_counts_duration_and_rates(complete):
     line = next(x for x in text.splitlines() if "/delta_T" in x)
     assert "sensor_msgs/msg/Temperature" in line and "Count: 2001" in line and "100 Hz" in line
     assert "Serialization Format: cdr" in line
-    s = json.loads(run(CLI + ["info", "--json", str(path)]).stdout)
+    s = json.loads(here("info", "--json", path).stdout)
     assert {t["topic"]: t["count"] for t in s["topics"]} == {t: 2001 for t in {m[0] for m in messages}}
     assert {round(t["rate_hz"], 9) for t in s["topics"]} == {100.0}
 
@@ -309,7 +329,7 @@ def test_sixteen_bytes_flipped_at_one_million_read_cleanly(tmp_path):
     path.write_bytes(flip16(data, 1_000_000))
     assert index.compression == "zstd"
     assert sorted(recovered(path)) == sorted(messages)
-    done = run(CLI + ["info", "--json", str(path)])
+    done = here("info", "--json", path)
     assert done.returncode == 0 and done.stderr == ""
     assert {round(t["rate_hz"], 9) for t in json.loads(done.stdout)["topics"]} == {50.0}
 
@@ -346,10 +366,10 @@ def test_mcap_magic_followed_by_garbage_is_an_error(tmp_path, tail):
     path.write_bytes(b"\x89MCAP0\r\n" + tail)
     with pytest.raises(McapReadError, match="not an MCAP file: no valid Header record after the magic"):
         McapReader(path)
-    for cmd, prog in ((CLI + ["info"], "thermal-attitude info"), (REPLAY, "replay")):
-        done = run(cmd + [str(path)])
+    for prog, name in PROGS:
+        done = here(prog, path)
         assert done.returncode == 2 and "Traceback" not in done.stderr
-        assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"{prog}: error: ")
+        assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"{name}: error: ")
 
 
 def rosbag2_directory(path):
@@ -371,11 +391,11 @@ def test_info_reads_a_rosbag2_directory_with_one_mcap(tmp_path):
     assert sorted(p.name for p in bag.iterdir()) == ["bag.mcap", "metadata.yaml"]
     reader = McapReader(bag)
     assert reader.path == bag / "bag.mcap" and reader.topics["/theta"].count == 30
-    done = run(CLI + ["info", str(bag)])
+    done = here("info", bag)
     assert done.returncode == 0, done.stderr
     assert "Topic: /theta" in done.stdout and "Count: 30" in done.stdout and "10 Hz" in done.stdout
     (bag / "second.mcap").write_bytes((bag / "bag.mcap").read_bytes())
-    done = run(CLI + ["info", str(bag)])
+    done = here("info", bag)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "2 .mcap files" in done.stderr
 
 
