@@ -141,14 +141,26 @@ def test_config_sizes_the_drawing(tmp_path, plant_log):
     (["{empty}", "--set", "hub.R_sc=2"], "--set needs --config"),
 ])
 def test_bad_input_is_one_line_and_status_2(tmp_path, args, message):
-    empty = tmp_path / "inputs_only.mcap"
-    with McapLogger(empty) as logger:  # a log with only command topics: nothing to plot
-        from std_msgs.msg import Float64
-
-        logger.write("sun_flux", Float64(data=1367.0), 0)
-    done = run_process("view", *[a.format(empty=empty) for a in args])
+    done = run_here("view", *[a.format(empty=_inputs_only(tmp_path)) for a in args])
     assert done.returncode == 2, done.stdout + done.stderr
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_bad_input_from_a_real_process_is_one_line_and_status_2(tmp_path):
+    """What a shell sees: status 2 and one line, no traceback (what an interpreter adds is not seen in-process)."""
+    done = run_process("view", _inputs_only(tmp_path))
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.strip().splitlines() == [done.stderr.strip()] and "no plant telemetry topics" in done.stderr
+
+
+def _inputs_only(tmp_path):
+    """A log with only command topics: nothing to plot."""
+    from std_msgs.msg import Float64
+
+    empty = tmp_path / "inputs_only.mcap"
+    with McapLogger(empty) as logger:
+        logger.write("sun_flux", Float64(data=1367.0), 0)
+    return empty
 
 
 @pytest.mark.slow
