@@ -37,8 +37,6 @@ from thermal_attitude.viz import record as R
 from thermal_attitude.viz import servers
 from thermal_attitude.viz import view as V
 
-pytestmark = pytest.mark.ros
-
 pytest_plugins = ["ros_util"]
 
 DEG = 180.0 / math.pi
