@@ -40,24 +40,20 @@ system-deps:
 	  else echo "warning: install $$missing (apt-get) for the browser and viewer tests" >&2; fi; \
 	fi
 
-# pytest with one BLAS thread per process; the 15 slowest tests are listed at the end.
-PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --durations=15
-# The tests without DDS or a browser run on one worker per core (pytest-xdist); the DDS and browser tests
-# then run one at a time (nodes started in parallel would share one ROS domain and the cores their timing).
-PARALLEL := -n auto
+# pytest with one BLAS thread per process, on one pytest-xdist worker per core; the 15 slowest tests are listed at
+# the end. The DDS and browser tests are one group (test/conftest.py): they run one at a time, on one worker,
+# while the other workers take the rest (nodes of two tests at once would share one ROS domain).
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --durations=15 -n auto --dist loadgroup
 # The fast tier: no test that starts nodes (ros), drives chromium (browser) or takes long (slow, incl. colcon).
 FAST_MARKERS := not ros and not browser and not slow
 
-# Lint, then the whole test suite in two phases (each test runs once); fails if either phase fails.
+# Lint, then the whole test suite.
 test: lint system-deps
-	status=0; \
-	$(PYTEST) $(PARALLEL) -m "not ros and not browser" || status=$$?; \
-	$(PYTEST) -m "ros or browser" || status=$$?; \
-	exit $$status
+	$(PYTEST)
 
 # Lint, then the fast tier.
 test-fast: lint
-	$(PYTEST) $(PARALLEL) -m "$(FAST_MARKERS)"
+	$(PYTEST) -m "$(FAST_MARKERS)"
 
 # ruff, and the import-direction contracts of pyproject.toml ([tool.importlinter]).
 lint: $(STAMP)

@@ -47,3 +47,14 @@ def _reap_children():
 def ros_env() -> dict[str, str]:
     """Environment dict for child processes: isolated ROS settings, PYTHONPATH = repo root, unbuffered."""
     return procs.ros_env()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``--dist loadgroup``), the DDS and browser tests run one at a time, on one worker.
+
+    Every test process shares one ROS domain, so two nodes of two tests must never run at once; the tests
+    without DDS run on the other workers meanwhile.
+    """
+    for item in items:
+        if item.get_closest_marker("ros") or item.get_closest_marker("browser"):
+            item.add_marker(pytest.mark.xdist_group("one_at_a_time"))
