@@ -96,7 +96,9 @@ def test_plant_script_points_at_plant_node_main(colcon_install):
     entry_points.read(found[0])
     assert entry_points["console_scripts"]["plant"] == "thermal_attitude.ros.plant_node:main"
     shebang = (install / PACKAGE / "lib" / PACKAGE / "plant").read_text().splitlines()[0]
-    assert shebang.startswith("#!") and Path(shebang[2:]).parent == Path(sys.executable).parent, shebang
+    # the venv's bin directory, whichever path leads to it (a checkout's .venv may be a link to a shared venv)
+    assert shebang.startswith("#!") and Path(shebang[2:]).parent.resolve() == Path(sys.executable).parent.resolve(), \
+        shebang
 
 
 def test_ros2_run_thermal_attitude_help_uses_the_install_tree(colcon_install):
