@@ -40,8 +40,10 @@ system-deps:
 	  else echo "warning: install $$missing (apt-get) for the browser and viewer tests" >&2; fi; \
 	fi
 
-# pytest with one BLAS thread per process; the 15 slowest tests are listed at the end.
-PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --durations=15
+# pytest with one BLAS thread per process, on one pytest-xdist worker per core; the 15 slowest tests are listed at
+# the end. The DDS and browser tests are one group (test/conftest.py): they run one at a time, on one worker,
+# while the other workers take the rest (nodes of two tests at once would share one ROS domain).
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q --durations=15 -n auto --dist loadgroup
 # The fast tier: no test that starts nodes (ros), drives chromium (browser) or takes long (slow, incl. colcon).
 FAST_MARKERS := not ros and not browser and not slow
 
