@@ -179,3 +179,40 @@ def test_start_up_log_gives_composite_inertia_and_frequencies(probe):
     f_fixed = cantilever_tip_mass_frequency(L, rhoA, v["appendage.EI"], m_tip)
     assert float(numbers["fixed-base frequency"]) == pytest.approx(f_fixed, rel=1e-5)
     assert float(numbers["coupled (free hub) frequency"]) > f_fixed, "a free hub stiffens the fundamental"
+
+
+def test_a_context_shut_down_while_the_executor_builds_its_wait_set_is_a_clean_exit(monkeypatch, capsys):
+    """SIGTERM can shut rclpy's context down between two spins: rclpy then raises its RCLError from the wait set.
+
+    The executor's spin is replaced by one that does what that race does (shutdown, then the RCLError), so the
+    race is hit every time; run() must return 0 with nothing on stderr.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from thermal_attitude.ros.spin import run
+
+    def spin_into_the_race(self):
+        rclpy.shutdown()
+        raise RuntimeError("failed to initialize wait set: the given context is not valid")
+
+    monkeypatch.setattr(SingleThreadedExecutor, "spin", spin_into_the_race)
+    assert run(lambda: Node("spin_race"), ["spin_race"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_an_error_while_the_context_is_valid_is_not_swallowed(monkeypatch):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from thermal_attitude.ros.spin import run
+
+    def failing_spin(self):
+        assert rclpy.ok()
+        raise RuntimeError("a real failure")
+
+    monkeypatch.setattr(SingleThreadedExecutor, "spin", failing_spin)
+    with pytest.raises(RuntimeError, match="a real failure"):
+        run(lambda: Node("spin_error"), ["spin_error"])

@@ -103,6 +103,9 @@ def run(node_class, args=None, prog: str | None = None, usage: str | None = None
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        except RuntimeError:  # rclpy's RCLError when SIGTERM shuts the context down as the wait set is built
+            if rclpy.ok():
+                raise
         return 0
     finally:
         if node is not None:
