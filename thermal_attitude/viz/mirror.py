@@ -18,7 +18,7 @@ counted in :attr:`RerunMirror.dropped` and never raise into the caller.
 The ``serve`` mode's gRPC server keeps at most ``server_memory_limit`` of
 history for viewers that join late (oldest data dropped first, static data
 kept), so a late joiner replays a bounded backlog and is live within seconds
-instead of replaying the whole run.  Micro batches hold at most
+instead of replaying the whole run.  There, micro batches hold at most
 :data:`BATCH_ROWS` rows, so that the bounded history holds every series up
 to the newest sample even when rows arrive far faster than real time.
 """
@@ -66,9 +66,11 @@ physics loop and the sender thread; at real time the viewer keeps its short late
 SHAPE_PERIOD = 0.1
 """Sim seconds between drawing frames (the system modes have periods of 4-10 s: 40+ frames per cycle)."""
 BATCH_ROWS = 500
-"""Most rows per micro batch (10 s of sim time at 50 Hz). The serve mode's history drops whole messages, oldest
-first, and each batch is one message per entity sent series first, drawing last: a batch much smaller than the
-history means a late joiner gets every series up to the newest sample, however fast the rows arrived."""
+"""Most rows per micro batch in ``serve`` mode (10 s of sim time at 50 Hz). The served history drops whole
+messages, oldest first, and each batch is one message per entity sent series first, drawing last: a batch much
+smaller than the history means a late joiner gets every series up to the newest sample, however fast the rows
+arrived. The other modes have no bounded history here and send each drain as one batch (half the mirror's CPU
+in fast mode, bench/bench_rerun.py)."""
 
 log = logging.getLogger(__name__)
 
@@ -314,7 +316,8 @@ class RerunMirror:
         if not items:
             return
         rows = [it for it in items if isinstance(it, tuple)]
-        batches = [self.layout.rows_to_batch(rows[i:i + BATCH_ROWS]) for i in range(0, len(rows), BATCH_ROWS)]
+        size = BATCH_ROWS if self.mode == "serve" else max(1, len(rows))
+        batches = [self.layout.rows_to_batch(rows[i:i + size]) for i in range(0, len(rows), size)]
         batches += [it for it in items if not isinstance(it, tuple)]
         for batch in batches:
             if self.error is not None:
