@@ -8,10 +8,9 @@ torque is a 3-vector.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
+from runtime_util import run_until
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
@@ -35,19 +34,6 @@ def runtime(values: dict, samples: list | None = None, **callbacks) -> Runtime:
     return Runtime(build_plant(values), values, publish_every(values), TOPICS, on_sample=on_sample, **callbacks)
 
 
-def run_threaded(rt: Runtime, until, timeout: float = 60.0) -> None:
-    """Start the stepping thread, poll ``until()`` (the thread is held or paused when it holds), stop it."""
-    deadline = time.monotonic() + timeout
-    rt.start()
-    try:
-        while not until():
-            assert rt.stats.loop_errors == 0, rt.stats.last_loop_error
-            assert time.monotonic() < deadline, "timed out"
-            time.sleep(0.01)
-    finally:
-        rt.stop()
-
-
 def scripted(values: dict, script: dict, **callbacks) -> tuple[Runtime, list]:
     """A threaded unlimited runtime sampling every step; ``script[k]`` is offered from the callback of sample k."""
     samples: list = []
@@ -66,7 +52,7 @@ def test_inputs_apply_at_the_step_boundary_after_their_arrival():
     values = boom_values(real_time_factor=0.0, publish_rate=100.0, stop_time=4.0)
     script = {36: [("sun_flux", "set_sun_flux", lambda: S0)], 299: [("eclipse", "set_eclipse", lambda: True)]}
     rt, samples = scripted(values, script)
-    run_threaded(rt, lambda: rt.held() and len(samples) == 401)
+    run_until(rt, lambda: rt.held() and len(samples) == 401)
     batch = simulate(values, duration=4.0, dt=DT, flux=lambda t: np.where((t > 0.365) & (t < 2.995), S0, 0.0))
     theta = np.array([s["theta"] for s in samples])
     scale = np.max(np.abs(batch["theta"]))
@@ -109,7 +95,7 @@ def test_torque_timeout_zeroes_the_torque_at_the_step_it_expires():
     values = boom_values(real_time_factor=0.0, publish_rate=100.0, stop_time=1.0, torque_timeout=0.5)
     rt, samples = scripted(values, {}, warn=warnings.append)
     rt.offer("control_torque", "set_torque", lambda: 2.0, stamp=(0, 0))
-    run_threaded(rt, lambda: rt.held() and len(samples) == 101)
+    run_until(rt, lambda: rt.held() and len(samples) == 101)
     assert [s["u"] for s in samples] == [2.0] * 50 + [0.0] * 51
     assert rt.stats.torque_timeouts == 1 and len(warnings) == 1 and "not refreshed" in warnings[0]
 
@@ -125,7 +111,7 @@ def test_services_reset_sunlight_and_run():
     assert req.done.is_set() and rt.t == 0.0 and rt.plant.plant.S == 0.0 and rt.plant.torque == 0.0
     assert rt.inbox.newest_stamp == -1
     assert rt.request("run", True, timeout=0.0).startswith("queued")  # no stepping thread yet: not served
-    run_threaded(rt, lambda: rt.held() and len(samples) == 51)
+    run_until(rt, lambda: rt.held() and len(samples) == 51)
     assert [round(s["t"], 9) for s in samples] == [round(0.02 * k, 9) for k in range(51)], "50 Hz, held at 1 s"
 
 
@@ -160,7 +146,7 @@ def test_lockstep_applies_the_torque_of_each_sample_over_the_next_step():
 
     rt = Runtime(build_plant(values), values, publish_every(values), TOPICS, on_sample=controller)
     rt.offer("sun_flux", "set_sun_flux", lambda: S0)
-    run_threaded(rt, lambda: rt.held() and len(samples) == 201)
+    run_until(rt, lambda: rt.held() and len(samples) == 201)
     assert rt.stats.lockstep_timeouts == 0
     for before, after in zip(samples, samples[1:], strict=False):
         assert after["u"] == -300.0 * before["theta"] - 900.0 * before["theta_dot"] + 1.0

@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 import pytest
+from runtime_util import run_until
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
@@ -35,19 +36,6 @@ def boom_values(**node) -> dict:
     _, values = P.load_yaml(REPO_ROOT / "config" / "boom.yaml")
     return P.validate({f"node.{k}": v for k, v in node.items()} | {"sim.dt": DT, "node.publish_rate": RATE},
                       base=values)
-
-
-def run_until(rt: Runtime, until, timeout: float = 120.0) -> None:
-    """Start the stepping thread, wait for ``until()`` (a condition), stop it."""
-    rt.start()
-    try:
-        deadline = time.monotonic() + timeout
-        while not until():
-            assert rt.stats.loop_errors == 0, rt.stats.last_loop_error
-            assert time.monotonic() < deadline, "timed out"
-            time.sleep(0.005)
-    finally:
-        rt.stop()
 
 
 def wait_samples(rt: Runtime, samples: list, n: int, timeout: float = 60.0) -> None:
