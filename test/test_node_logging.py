@@ -16,7 +16,6 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from ros_util import CONFIG, params, start_node, wait_until
-from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool
 
@@ -42,7 +41,8 @@ def test_plant_records_mcap_and_rrd(probe, tmp_path):
         node__telemetry_reliability="reliable", node__telemetry_depth=4 * N, log__mcap_path=str(mcap_path),
         rerun__mode="save", rerun__path=str(rrd_path),
     ), params_file=CONFIG / "boom.yaml")
-    imu = probe.record("imu", Imu, qos(M.TELEMETRY, "reliable", 4 * N))
+    reliable = qos(M.TELEMETRY, "reliable", 4 * N)
+    boxes = [probe.record(name, M.TOPICS[name][0], reliable) for name in M.OUTPUT_TOPICS]
     flux = probe.publisher("sun_flux", Float64, qos(M.COMMAND))
     probe.wait_recording(plant)
     probe.wait_matched(flux, plant)
@@ -50,7 +50,8 @@ def test_plant_records_mcap_and_rrd(probe, tmp_path):
     flux.publish(Float64(data=S0))
     assert flux.wait_for_all_acked(), "the flux command reached the plant"
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
-    wait_until(lambda: len(imu) >= N, 60, "every sample", plant)
+    # the last sample on every topic (imu goes out first): the plant is stopped after its last sample, not within it
+    wait_until(lambda: all(len(box) >= N for box in boxes), 60, "every sample on every topic", plant)
     assert procs.stop(plant) == 0, procs.output(plant)
 
     _, base = P.load_yaml(CONFIG / "boom.yaml")
