@@ -55,7 +55,7 @@ def _wait_matched(entities, stop: threading.Event) -> bool:
 def _rest_outputs() -> dict:
     """Outputs of the boom plant at rest, the content every bare sample carries."""
     from thermal_attitude.model import params as P
-    from thermal_attitude.model.plant import Plant
+    from thermal_attitude.model.planar.plant import Plant
 
     _, values = P.load_yaml(CONFIG)
     out = Plant(values).outputs()

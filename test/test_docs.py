@@ -9,7 +9,7 @@ import pytest
 
 from thermal_attitude.cli import SUBCOMMANDS, demo
 from thermal_attitude.model import params as P
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"

@@ -33,8 +33,8 @@ from thermal_attitude.io.mcap_writer import McapLogger, log_simulation
 from thermal_attitude.io.ros_types import fields, message_definition, nested_class, share_prefixes, type_hash
 from thermal_attitude.io.telemetry import flux_since, stamps_ns, telemetry_rows
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import BOOM
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.ros import messages as M
 
 SHARE = Path(sys.prefix) / "share"
@@ -358,8 +358,8 @@ from geometry_msgs.msg import WrenchStamped
 from thermal_attitude.model import params as P
 from thermal_attitude.ros import messages as M
 from thermal_attitude.io.mcap_writer import McapLogger
-from thermal_attitude.model.presets import SOLAR_PANEL
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import SOLAR_PANEL
+from thermal_attitude.model.planar.simulate import simulate
 for n in range(int(sys.argv[2])):  # churn the heap differently in each run
     w = WrenchStamped(); w.header.frame_id = "x" * n; serialize_message(w)
 p = P.validate(SOLAR_PANEL)

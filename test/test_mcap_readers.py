@@ -21,8 +21,8 @@ from mcap_ros2.decoder import DecoderFactory
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import log_simulation
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import BOOM
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.ros import messages as M
 
 DURATION, DT = 30.0, 0.02

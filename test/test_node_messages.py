@@ -11,8 +11,8 @@ from std_msgs.msg import Bool, Float64
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import BOOM
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import BOOM
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.pd_controller import SCHEMA as PD_SCHEMA
 from thermal_attitude.ros.pd_controller import pd_torque

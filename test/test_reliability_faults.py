@@ -35,7 +35,7 @@ import procs
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import serialize
 from thermal_attitude.model import params as P
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import servers as rv

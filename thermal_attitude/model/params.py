@@ -446,14 +446,14 @@ def config_text(preset: str) -> str:
     Parameters
     ----------
     preset : str
-        A name of :data:`~thermal_attitude.model.presets.PRESETS`.
+        A name of :data:`~thermal_attitude.model.planar.presets.PRESETS`.
 
     Returns
     -------
     str
         The file's text.
     """
-    from .presets import PRESETS
+    from .planar.presets import PRESETS
 
     header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
               "Regenerate with: python -m thermal_attitude.model.params config")
@@ -515,7 +515,7 @@ def main(argv=None) -> int:
     """
     import argparse
 
-    from .presets import PRESETS
+    from .planar.presets import PRESETS
 
     ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.params", description=main.__doc__)
     sub = ap.add_subparsers(dest="what", required=True)

@@ -6,8 +6,11 @@ compiled split step (:mod:`.kernel`) and its binding to a model (:mod:`.stepper`
 (:mod:`.plant`), the batch run (:mod:`.batch`) and the parameter schema with its appendage list
 (:mod:`.config`).  The paper's planar model is its special case.
 
-May import: numpy, scipy, numba (the compiled step), yaml, and the planar core (beam, coupled, thermal,
-presets, params, flux); never rclpy, ROS messages, rerun, mcap, dask or matplotlib.
+May import: numpy, scipy, numba (the compiled step), yaml, the thermal models
+(:mod:`thermal_attitude.model.thermal`), the shared pieces (beam, flux, params) and the planar engine
+(:mod:`thermal_attitude.model.planar`: its appendage and presets), of which this engine is the generalisation;
+never :mod:`~thermal_attitude.model.linear`, rclpy, ROS messages, rerun, mcap, dask or matplotlib.  The planar
+engine never imports this one.
 
 The names below load their module on first use, so that reading a config (:mod:`.config`) does not import
 numba.
