@@ -4,13 +4,17 @@ The node declares its ROS parameters from :data:`SCHEMA` (descriptions and
 ranges become ParameterDescriptors); the CLI reads the same YAML files.  Names
 are dotted (``appendage.EI``); YAML files nest them under
 ``<node_name>: ros__parameters:`` as ROS 2 expects.  No ROS import here.
+
+This is the planar schema and the machinery of every schema; the 3-axis schema
+(:mod:`thermal_attitude.model.spacecraft.config`) extends it, and the one config
+loader, :func:`thermal_attitude.model.loader.load_config`, stands above both.
+It imports nothing else of the model.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -348,34 +352,6 @@ def read_yaml(path: str | Path) -> tuple[str, dict]:
     return str(node_name), flatten(body["ros__parameters"])
 
 
-def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
-    """The parameter set of a ``node_name: ros__parameters:`` file with ``key=value`` overrides applied.
-
-    A file with an appendage list is a 3-axis spacecraft, checked against the 3-axis schema
-    (:mod:`thermal_attitude.model.spacecraft.config`, which imports no numba); any other file against
-    :data:`SCHEMA`.
-
-    Parameters
-    ----------
-    path : str or Path
-        The parameter file (:func:`load_yaml`, or the 3-axis ``load_yaml``).
-    overrides : iterable of str
-        ``key=value`` texts (:func:`parse_override`), applied in order on top of the file.
-
-    Returns
-    -------
-    dict
-        The complete, validated parameter set of the engine the file selects.  Every failure is a
-        ValueError with one clear line.
-    """
-    from .spacecraft import config as spacecraft
-
-    three_axis = spacecraft.is_spacecraft(read_yaml(path)[1])
-    load, check = (spacecraft.load_yaml, spacecraft.validate) if three_axis else (load_yaml, validate)
-    _, values = load(path)
-    return check(dict(parse_override(o) for o in overrides), base=values)
-
-
 def parse_override(text: str) -> tuple[str, object]:
     """One ``--set`` override.
 
@@ -440,34 +416,14 @@ def dump_yaml(values: dict, node_name: str = "/**/plant", header: str = "") -> s
     return comment + yaml.safe_dump({node_name: {"ros__parameters": nest(ordered)}}, sort_keys=False)
 
 
-def config_text(preset: str) -> str:
-    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults.
-
-    Parameters
-    ----------
-    preset : str
-        A name of :data:`~thermal_attitude.model.planar.presets.PRESETS`.
-
-    Returns
-    -------
-    str
-        The file's text.
-    """
-    from .planar.presets import PRESETS
-
-    header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
-              "Regenerate with: python -m thermal_attitude.model.params config")
-    return dump_yaml(validate(PRESETS[preset]), header=header)
-
-
 DOCS_INTRO = """\
 The plant's parameters, one row per entry of the schema (`SCHEMA` in `thermal_attitude/model/params.py`).
-This file is generated from it: `python -m thermal_attitude.model.params docs` rewrites it, and
+This file is generated from it: `python -m thermal_attitude.model.loader docs` rewrites it, and
 `test/test_docs.py` fails when it is stale.
 
 The YAML files use the ROS 2 layout `plant: ros__parameters:` with the groups nested (`hub:`, `appendage:`, …);
 the CLI reads the same files (`config/boom.yaml` and `config/solar_panel.yaml` are complete examples, regenerated
-with `python -m thermal_attitude.model.params config`). Every value outside its range, and every unknown name, is
+with `python -m thermal_attitude.model.loader config`). Every value outside its range, and every unknown name, is
 rejected with a one-line error naming the parameter and its range (at start-up: exit status 2; at run time: the
 whole set is rejected with the reason and the plant keeps running). Physics keys (`hub.*`, `appendage.*`,
 `thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt, the state goes back to rest and sim time
@@ -505,32 +461,3 @@ def parameters_markdown() -> str:
                  param.description)
         rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "# Plant parameters\n\n" + DOCS_INTRO + "\n" + "\n".join(rows) + "\n"
-
-
-def main(argv=None) -> int:
-    """``python -m thermal_attitude.model.params config [DIR] | docs [PATH]``: write the generated files.
-
-    ``config`` writes DIR/boom.yaml and DIR/solar_panel.yaml (default DIR: config); ``docs`` writes the
-    parameter reference (default PATH: docs/parameters.md).
-    """
-    import argparse
-
-    from .planar.presets import PRESETS
-
-    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.params", description=main.__doc__)
-    sub = ap.add_subparsers(dest="what", required=True)
-    sub.add_parser("config", help="write the preset parameter files").add_argument(
-        "directory", type=Path, nargs="?", default=Path("config"))
-    sub.add_parser("docs", help="write the parameter reference").add_argument(
-        "path", type=Path, nargs="?", default=Path("docs/parameters.md"))
-    args = ap.parse_args(argv)
-    if args.what == "config":
-        for preset in PRESETS:
-            (args.directory / f"{preset}.yaml").write_text(config_text(preset))
-    else:
-        args.path.write_text(parameters_markdown())
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

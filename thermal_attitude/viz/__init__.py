@@ -7,5 +7,5 @@ Modules: ``drawing`` (the spacecraft drawing's geometry, numpy only), ``blueprin
 ``blueprint3d`` and ``record3d``.
 
 Owns: everything sent to Rerun. May import: ``thermal_attitude.model`` and ``thermal_attitude.io`` (to read
-MCAP for ``view``); never the nodes.
+MCAP for ``view``); never ``thermal_attitude.ros`` (the adapters) or the CLI.
 """
