@@ -13,7 +13,8 @@ over it through the first-order-hold propagator, exactly as
 :func:`~thermal_attitude.model.planar.simulate.simulate` does for a whole history
 (:class:`~thermal_attitude.model.thermal.fd.ThermalSchedule`).  A flux set on
 a boundary redoes the step that starts there; one set between boundaries ends
-the current step at that instant.
+the current step at that instant.  Its parts are built in one pass
+(:func:`~thermal_attitude.model.planar.assembly.assemble`), as the batch run's are.
 """
 
 from __future__ import annotations
@@ -22,12 +23,10 @@ import math
 
 import numpy as np
 
-from ..thermal.fd import FDThermal, ThermalSchedule
+from ..thermal.fd import ThermalSchedule
 from ..thermal.lag import check_flux
+from .assembly import assemble, lag_target
 from .coupled import SCALAR_OUTPUTS
-from .presets import coupled_model, fd_start, thermal_model
-from .propagate import ExactPropagator
-from .simulate import lag_target, ramp_output_column
 
 
 class Plant:
@@ -43,15 +42,12 @@ class Plant:
 
     def __init__(self, params: dict, dt: float | None = None):
         self.params = dict(params)
-        self.thermal = thermal_model(self.params)
-        self.model = coupled_model(self.params, self.thermal)
         self.dt = float(self.params["sim.dt"] if dt is None else dt)
-        self.propagator = ExactPropagator(self.model, self.dt)
-        self.fd = isinstance(self.thermal, FDThermal)
+        parts = assemble(self.params, self.dt)
+        self.thermal, self.model, self.propagator, self.fd = parts.thermal, parts.model, parts.propagator, parts.fd
         if self.fd:
-            self.fd_steps, self._T0 = fd_start(self.params, self.thermal, self.dt)
+            self.fd_steps, self._T0, self._ramp_column = parts.fd_steps, parts.T0, parts.ramp_column
             self._Psi_ramp = self.propagator.Psi_ramp
-            self._ramp_column = ramp_output_column(self.model)
         self.reset()
 
     def reset(self) -> None:

@@ -25,8 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..thermal.fd import FDThermal, ThermalSchedule
-from .coupled import SCALAR_OUTPUTS, CoupledModel
-from .presets import coupled_model, fd_start, flux_history, thermal_model
+from .assembly import assemble, lag_target
+from .coupled import SCALAR_OUTPUTS
+from .presets import flux_history
 from .propagate import CentralDifference, ExactPropagator
 
 SHAPE_FRACTIONS = (0.25, 0.5, 0.75)
@@ -59,8 +60,8 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     dt = params["sim.dt"] if dt is None else float(dt)
     if not (np.isfinite(duration) and duration > 0 and np.isfinite(dt) and dt > 0):
         raise ValueError(f"duration and dt must be finite and > 0, got {duration}, {dt}")
-    thermal = thermal_model(params)
-    model = coupled_model(params, thermal)
+    parts = assemble(params, dt, exact=method == "exact")
+    thermal, model = parts.thermal, parts.model
     K = int(round(duration / dt))
     t = np.arange(K + 1) * dt
     S = np.asarray((flux_history(params) if flux is None else flux)(t), dtype=float)
@@ -69,12 +70,11 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     if isinstance(thermal, FDThermal):
         if method != "exact":
             raise ValueError(f"the finite-difference thermal models need method 'exact', got {method!r}")
-        m, T0 = fd_start(params, thermal, dt)
-        Z, W, W_dot = _fd_run(thermal, ExactPropagator(model, dt), S, u, m, T0)
+        Z, W, W_dot = _fd_run(thermal, parts.propagator, S, u, parts.fd_steps, parts.T0)
     else:
         W = np.column_stack((_held_targets(thermal, S), u))
         if method == "exact":
-            prop = ExactPropagator(model, dt)
+            prop = parts.propagator
             Z = prop.run(prop.initial_state(), W[:-1])
         elif method == "central_difference":
             Z = CentralDifference(model, dt).run(W[:-1])
@@ -84,52 +84,11 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     n = model.n_state
     values = rows[:, :n] @ Z.T + rows[:, n:] @ W.T
     if W_dot is not None:  # only T_TID sees the target's slope
-        col = ramp_output_column(model)
+        col = parts.ramp_column
         for i in np.flatnonzero(col):
             values[i] += col[i] * W_dot
     names = SCALAR_OUTPUTS + tuple(f"v_{frac:g}L" for frac in SHAPE_FRACTIONS)
     return {"t": t, "S": S, "u": u, **dict(zip(names, values, strict=True))}
-
-
-def ramp_output_column(model: CoupledModel) -> np.ndarray:
-    """Change of the :data:`~thermal_attitude.model.planar.coupled.SCALAR_OUTPUTS` per unit slope of the held ΔT target.
-
-    :attr:`CoupledModel.output_map` assumes a target held constant, M̈_T = −Ṁ_T/τ; a target rising at
-    ẇ adds c_M ẇ/τ to M̈_T, which enters T_TID (Eq 10) through Ẍ = M⁻¹(G M̈_T + …) and nothing else.
-
-    Parameters
-    ----------
-    model : CoupledModel
-        The coupled model.
-
-    Returns
-    -------
-    numpy.ndarray
-        (len(SCALAR_OUTPUTS),) output change per K/s of target slope; non-zero at T_TID only.
-    """
-    col = np.zeros(len(SCALAR_OUTPUTS))
-    col[SCALAR_OUTPUTS.index("T_TID")] = model.I_sc * (model.M_inv @ model.G)[0] * model.c_M / model.tau
-    return col
-
-
-def lag_target(dT_j, slope, tau: float, offset):
-    """The lag target that makes ΔT follow ΔT_j + slope (t − t_j), at ``offset`` = t − t_j, K.
-
-    Parameters
-    ----------
-    dT_j, slope : float or numpy.ndarray
-        ΔT at the thermal step's start (K) and its slope over the step (K/s).
-    tau : float
-        The coupled model's lag time constant, s.
-    offset : float or numpy.ndarray
-        Time since the thermal step's start, s.
-
-    Returns
-    -------
-    float or numpy.ndarray
-        ΔT_j + slope (τ + offset), K: τ dΔT/dt = target − ΔT then holds with ΔT linear.
-    """
-    return dT_j + slope * (tau + offset)
 
 
 def _fd_run(thermal: FDThermal, prop: ExactPropagator, S: np.ndarray, u: np.ndarray, m: int,
