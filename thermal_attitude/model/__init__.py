@@ -8,9 +8,11 @@ Two engines stand on one family of thermal models and a few shared pieces:
   and presets, never the reverse);
 * :mod:`.thermal`: the thermal models of the appendage section (first-order lag and finite differences);
 * shared pieces: :mod:`.beam` (cantilever modes), :mod:`.flux` (sun and orbit geometry), :mod:`.params`
-  (the parameter schema and config loader); :mod:`.linear` linearises both engines and stands above them.
+  (the parameter schema);
+* above both engines: :mod:`.linear` (the state-space export of either) and :mod:`.loader` (the one config
+  loader, which reads either schema, and the generated files).
 
 Owns: the physics. May import: numpy, scipy, numba, yaml and itself; never rclpy, ROS messages, rerun, mcap,
 dask or matplotlib. Everything else imports it, never the reverse (import-linter contracts in pyproject.toml
-hold the order linear > spacecraft > planar > thermal, flux, beam).
+hold the order linear, loader > spacecraft > planar > thermal, flux, beam, params).
 """
