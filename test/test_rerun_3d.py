@@ -136,19 +136,18 @@ def test_sun_arrow_points_from_the_sun_at_the_spacecraft(batch_run):
     np.testing.assert_allclose(o / np.linalg.norm(o), s, atol=1e-6)
 
 
-def test_blueprint_has_the_3d_view_with_its_factor_and_plots_per_axis_and_appendage(batch_run):
-    _, _, model, path = batch_run
+def test_blueprint_has_the_3d_view_with_its_factors_and_the_plots(batch_run):
+    _, out, model, path = batch_run
     views = _view_names(path)
     scene = S3.scene_for(model)
-    assert views[scene.title()] == "3D" and f"×{scene.scale:g}" in scene.title()
-    reader = RrdReader(path)
-    eye = [c.to_record_batch() for c in reader.stream(store=reader.blueprints()[0]).to_chunks()
-           if "EyeControls3D:position" in c.to_record_batch().schema.names]
-    position = np.array(eye[0].column("EyeControls3D:position").to_pylist()[0][0])
-    assert np.linalg.norm(position) == pytest.approx(B3.EYE_DISTANCE * scene.extent, rel=1e-6)  # frames it all
+    assert views[scene.title()] == "3D"
+    assert f"×{scene.scale:g}" in scene.title() and f"×{scene.attitude_scale:g}" in scene.title()
     plots = {name for name, kind in views.items() if kind == "TimeSeries"}
-    assert {"Body rate ω (rad/s, B)", "Disturbance torque T (N m, B)", "Angular momentum H (N m s, N)"} <= plots
-    assert {f"Tip deflection of {g.name} (m, B)" for g in model.appendages} <= plots
+    for start in ("Pointing error φ", "Body rate ω", "Disturbance torque T", "Tip deflection ⟂ axis", "ΔT",
+                  "Flux S", "Momentum drift"):
+        assert any(name.startswith(start) for name in plots), (start, plots)
+    assert np.all(out["ux"] == 0) and not any(name.startswith("Control torque") for name in plots)  # 0: no plot
+    assert not any("quaternion" in name for name in plots)  # qw = 1 hides qx..qz: the pointing error replaces it
     assert _static(path, "attitude/qw", "SeriesLines:aggregation_policy") == [AggregationPolicy.MinMax.value]
 
 

@@ -12,6 +12,7 @@ import warnings
 import numpy as np
 import pytest
 import rerun.blueprint as rrb
+import rerun_util as RU
 from rerun.chunk import RrdReader
 
 from thermal_attitude.model import params as P
@@ -73,26 +74,66 @@ def _plots(views):
     return {name: v for name, v in views.items() if v["ViewBlueprint:class_identifier"] == ["TimeSeries"]}
 
 
-def test_every_plot_follows_one_linked_time_axis_over_the_whole_run(saved):
-    plots = _plots(_blueprint_views(saved[2]))
-    assert len(plots) == len(B.PLOTS) == 6
-    for name, view in plots.items():
-        assert view["TimeAxis:link"] == [rrb.components.LinkAxis.LinkToGlobal.value], name
+def test_plots_open_on_the_whole_run_beside_a_linked_zoom_tab(saved):
+    """Overview tab (open): each plot on its own axis over −∞ … +∞; the detail tab: one shared (linked) axis."""
+    path = saved[2]
+    overview, detail = RU.plots(path, B.OVERVIEW_TAB), RU.plots(path, B.DETAIL_TAB)
+    assert len(overview) == len(detail) == len(B.PLOTS) == 6 and overview.keys() == detail.keys()
+    for name, view in overview.items():
+        assert view["TimeAxis:link"] == [rrb.components.LinkAxis.Independent.value], name
         assert view["TimeAxis:view_range"] == [{"start": None, "end": None}], name  # −∞ .. +∞
+    for name, view in detail.items():
+        assert view["TimeAxis:link"] == [rrb.components.LinkAxis.LinkToGlobal.value], name
+    tabs = next(c for c in RU.containers(path).values() if c.get("ContainerBlueprint:active_tab"))
+    active = RU.containers(path)[tabs["ContainerBlueprint:active_tab"][0]]
+    assert active["ContainerBlueprint:display_name"] == [B.OVERVIEW_TAB]
 
 
-def test_flux_plot_spans_zero_to_1_05_S0(saved):
-    plots = _plots(_blueprint_views(saved[2]))
-    flux = next(v for name, v in plots.items() if name.startswith("Sun flux"))
-    assert flux["ScalarAxis:range"] == [pytest.approx([0.0, 1.05 * S0], rel=1e-12)]
-    assert all("ScalarAxis:range" not in v for name, v in plots.items() if not name.startswith("Sun flux"))
+def _range(view):
+    return view["ScalarAxis:range"][0]
 
 
-def test_legends_sit_in_a_corner(saved):
-    plots = _plots(_blueprint_views(saved[2]))
-    corners = {c.value for c in rrb.components.Corner2D}
-    for name, view in plots.items():
-        assert view["PlotLegend:corner"][0] in corners, name
+def test_flux_plot_spans_zero_to_above_S0(saved):
+    """The step from darkness is visible: 0 at the bottom edge, S0 below the top, with room for the legend."""
+    for tab in (B.OVERVIEW_TAB, B.DETAIL_TAB):
+        flux = next(v for name, v in RU.plots(saved[2], tab).items() if name.startswith("Sun flux"))
+        lo, hi = _range(flux)
+        assert lo == 0.0 and 1.05 * S0 <= hi <= 2.0 * S0, (lo, hi)
+
+
+@pytest.mark.parametrize("key", ["dT", "M_T"])
+def test_dT_and_M_T_axes_run_from_zero_to_a_margin_above_the_maximum(saved, key):
+    """At steady state the trace sits well inside a 0-based axis, not zoomed into its last digits."""
+    out, _, path = saved
+    view = next(v for name, v in RU.plots(path, B.OVERVIEW_TAB).items() if name.startswith(
+        next(p.title for p in B.PLOTS if key in p.keys)))
+    lo, hi = _range(view)
+    top = float(np.max(out[key]))
+    assert lo == 0.0 and 1.05 * top < hi < 1.25 * top, (lo, hi, top)
+
+
+def test_every_trace_stays_inside_its_plot(saved):
+    out, _, path = saved
+    overview = RU.plots(path, B.OVERVIEW_TAB)
+    for p in B.PLOTS:
+        lo, hi = _range(next(v for name, v in overview.items() if name.startswith(p.title)))
+        for k in p.keys:
+            values = out[k] * B.BY_KEY[k].factor
+            assert lo <= values.min() and values.max() <= hi, (p.title, k, lo, hi)
+
+
+def test_no_legend_covers_the_data_and_titles_name_the_series(saved):
+    """A legend on a plot this size hides its traces (a sunrise legend sat on an eclipse's falling trace): none is
+    shown; the titles fit (<= 48 characters) and name every series, with its colour where there are two."""
+    views = RU.plots(saved[2], B.OVERVIEW_TAB)
+    for p in B.PLOTS:
+        view = views[p.title]
+        assert view["PlotLegend:visible"] == [False], p.title
+        assert len(p.title) <= 48, p.title
+    theta = next(p.title for p in B.PLOTS if "theta_qs" in p.keys)
+    assert "θ (red)" in theta and "θ_qs (blue)" in theta
+    assert B.BY_KEY["theta"].color[0] > 200 > max(B.BY_KEY["theta"].color[1:])
+    assert B.BY_KEY["theta_qs"].color[2] > 150 > B.BY_KEY["theta_qs"].color[0]
 
 
 def test_event_log_shows_time_and_text_only(saved):

@@ -1,13 +1,15 @@
 """The web viewer in a real browser: Debian's headless chromium, driven over the DevTools protocol.
 
-The mirror serves a 120 s eclipse run (gRPC + web viewer, loopback).  Chromium
-opens the web viewer URL; the test waits until the wasm viewer has drawn the
-data, then asserts on the screenshot's pixels: the appendage colour appears
-and the attitude needle's
-in the spacecraft view (the top band of the blueprint), the θ series colour in
-the plot grid (below), and neither where the other belongs.  The egui canvas
-has no DOM text or accessibility tree to read, so pixels are what the page
-shows.  The screenshot is kept as ``test-artifacts/rerun_web.png``.
+The mirror serves a 120 s run (gRPC + web viewer, loopback): the planar boom
+at sunrise, the same with an eclipse (60-90 s), and the 3-axis two_wing with
+that eclipse.  Chromium (1400 × 900) opens the web viewer URL; the test waits
+until the wasm viewer has drawn the data, then asserts on the screenshot's
+pixels: the appendage colour and the attitude needle's (the 3-axis: the ghost
+triad's) appear in the spacecraft view, series colours in the plots, and not
+the drawing's colour where the plots are.  The egui canvas has no DOM text or
+accessibility tree to read, so pixels are what the page shows.  The
+screenshots are kept as ``test-artifacts/rerun_web_<case>.png`` (docs/rerun.md
+shows them).
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ from thermal_attitude.model.simulate import simulate
 from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import view as V
 
-ARTIFACT = procs.REPO_ROOT / "test-artifacts" / "rerun_web.png"
-WINDOW = (1600, 900)
+ARTIFACTS = procs.REPO_ROOT / "test-artifacts"
+WINDOW = (1400, 900)
 RENDER_TIMEOUT = 180.0
 """Seconds allowed for chromium to fetch, compile and run the wasm viewer and draw the data (software GL)."""
 CHROMIUM_FLAGS = [
@@ -98,30 +100,71 @@ def _near(img: np.ndarray, color, tol: int = 40) -> np.ndarray:
     return np.all(np.abs(img[..., :3].astype(int) - np.array(color)) <= tol, axis=-1)
 
 
-def _regions(png: bytes) -> dict[str, int]:
-    """Pixel counts of the appendage, needle and θ colours in the top band (drawing) and the bottom (plots)."""
+def _counts(png: bytes, regions: dict) -> dict[str, int]:
+    """Pixel counts of each (colour, region) of ``regions`` {name: (colour, (y0, y1, x0, x1) as fractions)}."""
     from PIL import Image
 
     img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
     h, w = img.shape[:2]
-    top, bottom = img[int(0.05 * h): int(0.38 * h), : int(0.72 * w)], img[int(0.45 * h): int(0.95 * h)]
-    theta = B.BY_KEY["theta"].color
-    return {"appendage_top": int(_near(top, B.APPENDAGE_COLOR).sum()),
-            "appendage_bottom": int(_near(bottom, B.APPENDAGE_COLOR).sum()),
-            "needle_top": int(_near(top, B.NEEDLE_COLOR).sum()),
-            "theta_top": int(_near(top, theta).sum()), "theta_bottom": int(_near(bottom, theta).sum())}
+    return {name: int(_near(img[int(y0 * h): int(y1 * h), int(x0 * w): int(x1 * w)], color).sum())
+            for name, (color, (y0, y1, x0, x1)) in regions.items()}
+
+
+DRAWING, PLOTS = (0.05, 0.38, 0.0, 0.7), (0.45, 0.95, 0.0, 1.0)
+"""Planar layout: the drawing (top band, left of the event log) and the plot tabs (below)."""
+VIEW3D, PLOTS3D = (0.05, 0.7, 0.0, 0.38), (0.08, 0.95, 0.42, 1.0)
+"""3-axis layout: the 3-D view (left) and the plot tabs (right)."""
+
+
+def _planar_case():
+    p = P.validate(dict(BOOM, **{"sun.mode": "eclipses", "sun.events": [0.0, 60.0, 90.0], "sun.ramp": 2.0}))
+    regions = {"appendage_top": (B.APPENDAGE_COLOR, DRAWING), "appendage_bottom": (B.APPENDAGE_COLOR, PLOTS),
+               "needle_top": (B.NEEDLE_COLOR, DRAWING), "theta_top": (B.BY_KEY["theta"].color, DRAWING),
+               "theta_bottom": (B.BY_KEY["theta"].color, PLOTS), "dT_bottom": (B.BY_KEY["dT"].color, PLOTS)}
+    return (simulate(p, duration=120.0), coupled_model(p), {}), regions
+
+
+def _planar_sunrise_case():
+    (out, model, kw), regions = _planar_case()
+    p = P.validate(dict(BOOM))
+    return (simulate(p, duration=120.0), coupled_model(p), kw), regions
+
+
+def _two_wing_case():
+    from thermal_attitude.model import spacecraft as SC
+    from thermal_attitude.viz import blueprint3d as B3
+
+    _, base = SC.load_yaml(procs.REPO_ROOT / "config" / "two_wing.yaml")
+    p = SC.validate({"sun.mode": "eclipses", "sun.events": [0.0, 60.0, 90.0], "sun.ramp": 2.0}, base=base)
+    out = SC.simulate(p, duration=120.0)
+    kw = {"sun": V.sun_in_N(p, out), "nu": V.illumination(p, out["t"]), "S0": p["sun.S0"]}
+    regions = {"appendage_top": (B3.appendage_color(0), VIEW3D), "appendage_bottom": (B3.appendage_color(0), PLOTS3D),
+               "needle_top": (B3.GHOST_COLOR, VIEW3D), "theta_top": (B3.appendage_color(1), VIEW3D),
+               "theta_bottom": (B3.appendage_color(1), PLOTS3D), "dT_bottom": (B3.AXIS_COLORS["z"], PLOTS3D)}
+    return (out, SC.build_model(p), kw), regions
+
+
+CASES = {"eclipse": _planar_case, "planar": _planar_sunrise_case, "two_wing": _two_wing_case}
+"""Screenshot name → (run, model, log_simulation arguments) and the colour regions checked.
+
+``theta_*`` is the planar θ colour (the 3-axis: wing_neg's, drawn in the 3-D view and plotted); ``needle_top`` the
+planar attitude needle (the 3-axis: the ghost triad); ``dT_bottom`` the planar ΔT trace (the 3-axis: a z series),
+which shows that the fitted ranges keep the traces inside the plots."""
 
 
 def _rendered(counts: dict[str, int]) -> bool:
-    return counts["appendage_top"] >= 300 and counts["theta_bottom"] >= 300 and counts["needle_top"] >= 50
+    return (counts["appendage_top"] >= 150 and counts["theta_bottom"] >= 300 and counts["needle_top"] >= 50
+            and counts["dT_bottom"] >= 200)
 
 
 @pytest.mark.browser
 @pytest.mark.slow
-def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path):
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path, case):
     exe = _chromium()
-    p = P.validate(dict(BOOM, **{"sun.mode": "eclipses", "sun.events": [0.0, 60.0, 90.0], "sun.ramp": 2.0}))
-    mirror = V.log_simulation(simulate(p, duration=120.0), coupled_model(p), mode="serve", grpc_port=0, web_port=0)
+    (out, model, kw), regions = CASES[case]()
+    mirror = V.log_simulation(out, model, mode="serve", grpc_port=0, web_port=0, **kw)
+    artifact = ARTIFACTS / f"rerun_web_{case}.png"
     devtools = None
     try:
         assert mirror.wait_ready(60), mirror.error
@@ -130,7 +173,7 @@ def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path):
         browser = procs.spawn([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", mirror.web_url], procs.ros_env())
         devtools = DevTools(_devtools_port(profile, browser))
         deadline = time.monotonic() + RENDER_TIMEOUT
-        png, counts = b"", {}
+        png, counts, settled = b"", {}, 0
         while time.monotonic() < deadline:
             assert browser.poll() is None, procs.output(browser)
             try:
@@ -138,18 +181,19 @@ def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path):
             except RuntimeError:  # the page is still being attached (first load)
                 time.sleep(1.0)
                 continue
-            counts = _regions(png)
-            if _rendered(counts):
+            counts = _counts(png, regions)
+            settled = settled + 1 if _rendered(counts) else 0
+            if settled >= 2:  # two frames in a row: the data has arrived, not a partial first draw
                 break
             time.sleep(2.0)
-        ARTIFACT.parent.mkdir(exist_ok=True)
-        ARTIFACT.write_bytes(png)
+        ARTIFACTS.mkdir(exist_ok=True)
+        artifact.write_bytes(png)
         title = devtools.call("Runtime.evaluate", expression="document.title", returnByValue=True)["result"]["value"]
     finally:
         if devtools is not None:
             devtools.close()
         mirror.close()
     assert title == "Rerun Viewer"
-    assert _rendered(counts), f"viewer did not draw the data within {RENDER_TIMEOUT:g} s: {counts}; see {ARTIFACT}"
+    assert _rendered(counts), f"viewer did not draw the data within {RENDER_TIMEOUT:g} s: {counts}; see {artifact}"
     assert counts["appendage_bottom"] < counts["appendage_top"] / 10, counts
-    assert counts["theta_top"] < counts["theta_bottom"] / 10, counts
+    assert counts["theta_top"] < counts["theta_bottom"] / 10 or case == "two_wing", counts

@@ -125,9 +125,10 @@ def test_eclipse_entry_and_exit_at_the_scheduled_times(batch_run):
         warnings.simplefilter("ignore")
         store = RrdReader(path).stream().collect()
     log = store.reader(index=B.TIMELINE, contents=f"/{B.EVENTS}").to_arrow_table().to_pydict()
-    texts = [row[0] for row in log[f"/{B.EVENTS}:TextLog:text"] if row]
-    assert [t.split(": ")[1].split(" (")[0] for t in texts] == ["eclipse exit", "eclipse entry", "eclipse exit"]
-    assert [t.split(": ")[0] for t in texts] == ["t = 1.000 s", "t = 20.000 s", "t = 40.000 s"]
+    rows = [(t, row[0]) for t, row in zip(log[B.TIMELINE], log[f"/{B.EVENTS}:TextLog:text"], strict=True) if row]
+    assert [text for _, text in rows] == ["eclipse exit, S = 1367 W/m²", "eclipse entry, S = 0 W/m²",
+                                          "eclipse exit, S = 1367 W/m²"]  # the time is the log's time column
+    assert [t for t, _ in rows] == [np.timedelta64(s, "s") for s in (1, 20, 40)]
 
 
 def test_drawing_is_the_deflected_appendage_exaggerated(batch_run):

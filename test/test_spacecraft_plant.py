@@ -36,7 +36,7 @@ def test_stepping_reproduces_the_batch_run_with_changing_inputs(params):
         plant.set_sun_vector(sun[k])
         rows.append(plant.outputs())
         plant.step()
-    for name in batch:
+    for name in rows[0]:  # every column the plant reports (the batch adds the station deflections)
         stepped = np.array([r[name] for r in rows])
         scale = max(np.max(np.abs(batch[name])), 1e-300)
         assert np.max(np.abs(stepped - batch[name])) <= 1e-12 * scale, name

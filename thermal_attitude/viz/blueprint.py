@@ -9,16 +9,21 @@ quasistatic pointing error), ``torque/T_TID`` (disturbance torque, Eq 10),
 the text log ``events``; the drawing ``spacecraft/*``
 (:mod:`thermal_attitude.viz.drawing`).
 
-The blueprint: the drawing and the event log on top, six plots below.  All
-plots share one time axis (zooming one zooms all; Rerun then ignores the
-per-plot range, which asks for the whole run); lines are aggregated MinMax,
-so a zoomed-out plot keeps every peak.
+The blueprint: the drawing and the event log on top, six plots below in two
+tabs: "Whole run" (open; each plot on its own time axis over the whole run)
+and "Linked zoom" (one shared time axis: zooming one zooms all; Rerun 0.41
+opens linked plots on a window around the time cursor, not the whole run).
+For a recorded run the y ranges are fitted to the data (:func:`fit`); no plot
+has a legend (the titles name the series); lines are aggregated MinMax, so a zoomed-out plot keeps every
+peak.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from .drawing import Drawing
 
@@ -55,11 +60,10 @@ BY_KEY = {s.key: s for s in SERIES}
 
 @dataclass(frozen=True)
 class Plot:
-    """One time-series view: its title, the series keys it shows, and the corner of its legend."""
+    """One time-series view: its title and the series keys it shows."""
 
     title: str
     keys: tuple[str, ...]
-    corner: str
 
     @property
     def group(self) -> str:
@@ -73,17 +77,20 @@ class Plot:
 
 
 PLOTS = (
-    Plot("Attitude θ and quasistatic θ_qs (deg)", ("theta", "theta_qs"), "RightBottom"),
-    Plot("Disturbance torque T_TID (N m)", ("T_TID",), "RightTop"),
-    Plot("Sun flux S (W/m²)", ("S",), "RightBottom"),
-    Plot("Tip deflection v(L) (m)", ("tip",), "RightTop"),
-    Plot("Temperature difference ΔT (K)", ("dT",), "RightBottom"),
-    Plot("Thermal moment M_T (N m)", ("M_T",), "RightBottom"),
+    Plot("Attitude θ (red), quasistatic θ_qs (blue), deg", ("theta", "theta_qs")),
+    Plot("Disturbance torque T_TID (N m)", ("T_TID",)),
+    Plot("Sun flux S (W/m²)", ("S",)),
+    Plot("Tip deflection v(L) (m)", ("tip",)),
+    Plot("Temperature difference ΔT (K)", ("dT",)),
+    Plot("Thermal moment M_T (N m)", ("M_T",)),
 )
-"""The plots in grid order; the legends sit where the typical sunrise response leaves room."""
+"""The plots in grid order.  They have no legend, which would cover the data of a plot this size: the title names
+each series (and its colour where there are two); the event log's title the eclipse markers."""
 FLUX_PLOT = PLOTS[2]
 ECLIPSE_ENTRY, ECLIPSE_EXIT = FLUX_PLOT.markers
 EVENTS = "events"
+EVENTS_TITLE = "Eclipse entry ▼ / exit ▲"
+"""The event log's title: it also names the markers on every plot."""
 HUB, APPENDAGE, REFERENCE, NEEDLE = "spacecraft/hub", "spacecraft/appendage", "spacecraft/reference", \
     "spacecraft/needle"
 SUN, SUN_LABEL, SCALE_BAR, OVERLAY = "spacecraft/sun", "spacecraft/sun_label", "spacecraft/scale_bar", \
@@ -94,8 +101,82 @@ FLUX_HEADROOM = 1.05
 """The flux plot's y axis runs from 0 to FLUX_HEADROOM × S0."""
 
 
-def blueprint(drawing: Drawing, S0: float):
-    """The default layout: the spacecraft drawing and the eclipse log on top, six linked time-series views below.
+MARGIN = 0.1
+"""A fitted plot's y range extends this fraction of the data's span beyond the data (on a side that is not 0)."""
+
+
+@dataclass(frozen=True)
+class Fit:
+    """A plot's y range, fitted to the data it will show."""
+
+    range: tuple[float, float]
+
+
+def fit(traces, *, floor: float | None = None) -> Fit | None:
+    """The y range of a plot of ``traces`` [(t, values), ...] over the whole run.
+
+    The range always holds 0 (a ΔT that settles reads as settled, not as noise zoomed in) and every sample,
+    with a :data:`MARGIN` beyond the data; ``floor`` fixes the bottom.  None if there is no finite sample or
+    every sample is 0 (the plot says nothing).
+    """
+    v = np.concatenate([np.asarray(v, dtype=float) for _, v in traces]) if traces else np.empty(0)
+    v = v[np.isfinite(v)]
+    if v.size == 0 or not np.any(v != 0.0):
+        return None
+    lo, hi = min(0.0, float(v.min())), max(0.0, float(v.max()))
+    span = hi - lo
+    lo, hi = lo - (MARGIN * span if lo < 0 else 0.0), hi + (MARGIN * span if hi > 0 else 0.0)
+    return Fit((lo if floor is None else floor, hi))
+
+
+def fits_for(series: dict, S0: float) -> dict[str, Fit]:
+    """{plot title: Fit} of the planar plots from a whole run's series {key: (t_ns, values in SI)}."""
+    out = {}
+    for p in PLOTS:
+        traces = [(series[k][0], np.asarray(series[k][1], dtype=float) * BY_KEY[k].factor)
+                  for k in p.keys if k in series]
+        f = fit(traces, floor=0.0) if p is FLUX_PLOT else fit(traces)
+        if f is not None:
+            out[p.title] = f
+    return out
+
+
+def whole_run_axis():
+    """An independent time axis over the whole run (−∞ … +∞): the plot opens on every sample."""
+    import rerun.blueprint as rrb
+
+    return rrb.TimeAxis(link=rrb.components.LinkAxis.Independent, view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()))
+
+
+def linked_axis():
+    """The time axis shared by all linked plots: zooming or panning one moves all (Rerun's ``LinkToGlobal``)."""
+    import rerun.blueprint as rrb
+
+    return rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal)
+
+
+OVERVIEW_TAB, DETAIL_TAB = "Whole run", "Linked zoom"
+"""The two tabs of plots: each plot over the whole run (independent axes), and the same plots on one shared axis."""
+
+
+def rows(views: list, columns: int, name: str):
+    """The views in rows of ``columns`` (a Vertical of Horizontals): a short last row is widened, no cell is empty."""
+    import rerun.blueprint as rrb
+
+    return rrb.Vertical(*[rrb.Horizontal(*views[i:i + columns]) for i in range(0, len(views), columns)], name=name)
+
+
+def plot_tabs(make_plot, titles, columns: int):
+    """Tabs of the plots: :data:`OVERVIEW_TAB` (open) and :data:`DETAIL_TAB`; ``make_plot(title, axis_x)``."""
+    import rerun.blueprint as rrb
+
+    return rrb.Tabs(rows([make_plot(t, whole_run_axis()) for t in titles], columns, OVERVIEW_TAB),
+                    rows([make_plot(t, linked_axis()) for t in titles], columns, DETAIL_TAB), active_tab=0)
+
+
+def blueprint(drawing: Drawing, S0: float, fits: dict[str, Fit] | None = None):
+    """The default layout: the spacecraft drawing and the eclipse log on top, the plots below in two tabs.
 
     Parameters
     ----------
@@ -103,29 +184,35 @@ def blueprint(drawing: Drawing, S0: float):
         Sizes the drawing's view and titles it with the exaggeration factors.
     S0 : float
         Solar constant, W/m²: the flux plot spans 0 to 1.05 S0.
+    fits : dict, optional
+        {plot title: :class:`Fit`} from the run's data (:func:`fits_for`): the y ranges.
+        Without (a live run), the flux plot spans 0 to 1.05 S0 and the others follow their data.
     """
     import rerun.blueprint as rrb
 
+    fits = fits or {}
     x_range, y_range = drawing.bounds()
-    whole_run = rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal, view_range=rrb.TimeRange(
-        start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()))
+    by_title = {p.title: p for p in PLOTS}
 
-    def plot(p: Plot):
+    def plot(title, axis_x):
+        p = by_title[title]
         contents = [f"/{BY_KEY[k].entity}" for k in p.keys] + [f"/{m}" for m in p.markers]
-        axis_y = rrb.ScalarAxis(range=(0.0, FLUX_HEADROOM * S0)) if p is FLUX_PLOT else None
-        return rrb.TimeSeriesView(origin="/", contents=contents, name=f"{p.title}; eclipse entry ▼ exit ▲",
-                                  axis_x=whole_run, axis_y=axis_y, plot_legend=rrb.PlotLegend(corner=p.corner))
+        f = fits.get(title)
+        y = f.range if f else ((0.0, FLUX_HEADROOM * S0) if p is FLUX_PLOT else None)
+        return rrb.TimeSeriesView(origin="/", contents=contents, name=title,
+                                  axis_x=axis_x, axis_y=None if y is None else rrb.ScalarAxis(range=y),
+                                  plot_legend=rrb.PlotLegend(visible=False))
 
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(
                 rrb.Spatial2DView(origin="/spacecraft", name=drawing.title(),
                                   visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range)),
-                rrb.TextLogView(origin=f"/{EVENTS}", name="Eclipse entry / exit",
+                rrb.TextLogView(origin=f"/{EVENTS}", name=EVENTS_TITLE,
                                 columns=rrb.TextLogColumns(timeline_columns=[TIMELINE], text_log_columns=["Body"])),
-                column_shares=[3, 1],
+                column_shares=[5, 2],
             ),
-            rrb.Grid(*[plot(p) for p in PLOTS], grid_columns=3),
+            plot_tabs(plot, [p.title for p in PLOTS], columns=3),
             row_shares=[2, 3],
         ),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),

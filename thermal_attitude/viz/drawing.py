@@ -99,10 +99,10 @@ class Drawing:
         return origin + np.array([0.12 * self.span, 0.04 * self.span])
 
     def scale_bar(self) -> tuple[np.ndarray, float]:
-        """The scale bar (2, 2) below the tip and its length in m (true along the appendage)."""
+        """The scale bar (2, 2) below the needle, clear of the deflected tip, and its length in m (true)."""
         length = nice_length(0.25 * self.L)
-        y = 0.12 * self.span
-        return np.array([[self.span - length, y], [self.span, y]]), length
+        x0, y = -self.R_sc - self.needle_length, 0.14 * self.span
+        return np.array([[x0, y], [x0 + length, y]]), length
 
     def scale_label(self) -> str:
         """The scale bar's label: its true length, and the deflection it stands for at ``scale``."""

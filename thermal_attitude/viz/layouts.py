@@ -17,8 +17,8 @@ from . import blueprint as B
 from . import blueprint3d as B3
 from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, drawing_for
 from .record import Batch, EclipseDetector, Frames, send_batch, to_ns
-from .record3d import rows_batch, send_batch3d
-from .spacecraft3d import DEFAULT_SCALE_3D, scene_for
+from .record3d import Derived, rows_batch, send_batch3d
+from .spacecraft3d import DEFAULT_ATTITUDE_SCALE_3D, DEFAULT_SCALE_3D, scene_for
 
 
 def number(value) -> float:
@@ -41,9 +41,10 @@ class PlanarLayout:
 
     keys = B.OUTPUT_KEYS
 
-    def __init__(self, model=None, scale=None, theta_scale=DEFAULT_THETA_SCALE, S0: float = 1367.0):
+    def __init__(self, model=None, scale=None, theta_scale=DEFAULT_THETA_SCALE, S0: float = 1367.0, fits=None):
         self.drawing = drawing_for(model, scale=DEFAULT_SCALE if scale is None else scale, theta_scale=theta_scale)
         self.S0 = S0
+        self.fits = fits
         self.eclipses = EclipseDetector()
 
     @staticmethod
@@ -52,7 +53,7 @@ class PlanarLayout:
         return shape_x, np.array(shape_v, dtype=float)
 
     def blueprint(self):
-        return B.blueprint(self.drawing, self.S0)
+        return B.blueprint(self.drawing, self.S0, self.fits)
 
     def send_static(self, rec) -> None:
         B.send_static(rec, self.drawing)
@@ -81,14 +82,31 @@ class PlanarLayout:
 
 
 class SpacecraftLayout:
-    """The 3-axis spacecraft: the 3-D view and the plots per axis and per appendage (:mod:`.blueprint3d`)."""
+    """The 3-axis spacecraft: the 3-D view and the plots per quantity, all appendages together (:mod:`.blueprint3d`).
 
-    def __init__(self, model, scale=None):
+    ``fits`` (a :class:`~.blueprint3d.Fits3D` of a recorded run) fits the y ranges and the camera and drops
+    all-zero plots.
+    """
+
+    def __init__(self, model, scale=None, attitude_scale=None, fits=None):
         from ..model.spacecraft.batch import STATE_COLUMNS, appendage_columns
 
-        self.scene = scene_for(model, DEFAULT_SCALE_3D if scale is None else scale)
+        self.scene = scene_for(model, DEFAULT_SCALE_3D if scale is None else scale,
+                               DEFAULT_ATTITUDE_SCALE_3D if attitude_scale is None else attitude_scale)
         self.keys = tuple(c for c in (*STATE_COLUMNS, *appendage_columns(model)) if c != "t")
-        self.series = B3.series_for(self.scene, self.keys)
+        self.fits = fits
+        self.derived = Derived(self.scene)
+        self.eclipses = EclipseDetector()
+        columns = (*self.keys, *self.derived_columns, "S0_nu")
+        self.series = B3.series_for(self.scene, columns)
+        self.plots = B3.plots_for(self.scene, columns)
+        self._columns = columns
+
+    @property
+    def derived_columns(self) -> tuple[str, ...]:
+        """The columns :class:`~.record3d.Derived` adds to a row."""
+        bending = tuple(f"{a.name}.w{s}" for a in self.scene.appendages for s in a.suffixes)
+        return ("phi_x", "phi_y", "phi_z", "H_drift", *bending)
 
     @staticmethod
     def shape(shape_x, shape_v):
@@ -96,21 +114,26 @@ class SpacecraftLayout:
         return {name: np.array(w, dtype=float) for name, w in shape_v.items()}
 
     def blueprint(self):
-        return B3.blueprint3d(self.scene)
+        return B3.blueprint3d(self.scene, self._columns, self.fits)
 
     def send_static(self, rec) -> None:
-        B3.send_static3d(rec, self.scene, self.series)
+        B3.send_static3d(rec, self.scene, self.series, self.plots)
 
     def rows_to_batch(self, rows: list):
         """Queued rows → one :class:`~.record3d.Batch3D`."""
-        return rows_batch(rows, _values(rows), self.keys, self.scene)
+        return rows_batch(rows, _values(rows), self.keys, self.scene, self.derived)
 
     def send(self, rec, batch) -> int:
-        return send_batch3d(rec, batch, self.scene, self.series)
+        return send_batch3d(rec, batch, self.scene, self.series, self.plots, self.eclipses)
 
 
-def layout_for(model=None, *, scale=None, theta_scale=DEFAULT_THETA_SCALE, S0: float = 1367.0):
-    """The layout of ``model``'s engine (None: the planar plant with a generic drawing)."""
+def layout_for(model=None, *, scale=None, theta_scale=DEFAULT_THETA_SCALE, S0: float = 1367.0, fits=None):
+    """The layout of ``model``'s engine (None: the planar plant with a generic drawing).
+
+    ``theta_scale`` magnifies the attitude on the planar needle and on the 3-axis ghost triad; ``fits`` are the
+    plots' y ranges fitted to a recorded run (:func:`.blueprint.fits_for`,
+    :func:`.blueprint3d.fits3d`).
+    """
     if model is not None and hasattr(model, "appendages"):
-        return SpacecraftLayout(model, scale)
-    return PlanarLayout(model, scale, theta_scale, S0)
+        return SpacecraftLayout(model, scale, theta_scale, fits)
+    return PlanarLayout(model, scale, theta_scale, S0, fits)

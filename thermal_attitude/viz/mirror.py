@@ -97,7 +97,7 @@ class RerunMirror:
                  web_port: int | None = None, bind: str = "127.0.0.1", model=None, scale: float | None = None,
                  theta_scale: float = DEFAULT_THETA_SCALE, S0: float = DEFAULT_S0, flush_period: float = 0.1,
                  shape_period: float = SHAPE_PERIOD, max_queue: int = 200_000, headless: bool = False,
-                 server_memory_limit: str = SERVER_MEMORY_LIMIT, application_id: str = B.APPLICATION_ID):
+                 server_memory_limit: str = SERVER_MEMORY_LIMIT, application_id: str = B.APPLICATION_ID, fits=None):
         import rerun as rr
 
         self._check(mode, path, url, bind, flush_period, shape_period, max_queue, S0, server_memory_limit)
@@ -109,7 +109,7 @@ class RerunMirror:
         self.web_url: str | None = None
         self.headless = bool(headless)
         self.server_memory_limit = server_memory_limit
-        self.layout = layout_for(model, scale=scale, theta_scale=theta_scale, S0=float(S0))
+        self.layout = layout_for(model, scale=scale, theta_scale=theta_scale, S0=float(S0), fits=fits)
         self.flush_period, self.shape_period, self.max_queue = float(flush_period), float(shape_period), max_queue
         self.viewer_process: subprocess.Popen | None = None
         self.error: str | None = None

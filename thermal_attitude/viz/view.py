@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import servers
+from .blueprint import fits_for
 from .drawing import DEFAULT_SCALE, DEFAULT_THETA_SCALE, SHAPE_POINTS, drawing_for, shape_from_stations
 from .mirror import DEFAULT_S0, SHAPE_PERIOD, RerunMirror
 from .record import Batch, Frames, to_ns
@@ -83,14 +84,39 @@ def is_3axis(columns) -> bool:
     return {"qw", "qx", "qy", "qz"} <= set(columns)
 
 
-def log_simulation(out: dict, model=None, mode: str = "save", sun=None, **mirror_kwargs) -> RerunMirror:
+def illumination(params: dict, t) -> np.ndarray:
+    """ν(t) of a 3-axis config's ``sun.*`` schedule, as the batch run applies it."""
+    from ..model.presets import flux_history
+
+    return np.asarray(flux_history({**params, "thermal.S0": 1.0})(np.asarray(t, dtype=float)), dtype=float)
+
+
+def recorded_batch(out: dict, model=None, *, sun=None, nu=None, S0: float = DEFAULT_S0, scale=None,
+                   theta_scale: float = DEFAULT_THETA_SCALE, shape_period: float = SHAPE_PERIOD):
+    """(batch, plot fits) of a whole run: its columns and drawing frames, and the plots' y ranges fitted to it."""
+    from . import blueprint as B
+    from . import blueprint3d as B3
+    from .spacecraft3d import scene_for
+
+    if is_3axis(out):
+        scene = scene_for(model, DEFAULT_SCALE_3D if scale is None else scale, theta_scale)
+        batch = columns_batch(out, scene, shape_period=shape_period, sun_N=sun, nu=nu, S0=S0)
+        return batch, B3.fits3d(scene, batch)
+    batch = simulation_batch(out, model, shape_period=shape_period)
+    return batch, B.fits_for(batch.series, S0)
+
+
+def log_simulation(out: dict, model=None, mode: str = "save", sun=None, nu=None, **mirror_kwargs) -> RerunMirror:
     """Send a batch run (the dict of a planar or 3-axis ``simulate``) to Rerun, laid out as the live mirror.
 
     ``model`` is the run's CoupledModel or SpacecraftModel.  ``sun`` (3-axis
     runs): the unit sun vector in N, one (3,) or one per sample (K, 3), for
-    the 3-D drawing (see :func:`sun_in_N`).  ``mode`` and ``mirror_kwargs``
+    the 3-D drawing (see :func:`sun_in_N`); ``nu`` the illumination per
+    sample (see :func:`illumination`: the sun arrow is hidden in eclipse and
+    entry and exit are marked).  ``mode`` and ``mirror_kwargs``
     are those of :class:`RerunMirror` (e.g. ``path=`` for ``save``; ``S0``
-    defaults to the run's largest flux).  For ``save`` the file is complete
+    defaults to the run's largest flux).  The plots' y ranges are fitted
+    to the run.  For ``save`` the file is complete
     on return and the mirror closed; for the live modes the open mirror is
     returned (close it when done; ``serve`` stops serving then).  ``serve``
     keeps the whole run for viewers that join later (``server_memory_limit``
@@ -99,11 +125,11 @@ def log_simulation(out: dict, model=None, mode: str = "save", sun=None, **mirror
     """
     mirror_kwargs.setdefault("S0", flux_scale(out.get("S", ())))
     mirror_kwargs.setdefault("server_memory_limit", BATCH_SERVER_MEMORY_LIMIT)
-    mirror = RerunMirror(mode, model=model, **mirror_kwargs)
-    if is_3axis(out):
-        mirror.log_batch(columns_batch(out, mirror.layout.scene, shape_period=mirror.shape_period, sun_N=sun))
-    else:
-        mirror.log_batch(simulation_batch(out, model, shape_period=mirror.shape_period))
+    batch, fits = recorded_batch(out, model, sun=sun, nu=nu, S0=mirror_kwargs["S0"], scale=mirror_kwargs.get("scale"),
+                                 theta_scale=mirror_kwargs.get("theta_scale", DEFAULT_THETA_SCALE),
+                                 shape_period=mirror_kwargs.get("shape_period", SHAPE_PERIOD))
+    mirror = RerunMirror(mode, model=model, fits=fits, **mirror_kwargs)
+    mirror.log_batch(batch)
     if mode == "save":
         mirror.close()
         if mirror.error:
@@ -124,7 +150,12 @@ def register(sub) -> None:
                          f"{DEFAULT_SCALE:g}; 3-axis: the deflections, default {DEFAULT_SCALE_3D:g})")
     ap.add_argument("--theta-scale", type=float, default=DEFAULT_THETA_SCALE,
                     help="exaggeration of θ on the drawing's attitude needle")
-    ap.add_argument("--bind", default="127.0.0.1", help="address of the spawned viewer's server (--open)")
+    ap.add_argument("--serve", action="store_true",
+                    help="serve the recording to a browser (gRPC + web viewer on --bind) until Ctrl-C, printing the "
+                         "URL, instead of writing an .rrd")
+    ap.add_argument("--grpc-port", type=int, default=None, help="gRPC port of --serve (default 9876; 0: a free one)")
+    ap.add_argument("--web-port", type=int, default=None, help="web viewer port of --serve (default 9090; 0: free)")
+    ap.add_argument("--bind", default="127.0.0.1", help="address of the servers (--serve, --open)")
     ap.set_defaults(func=run_view)
 
 
@@ -326,21 +357,25 @@ def run_view(args) -> int:
         print("view: no --config: the drawing assumes L = 1 m, R_sc = L/7.5" +
               (", and θ_qs is not shown" if "theta_qs" not in batch.series else ""), file=sys.stderr)
     S0 = params["thermal.S0"] if params is not None else flux_scale(batch.series.get("S", (None, ()))[1])
-    mirror = RerunMirror("save", path=out, model=model, scale=scale, theta_scale=args.theta_scale, S0=S0)
-    return _finish(args, mirror, batch, out)
+    return _finish(args, batch, out, model=model, scale=scale, theta_scale=args.theta_scale, S0=S0,
+                   fits=fits_for(batch.series, S0))
 
 
 def _view_3axis(args, src: Path, out: Path, table: dict, params, model) -> int:
     """A 3-axis table: the drawing needs the appendages' geometry, which only the config holds."""
     if not hasattr(model, "appendages"):
         raise ValueError(f"{src} is a 3-axis run: give its --config (the appendages' geometry is not in the log)")
-    mirror = RerunMirror("save", path=out, model=model, scale=args.scale)
-    return _finish(args, mirror, columns_batch(table, mirror.layout.scene, shape_period=mirror.shape_period,
-                                               sun_N=sun_in_N(params, table)), out)
+    S0 = params["sun.S0"]
+    batch, fits = recorded_batch(table, model, sun=sun_in_N(params, table), nu=illumination(params, table["t"]),
+                                 S0=S0, scale=args.scale, theta_scale=args.theta_scale)
+    return _finish(args, batch, out, model=model, scale=args.scale, theta_scale=args.theta_scale, S0=S0, fits=fits)
 
 
-def _finish(args, mirror: RerunMirror, batch, out: Path) -> int:
-    """Send the batch, close the file, report; open it in a viewer with ``--open``."""
+def _finish(args, batch, out: Path, **mirror_kwargs) -> int:
+    """Write the batch to ``out`` and report (``--open``: then open it in a viewer); or ``--serve`` it."""
+    if args.serve:
+        return _serve(args, batch, **mirror_kwargs)
+    mirror = RerunMirror("save", path=out, **mirror_kwargs)
     mirror.log_batch(batch)
     mirror.close()
     if mirror.error:
@@ -350,4 +385,29 @@ def _finish(args, mirror: RerunMirror, batch, out: Path) -> int:
         proc = subprocess.Popen([servers.rerun_executable(), "--bind", args.bind, str(out)],
                                 env=servers.child_env(), stdin=subprocess.DEVNULL, start_new_session=True)
         print(f"opened {out} in the Rerun viewer (pid {proc.pid})")
+    return 0
+
+
+def _serve(args, batch, **mirror_kwargs) -> int:
+    """Serve the recording (gRPC and web viewer on ``--bind``, 127.0.0.1 by default) until interrupted.
+
+    The mirror prints the web viewer's URL; SIGINT or SIGTERM stops the servers and returns 0.
+    """
+    import signal
+    import threading
+
+    mirror = RerunMirror("serve", bind=args.bind, grpc_port=args.grpc_port, web_port=args.web_port,
+                         server_memory_limit=BATCH_SERVER_MEMORY_LIMIT, **mirror_kwargs)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        if not mirror.wait_ready(60.0) or mirror.error:
+            raise OSError(f"could not serve: {mirror.error or 'the servers did not start in 60 s'}")
+        mirror.log_batch(batch)
+        mirror.send_now()
+        print(f"serving {batch.rows} samples, {len(batch.series)} series; Ctrl-C stops", flush=True)
+        stop.wait()
+    finally:
+        mirror.close()
     return 0

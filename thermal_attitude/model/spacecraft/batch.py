@@ -12,6 +12,7 @@ import numpy as np
 
 from ..presets import flux_history
 from .dynamics import SpacecraftModel
+from .stations import station_columns
 from .stepper import Stepper, build_model
 from .thermal_fd import FDDrive
 
@@ -47,9 +48,11 @@ def columns(model: SpacecraftModel, t: np.ndarray, Z: np.ndarray, Q: np.ndarray,
     -------
     dict
         :data:`STATE_COLUMNS` (ω in B, rad/s; T = J_sc ω̇ + ω × J_sc ω − u in B, N m; u in B; H in N, N m s)
-        then :func:`appendage_columns`.
+        then :func:`appendage_columns`, then the deflections at stations along each appendage
+        (:func:`.stations.station_columns`: ``<name>.v_0.25L`` … ``<name>.v_L``, a boom's with ``_1``, ``_2``).
     """
-    return {"t": t, **dict(zip(output_names(model), model.sample(Z, Q, W, S), strict=True))}
+    return {"t": t, **dict(zip(output_names(model), model.sample(Z, Q, W, S), strict=True)),
+            **station_columns(model, Z)}
 
 
 def output_names(model: SpacecraftModel) -> tuple[str, ...]:
