@@ -80,7 +80,7 @@ def test_ghost_triad_turns_k_times_the_pointing_error(run):
     np.testing.assert_allclose(rotvec, expected, atol=1e-6)
     assert np.degrees(np.linalg.norm(expected, axis=1)).max() > 2.0  # drawn large enough to see
     labels = RU.static(path, B3.GHOST_AXES, "Arrows3D:labels")
-    assert labels == [f"B{i} ×{k_att:g}" for i in (1, 2, 3)]
+    assert labels == [f"ghost B1: rotation ×{k_att:g}", "", ""]
 
 
 def test_sun_arrow_is_hidden_in_eclipse_and_shown_in_sunlight(run):
@@ -105,7 +105,9 @@ def test_eclipse_entry_and_exit_are_marked_on_every_plot_and_logged(run):
         assert t_entry.tolist() == [int(EVENTS[1] * 1e9)], view["name"]
         assert t_exit.tolist() == [0, int(EVENTS[2] * 1e9)], view["name"]  # the sunrise at t = 0 is an exit
     _, texts = RU.column(path, B.EVENTS, "TextLog:text")
-    assert [t[0].split(",")[0] for t in texts] == ["eclipse exit", "eclipse entry", "eclipse exit"]
+    assert [t[0].split(",")[0] for t in texts] == [f"t = {EVENTS[0]:.2f} s: eclipse exit",
+                                                   f"t = {EVENTS[1]:.2f} s: eclipse entry",
+                                                   f"t = {EVENTS[2]:.2f} s: eclipse exit"]
     t_ns, nu_S0 = R.read_series(path, "flux/S0_nu")
     np.testing.assert_array_equal(nu_S0, V.illumination(p, out["t"]) * p["sun.S0"])
     flux = next(v for v in plots.values() if v["name"].startswith("Flux S"))

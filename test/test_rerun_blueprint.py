@@ -142,7 +142,7 @@ def test_event_log_shows_time_and_text_only(saved):
     from rerun.blueprint.encodings.text_log_column_kind import TextLogColumnKind
 
     assert log["TextLogColumns:text_log_columns"] == [{"visible": True, "kind": TextLogColumnKind.Body.value}]
-    assert log["TextLogColumns:timeline_columns"] == [{"visible": True, "timeline": B.TIMELINE}]
+    assert log["TextLogColumns:timeline_columns"] == [{"visible": False, "timeline": B.TIMELINE}]  # in the text
 
 
 def test_every_plot_holds_its_eclipse_markers(saved):
@@ -181,3 +181,21 @@ def test_drawing_states_its_factors(saved):
     length = float(np.hypot(*(bar[1] - bar[0])))
     assert model.app.L == 7.5 and length == pytest.approx(1.0) and bar_label.startswith("1 m")  # 1, 2, 5 × 10^k <= L/4
     assert f"{length / d.scale:.3g} m" in bar_label
+
+
+def test_scale_bar_is_clear_of_the_drawn_spacecraft(saved):
+    """The bar sits under the needle, at least 3 % of the span from the appendage, the hub and the needle in
+    every frame (it overlapped the deflected tip)."""
+    _, model, path = saved
+    d = D.drawing_for(model)
+    bar = np.array(RU.static(path, B.SCALE_BAR, "LineStrips2D:strips")[0])
+    along = np.linspace(0.0, 1.0, 50)[:, None]
+    bar_pts = bar[0] + along * (bar[1] - bar[0])
+    for entity in (B.APPENDAGE, B.HUB, B.NEEDLE):
+        _, strips = RU.column(path, entity, "LineStrips2D:strips")
+        pts = np.concatenate([np.array(s[0]) for s in strips])
+        gap = np.min(np.linalg.norm(pts[:, None, :] - bar_pts[None], axis=-1))
+        assert gap > 0.03 * d.span, (entity, gap)
+    x_range, y_range = d.bounds()
+    assert x_range[0] <= bar[:, 0].min() and bar[:, 0].max() <= x_range[1]
+    assert y_range[0] <= bar[:, 1].min() and bar[:, 1].max() <= y_range[1]

@@ -62,7 +62,8 @@ class DevTools:
 
         targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=30))
         page = next(t for t in targets if t["type"] == "page")
-        self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=60, suppress_origin=True)
+        self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], timeout=RENDER_TIMEOUT,
+                                             suppress_origin=True)  # a software-GL frame of the 3-D view is slow
         self._id = 0
 
     def call(self, method: str, **params) -> dict:
@@ -121,13 +122,14 @@ def _planar_case():
     regions = {"appendage_top": (B.APPENDAGE_COLOR, DRAWING), "appendage_bottom": (B.APPENDAGE_COLOR, PLOTS),
                "needle_top": (B.NEEDLE_COLOR, DRAWING), "theta_top": (B.BY_KEY["theta"].color, DRAWING),
                "theta_bottom": (B.BY_KEY["theta"].color, PLOTS), "dT_bottom": (B.BY_KEY["dT"].color, PLOTS)}
-    return (simulate(p, duration=120.0), coupled_model(p), {}), regions
+    return (simulate(p, duration=120.0), coupled_model(p), {}), regions, [("appendage_top", "appendage_bottom"),
+                                                                         ("theta_bottom", "theta_top")]
 
 
 def _planar_sunrise_case():
-    (out, model, kw), regions = _planar_case()
+    (out, model, kw), regions, apart = _planar_case()
     p = P.validate(dict(BOOM))
-    return (simulate(p, duration=120.0), coupled_model(p), kw), regions
+    return (simulate(p, duration=120.0), coupled_model(p), kw), regions, apart
 
 
 def _two_wing_case():
@@ -140,12 +142,14 @@ def _two_wing_case():
     kw = {"sun": V.sun_in_N(p, out), "nu": V.illumination(p, out["t"]), "S0": p["sun.S0"]}
     regions = {"appendage_top": (B3.appendage_color(0), VIEW3D), "appendage_bottom": (B3.appendage_color(0), PLOTS3D),
                "needle_top": (B3.GHOST_COLOR, VIEW3D), "theta_top": (B3.appendage_color(1), VIEW3D),
-               "theta_bottom": (B3.appendage_color(1), PLOTS3D), "dT_bottom": (B3.AXIS_COLORS["z"], PLOTS3D)}
-    return (out, SC.build_model(p), kw), regions
+               "theta_bottom": (B3.appendage_color(1), PLOTS3D), "dT_bottom": (B3.AXIS_COLORS["z"], PLOTS3D),
+               "needle_bottom": (B3.GHOST_COLOR, PLOTS3D)}
+    return (out, SC.build_model(p), kw), regions, [("needle_top", "needle_bottom")]
 
 
 CASES = {"eclipse": _planar_case, "planar": _planar_sunrise_case, "two_wing": _two_wing_case}
-"""Screenshot name → (run, model, log_simulation arguments) and the colour regions checked.
+"""Screenshot name → (run, model, log_simulation arguments), the colour regions checked, and the pairs (present,
+absent) of regions: a colour seen where it belongs and (ten times less) not where it does not.
 
 ``theta_*`` is the planar θ colour (the 3-axis: wing_neg's, drawn in the 3-D view and plotted); ``needle_top`` the
 planar attitude needle (the 3-axis: the ghost triad); ``dT_bottom`` the planar ΔT trace (the 3-axis: a z series),
@@ -162,7 +166,7 @@ def _rendered(counts: dict[str, int]) -> bool:
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path, case):
     exe = _chromium()
-    (out, model, kw), regions = CASES[case]()
+    (out, model, kw), regions, apart = CASES[case]()
     mirror = V.log_simulation(out, model, mode="serve", grpc_port=0, web_port=0, **kw)
     artifact = ARTIFACTS / f"rerun_web_{case}.png"
     devtools = None
@@ -172,6 +176,8 @@ def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path, case):
         profile.mkdir()
         browser = procs.spawn([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", mirror.web_url], procs.ros_env())
         devtools = DevTools(_devtools_port(profile, browser))
+        devtools.call("Emulation.setDeviceMetricsOverride", width=WINDOW[0], height=WINDOW[1], deviceScaleFactor=1,
+                      mobile=False)  # the page is WINDOW exactly (a headless window's page is shorter)
         deadline = time.monotonic() + RENDER_TIMEOUT
         png, counts, settled = b"", {}, 0
         while time.monotonic() < deadline:
@@ -195,5 +201,5 @@ def test_web_viewer_shows_the_spacecraft_and_the_plots(tmp_path, case):
         mirror.close()
     assert title == "Rerun Viewer"
     assert _rendered(counts), f"viewer did not draw the data within {RENDER_TIMEOUT:g} s: {counts}; see {artifact}"
-    assert counts["appendage_bottom"] < counts["appendage_top"] / 10, counts
-    assert counts["theta_top"] < counts["theta_bottom"] / 10 or case == "two_wing", counts
+    for present, absent in apart:
+        assert counts[absent] < counts[present] / 10, (present, absent, counts)

@@ -126,8 +126,9 @@ def test_eclipse_entry_and_exit_at_the_scheduled_times(batch_run):
         store = RrdReader(path).stream().collect()
     log = store.reader(index=B.TIMELINE, contents=f"/{B.EVENTS}").to_arrow_table().to_pydict()
     rows = [(t, row[0]) for t, row in zip(log[B.TIMELINE], log[f"/{B.EVENTS}:TextLog:text"], strict=True) if row]
-    assert [text for _, text in rows] == ["eclipse exit, S = 1367 W/m²", "eclipse entry, S = 0 W/m²",
-                                          "eclipse exit, S = 1367 W/m²"]  # the time is the log's time column
+    assert [text for _, text in rows] == ["t = 1.00 s: eclipse exit, S = 1367 W/m²",
+                                          "t = 20.00 s: eclipse entry, S = 0 W/m²",
+                                          "t = 40.00 s: eclipse exit, S = 1367 W/m²"]
     assert [t for t, _ in rows] == [np.timedelta64(s, "s") for s in (1, 20, 40)]
 
 

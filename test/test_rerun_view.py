@@ -10,6 +10,7 @@ one-line-error checks as a separate process; the .rrd is read back with
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -186,3 +187,73 @@ def test_truncated_mcap_converts_up_to_the_cut_with_one_warning(plant_log, tmp_p
     np.testing.assert_array_equal(torque, seen["T_TID"][: t_ns.size])
     complete = run_process("view", path, "--config", CONFIG, "-o", tmp_path / "whole.rrd")
     assert "warning" not in complete.stderr, complete.stderr
+
+
+def _stdout_lines(proc):
+    """A queue that receives the child's standard output line by line (read on a thread)."""
+    import queue
+    import threading
+
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(raw.decode(errors="replace")) for raw in proc.stdout],
+                     daemon=True).start()
+    return lines
+
+
+def _line_starting(lines, proc, prefix: str, timeout: float = 120.0) -> str:
+    """The next line that starts with ``prefix``."""
+    import queue
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            line = lines.get(timeout=1.0)
+        except queue.Empty:
+            continue
+        if line.startswith(prefix):
+            return line.strip()
+    raise AssertionError(f"no line {prefix!r} within {timeout:g} s:\n{procs.output(proc)}")
+
+
+def test_view_serve_binds_loopback_prints_the_url_and_serves_the_run(tmp_path):
+    """``view run.csv --serve``: the URL printed is 127.0.0.1's, the gRPC server listens on loopback only, a second
+    process saves what it serves (the CSV's T_TID bit for bit), and Ctrl-C stops it with status 0."""
+    import subprocess
+    from urllib.parse import unquote, urlparse
+
+    import psutil
+
+    from thermal_attitude.viz import servers
+
+    table = tmp_path / "run.csv"
+    assert run_here("simulate", CONFIG, "--duration", "5", "--out", table).returncode == 0
+    proc = procs.spawn([procs.PYTHON, "-m", "thermal_attitude.cli", "view", table, "--config", CONFIG,
+                        "--serve", "--grpc-port", "0", "--web-port", "0"], procs.ros_env(), stdout=subprocess.PIPE)
+    lines = _stdout_lines(proc)
+    url = _line_starting(lines, proc, "Rerun web viewer: ").split(": ", 1)[1]
+    _line_starting(lines, proc, "serving ")
+    web = urlparse(url)
+    grpc = urlparse(unquote(url.split("?url=", 1)[1]))
+    assert web.hostname == "127.0.0.1" and grpc.hostname == "127.0.0.1"
+    listening = {c.laddr.ip for c in psutil.Process(proc.pid).net_connections(kind="inet")
+                 if c.status == psutil.CONN_LISTEN and c.laddr.port == grpc.port}
+    assert listening == {"127.0.0.1"}
+    saved = tmp_path / "pulled.rrd"
+    port = servers.free_port("127.0.0.1")
+    puller = procs.spawn([servers.rerun_executable(), "--save", saved, "--bind", "127.0.0.1", "--port", port,
+                          unquote(url.split("?url=", 1)[1])], procs.ros_env())
+    expected = V.read_table(table)
+    deadline = time.monotonic() + 120.0
+    got = None
+    while time.monotonic() < deadline and got is None:
+        try:
+            t_ns, values = R.read_series(saved, "torque/T_TID") if saved.exists() else (np.empty(0), None)
+        except Exception:  # noqa: BLE001 - the file is still being written
+            t_ns = np.empty(0)
+        got = (t_ns, values) if t_ns.size == expected["t"].size else None
+        time.sleep(0.5)
+    procs.stop(puller)
+    assert got is not None, procs.output(puller)
+    np.testing.assert_array_equal(got[0], R.to_ns(expected["t"]))
+    np.testing.assert_array_equal(got[1], expected["T_TID"])
+    assert procs.stop(proc) == 0, procs.output(proc)

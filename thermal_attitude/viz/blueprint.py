@@ -175,6 +175,14 @@ def plot_tabs(make_plot, titles, columns: int):
                     rows([make_plot(t, linked_axis()) for t in titles], columns, DETAIL_TAB), active_tab=0)
 
 
+def event_columns():
+    """The event log shows its text only: each line starts with its time (Rerun's time column clipped it)."""
+    import rerun.blueprint as rrb
+    from rerun.blueprint.encodings import TimelineColumn
+
+    return rrb.TextLogColumns(timeline_columns=[TimelineColumn(TIMELINE, visible=False)], text_log_columns=["Body"])
+
+
 def blueprint(drawing: Drawing, S0: float, fits: dict[str, Fit] | None = None):
     """The default layout: the spacecraft drawing and the eclipse log on top, the plots below in two tabs.
 
@@ -209,7 +217,7 @@ def blueprint(drawing: Drawing, S0: float, fits: dict[str, Fit] | None = None):
                 rrb.Spatial2DView(origin="/spacecraft", name=drawing.title(),
                                   visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range)),
                 rrb.TextLogView(origin=f"/{EVENTS}", name=EVENTS_TITLE,
-                                columns=rrb.TextLogColumns(timeline_columns=[TIMELINE], text_log_columns=["Body"])),
+                                columns=event_columns()),
                 column_shares=[5, 2],
             ),
             plot_tabs(plot, [p.title for p in PLOTS], columns=3),

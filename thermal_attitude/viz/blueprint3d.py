@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blueprint import AGGREGATION, EVENTS, EVENTS_TITLE, TIMELINE, fit, plot_tabs
+from .blueprint import AGGREGATION, EVENTS, EVENTS_TITLE, TIMELINE, event_columns, fit, plot_tabs
 from .spacecraft3d import FOV_Y, Scene3D, eye_distance
 
 STATE_GROUPS = (
@@ -56,8 +56,9 @@ HUB3D_COLOR, SUN3D_COLOR, GHOST_COLOR = (90, 90, 200), (230, 180, 0), (200, 60, 
 NU_COLOR = (120, 120, 120)
 VIEW_ASPECT = 0.9
 """Width/height of the 3-D view in the layout at 1400 × 900 px (the camera is fitted to it)."""
-EYE_DIRECTION = np.array([1.0, -0.6, 0.5]) / np.linalg.norm([1.0, -0.6, 0.5])
-"""From where the default camera looks at the hub centre (N): the wings broadside, their cant visible."""
+EYE_DIRECTION = np.array([1.0, -0.35, 0.5]) / np.linalg.norm([1.0, -0.35, 0.5])
+"""From where the default camera looks at the hub centre (N): appendages along ±B2 spread left and right, seen
+from above so that a panel's surface shows."""
 
 
 def appendage_entity(name: str) -> str:
@@ -190,8 +191,7 @@ def blueprint3d(scene: Scene3D, columns, fits: Fits3D | None = None):
                 rrb.Spatial3DView(origin=f"/{WORLD}", name=scene.title(), eye_controls=eye),
                 rrb.Horizontal(
                     rrb.TextDocumentView(origin=f"/{OVERLAY3D}", name="At the time cursor"),
-                    rrb.TextLogView(origin=f"/{EVENTS}", name=EVENTS_TITLE, columns=rrb.TextLogColumns(
-                        timeline_columns=[TIMELINE], text_log_columns=["Body"])),
+                    rrb.TextLogView(origin=f"/{EVENTS}", name=EVENTS_TITLE, columns=event_columns()),
                 ),
                 row_shares=[3, 1.2],
             ),
@@ -227,7 +227,7 @@ def send_static3d(rec, scene: Scene3D, series, plots) -> None:
             static=True)
     k = scene.attitude_scale
     rec.log(GHOST_AXES, rr.Arrows3D(vectors=1.1 * E * np.eye(3), colors=[GHOST_COLOR] * 3, radii=[0.004 * E],
-                                    labels=[f"B1 ×{k:g}", f"B2 ×{k:g}", f"B3 ×{k:g}"]), static=True)
+                                    labels=[f"ghost B1: rotation ×{k:g}", "", ""]), static=True)
     rec.log(N_AXES, rr.Arrows3D(vectors=0.9 * E * np.eye(3), colors=[(170, 170, 170)] * 3,
                                 labels=["N1", "N2", "N3"]), static=True)
     for i, a in enumerate(scene.appendages):
@@ -246,7 +246,7 @@ def send_static3d(rec, scene: Scene3D, series, plots) -> None:
     length = nice_length(0.25 * E)
     a0 = scene.appendages[0] if scene.appendages else None
     if a0 is not None:
-        start = a0.root + a0.axis * (a0.L - length) - 0.25 * E * np.array([0.0, 0.0, 1.0])
+        start = a0.root + a0.axis * 0.5 * (a0.L - length) - 0.35 * E * np.array([0.0, 0.0, 1.0])
         rec.log(SCALE_BAR3D, rr.LineStrips3D([[start, start + length * a0.axis]], colors=[(60, 60, 60)],
                                              radii=[0.004 * E], labels=[f"{length:g} m (a deflection of "
                                                                         f"{length / scene.scale:.3g} m draws this "

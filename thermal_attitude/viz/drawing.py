@@ -101,7 +101,7 @@ class Drawing:
     def scale_bar(self) -> tuple[np.ndarray, float]:
         """The scale bar (2, 2) below the needle, clear of the deflected tip, and its length in m (true)."""
         length = nice_length(0.25 * self.L)
-        x0, y = -self.R_sc - self.needle_length, 0.14 * self.span
+        x0, y = -self.R_sc - self.needle_length, 0.1 * self.span
         return np.array([[x0, y], [x0 + length, y]]), length
 
     def scale_label(self) -> str:
@@ -115,7 +115,7 @@ class Drawing:
 
     def bounds(self) -> tuple[list[float], list[float]]:
         """x and y ranges that frame the spacecraft, the needle, the sun arrow and the labels."""
-        return ([-self.R_sc - 1.05 * self.needle_length, 1.04 * self.span], [-0.37 * self.span, 0.18 * self.span])
+        return ([-self.R_sc - 1.05 * self.needle_length, 1.04 * self.span], [-0.37 * self.span, 0.2 * self.span])
 
     def title(self) -> str:
         """View title that states the exaggeration."""

@@ -102,7 +102,8 @@ def _send_events(rec, series: dict, eclipses: EclipseDetector) -> None:
             value = v_k[idx] if t_k is t_S else np.interp(t_ev, t_k, v_k)
             rec.send_columns(p.markers[which], indexes=time_column(t_ev),
                              columns=rr.Scalars.columns(scalars=np.asarray(value, dtype=float) * B.BY_KEY[key].factor))
-        labels = [f"{text}, S = {s:.0f} W/m²" for s in S[idx].tolist()]
+        labels = [f"t = {t * 1e-9:.2f} s: {text}, S = {s:.0f} W/m²" for t, s in zip(t_ev.tolist(), S[idx].tolist(),
+                                                                                   strict=True)]
         rec.send_columns(B.EVENTS, indexes=time_column(t_ev),
                          columns=rr.TextLog.columns(text=labels, level=["INFO"] * idx.size))
 

@@ -210,7 +210,8 @@ def _send_events3d(rec, series: dict, plots, eclipses: EclipseDetector) -> None:
             if column is not None:
                 rec.send_columns(p.markers[which], indexes=time_column(t_ev),
                                  columns=rr.Scalars.columns(scalars=np.asarray(series[column][1])[idx]))
-        labels = [f"{text}, ν S0 = {s:.0f} W/m²" for s in S[idx].tolist()]
+        labels = [f"t = {t * 1e-9:.2f} s: {text}, ν S0 = {s:.0f} W/m²"
+                  for t, s in zip(t_ev.tolist(), S[idx].tolist(), strict=True)]
         rec.send_columns(EVENTS, indexes=time_column(t_ev),
                          columns=rr.TextLog.columns(text=labels, level=["INFO"] * idx.size))
 
