@@ -233,3 +233,28 @@ def test_frame_text_gives_time_pointing_error_and_tips(run):
     for a in S3.scene_for(model).appendages:
         for s in a.suffixes:
             assert f"{a.name}{s} tip: {out[f'{a.name}.v_L{s}'][k]:+.4f} m" in text
+
+
+def test_the_sunlit_face_of_each_panel_is_shaded(run):
+    """The face whose normal points at the sun (s_B · n > 0: the +n face; < 0: the −n face) has the appendage's
+    colour, the other the shadow colour; in eclipse both are in shadow."""
+    p, out, model, path = run
+    scene = S3.scene_for(model)
+    s_N = np.array(p["sun.direction"]) / np.linalg.norm(p["sun.direction"])
+    for i, a in enumerate(scene.appendages):
+        if a.kind != "panel":
+            continue
+        t_ns, front = RU.column(path, B3.panel_entity(a.name, 1), "Mesh3D:albedo_factor")
+        _, back = RU.column(path, B3.panel_entity(a.name, -1), "Mesh3D:albedo_factor")
+        k = _k(t_ns)
+        s_B = _rotations(out, k).inv().apply(s_N)
+        cos = s_B @ a.directions[0]
+        dark = (t_ns / 1e9 >= EVENTS[1]) & (t_ns / 1e9 < EVENTS[2])
+        lit_rgba = int.from_bytes(bytes([*B3.appendage_color(i), 255]), "big")
+        shade_rgba = int.from_bytes(bytes([*B3.unlit_color(i), 255]), "big")
+        front_lit = np.array([c[0] == lit_rgba for c in front])
+        back_lit = np.array([c[0] == lit_rgba for c in back])
+        assert all(c[0] in (lit_rgba, shade_rgba) for c in front + back)
+        np.testing.assert_array_equal(front_lit, (cos > 0) & ~dark)
+        np.testing.assert_array_equal(back_lit, (cos < 0) & ~dark)
+        assert front_lit.any() and not (front_lit & back_lit).any()

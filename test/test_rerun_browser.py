@@ -102,13 +102,13 @@ def _near(img: np.ndarray, color, tol: int = 40) -> np.ndarray:
 
 
 def _counts(png: bytes, regions: dict) -> dict[str, int]:
-    """Pixel counts of each (colour, region) of ``regions`` {name: (colour, (y0, y1, x0, x1) as fractions)}."""
+    """Pixel counts of each (colour, region) of ``regions`` {name: (colour, (y0, y1, x0, x1) as fractions[, tol])}."""
     from PIL import Image
 
     img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
     h, w = img.shape[:2]
-    return {name: int(_near(img[int(y0 * h): int(y1 * h), int(x0 * w): int(x1 * w)], color).sum())
-            for name, (color, (y0, y1, x0, x1)) in regions.items()}
+    return {name: int(_near(img[int(y0 * h): int(y1 * h), int(x0 * w): int(x1 * w)], color, *tol).sum())
+            for name, (color, (y0, y1, x0, x1), *tol) in regions.items()}
 
 
 DRAWING, PLOTS = (0.05, 0.38, 0.0, 0.7), (0.45, 0.95, 0.0, 1.0)
@@ -143,7 +143,7 @@ def _two_wing_case():
     regions = {"appendage_top": (B3.appendage_color(0), VIEW3D), "appendage_bottom": (B3.appendage_color(0), PLOTS3D),
                "needle_top": (B3.GHOST_COLOR, VIEW3D), "theta_top": (B3.appendage_color(1), VIEW3D),
                "theta_bottom": (B3.appendage_color(1), PLOTS3D), "dT_bottom": (B3.AXIS_COLORS["z"], PLOTS3D),
-               "needle_bottom": (B3.GHOST_COLOR, PLOTS3D)}
+               "needle_bottom": (B3.GHOST_COLOR, PLOTS3D, 20)}  # (red and blue traces blend to purples)
     return (out, SC.build_model(p), kw), regions, [("needle_top", "needle_bottom")]
 
 

@@ -20,8 +20,9 @@ hidden in eclipse), ``world/ghost`` (a ghost body triad whose rotation from the
 initial attitude is magnified by the attitude factor) and ``world/body``,
 whose transform is the attitude q, holding the hub box ``world/body/hub``, the
 body axes ``world/body/axes``, the deflected appendages ``world/body/<name>``
-(panels also as a surface ``world/body/<name>/surface``), their undeformed
-ghosts ``world/body/<name>/undeformed`` and the scale bar
+(panels also as surfaces ``world/body/<name>/surface`` and ``surface_back``, the
++n and −n faces, the sunlit one in the appendage's colour), their undeformed
+ghosts ``world/body/<name>/undeformed``; the scale bar ``world/scale_bar``
 (:mod:`thermal_attitude.viz.spacecraft3d`).
 """
 
@@ -51,7 +52,7 @@ title fits a plot at 1400 px (at most :data:`TITLE_CHARS` characters)."""
 TITLE_CHARS = 48
 WORLD, BODY, SUN3D, N_AXES = "world", "world/body", "world/sun", "world/N"
 HUB3D, B_AXES, GHOST, GHOST_AXES = "world/body/hub", "world/body/axes", "world/ghost", "world/ghost/axes"
-SCALE_BAR3D, OVERLAY3D = "world/body/scale_bar", "overlay"
+SCALE_BAR3D, OVERLAY3D = "world/scale_bar", "overlay"
 HUB3D_COLOR, SUN3D_COLOR, GHOST_COLOR = (90, 90, 200), (230, 180, 0), (200, 60, 160)
 NU_COLOR = (120, 120, 120)
 VIEW_ASPECT = 0.9
@@ -64,6 +65,20 @@ from above so that a panel's surface shows."""
 def appendage_entity(name: str) -> str:
     """Entity of appendage ``name`` in the 3-D drawing."""
     return f"{BODY}/{name}"
+
+
+FACE_GAP = 0.002
+"""A panel's two faces are drawn this fraction of the extent apart along ±n."""
+
+
+def panel_entity(name: str, side: int) -> str:
+    """The surface of panel ``name`` on its +n (side 1) or −n (side −1) face."""
+    return f"{BODY}/{name}/surface" if side > 0 else f"{BODY}/{name}/surface_back"
+
+
+def unlit_color(i: int) -> tuple[int, int, int]:
+    """The colour of panel i's face in shadow."""
+    return tuple(int(0.3 * v + 40) for v in APPENDAGE_COLORS[i % len(APPENDAGE_COLORS)])
 
 
 def appendage_color(i: int, shade: int = 0) -> tuple[int, int, int]:
@@ -241,15 +256,13 @@ def send_static3d(rec, scene: Scene3D, series, plots) -> None:
             n = x.size
             tri = [(2 * j, 2 * j + 1, 2 * j + 2) for j in range(n - 1)] + \
                   [(2 * j + 1, 2 * j + 3, 2 * j + 2) for j in range(n - 1)]
-            rec.log(f"{entity}/surface", rr.Mesh3D.from_fields(triangle_indices=tri,
-                                                               albedo_factor=appendage_color(i)), static=True)
+            for side in (1, -1):
+                rec.log(panel_entity(a.name, side), rr.Mesh3D.from_fields(triangle_indices=tri), static=True)
     length = nice_length(0.25 * E)
-    a0 = scene.appendages[0] if scene.appendages else None
-    if a0 is not None:
-        start = a0.root + a0.axis * 0.5 * (a0.L - length) - 0.35 * E * np.array([0.0, 0.0, 1.0])
-        rec.log(SCALE_BAR3D, rr.LineStrips3D([[start, start + length * a0.axis]], colors=[(60, 60, 60)],
-                                             radii=[0.004 * E], labels=[f"{length:g} m (a deflection of "
-                                                                        f"{length / scene.scale:.3g} m draws this "
-                                                                        f"long)"], show_labels=True), static=True)
+    start = np.array([0.0, -0.5 * E - length, -0.45 * E])  # in N, below and left of the hub, clear of the labels
+    rec.log(SCALE_BAR3D, rr.LineStrips3D([[start, start + [0.0, length, 0.0]]], colors=[(60, 60, 60)],
+                                         radii=[0.004 * E], labels=[f"{length:g} m (a deflection of "
+                                                                    f"{length / scene.scale:.3g} m draws this long)"],
+                                         show_labels=True), static=True)
     rec.log(SUN3D, rr.Arrows3D.from_fields(colors=[SUN3D_COLOR], labels=["sunlight"], show_labels=True),
             static=True)

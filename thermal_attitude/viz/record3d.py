@@ -216,6 +216,34 @@ def _send_events3d(rec, series: dict, plots, eclipses: EclipseDetector) -> None:
                          columns=rr.TextLog.columns(text=labels, level=["INFO"] * idx.size))
 
 
+def lit_face(f: Frames3D, a) -> np.ndarray | None:
+    """Per frame, which face of panel ``a`` the sun lights: +1 the +n face, −1 the −n face, 0 none (eclipse or
+    edge-on); None when the sun's direction is unknown.  s_B = C(q)ᵀ s_N."""
+    from ..model.spacecraft.incidence import dcm
+
+    if f.sun is None:
+        return None
+    s_B = np.einsum("kji,kj->ki", dcm(f.quaternion), np.asarray(f.sun, dtype=float))
+    face = np.sign(s_B @ a.directions[0]).astype(int)
+    return face if f.lit is None else np.where(np.asarray(f.lit, bool), face, 0)
+
+
+def _send_panel(rec, index, scene: Scene3D, i: int, f: Frames3D) -> None:
+    """Panel i as two surfaces a hair apart along ±n, the sunlit one in the appendage's colour, the other dark."""
+    import rerun as rr
+
+    a = scene.appendages[i]
+    verts = scene.panel_surface(i, a.stations(), f.deflection[a.name])
+    face = lit_face(f, a)
+    for entity, sign in ((B3.panel_entity(a.name, 1), 1), (B3.panel_entity(a.name, -1), -1)):
+        shifted = verts + sign * B3.FACE_GAP * scene.extent * a.directions[0]
+        rec.send_columns(entity, indexes=index, columns=rr.Mesh3D.columns(
+            vertex_positions=shifted.reshape(-1, 3)).partition([verts.shape[1]] * len(verts)))
+        lit = np.ones(len(verts), bool) if face is None else face == sign
+        colors = np.where(lit[:, None], B3.appendage_color(i), B3.unlit_color(i)).astype(np.uint8)
+        rec.send_columns(entity, indexes=index, columns=rr.Mesh3D.columns(albedo_factor=colors))
+
+
 def _send_frames3d(rec, f: Frames3D, scene: Scene3D) -> None:
     import rerun as rr
 
@@ -230,10 +258,7 @@ def _send_frames3d(rec, f: Frames3D, scene: Scene3D) -> None:
             rec.send_columns(B3.appendage_entity(a.name), indexes=index,
                              columns=rr.LineStrips3D.columns(strips=strips))
             if a.kind == "panel":
-                verts = scene.panel_surface(i, x, f.deflection[a.name])
-                rec.send_columns(f"{B3.appendage_entity(a.name)}/surface", indexes=index,
-                                 columns=rr.Mesh3D.columns(vertex_positions=verts.reshape(-1, 3)).partition(
-                                     [verts.shape[1]] * len(verts)))
+                _send_panel(rec, index, scene, i, f)
     rec.send_columns(B3.OVERLAY3D, indexes=index, columns=rr.TextDocument.columns(text=f.text))
     if f.sun is not None:
         E = scene.extent
