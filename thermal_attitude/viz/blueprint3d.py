@@ -243,8 +243,7 @@ def send_static3d(rec, scene: Scene3D, series, plots) -> None:
     k = scene.attitude_scale
     rec.log(GHOST_AXES, rr.Arrows3D(vectors=1.1 * E * np.eye(3), colors=[GHOST_COLOR] * 3, radii=[0.004 * E],
                                     labels=[f"ghost B1: rotation ×{k:g}", "", ""]), static=True)
-    rec.log(N_AXES, rr.Arrows3D(vectors=0.9 * E * np.eye(3), colors=[(170, 170, 170)] * 3,
-                                labels=["N1", "N2", "N3"]), static=True)
+    rec.log(N_AXES, rr.Arrows3D(vectors=0.9 * E * np.eye(3), colors=[(170, 170, 170)] * 3), static=True)  # title
     for i, a in enumerate(scene.appendages):
         entity = appendage_entity(a.name)
         rec.log(entity, rr.LineStrips3D.from_fields(colors=[appendage_color(i)], radii=[0.006 * E], labels=[a.name],

@@ -125,7 +125,7 @@ class Scene3D:
 
     def title(self) -> str:
         """View title that states the exaggerations."""
-        return f"Spacecraft in N: bending ×{self.scale:g}, ghost B axes rotation ×{self.attitude_scale:g}"
+        return f"Spacecraft in N (grey axes): bending ×{self.scale:g}, ghost B rotation ×{self.attitude_scale:g}"
 
 
 def eye_distance(radius: float, aspect: float, fov_y: float = FOV_Y) -> float:

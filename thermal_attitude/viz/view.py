@@ -149,7 +149,8 @@ def register(sub) -> None:
                     help=f"exaggeration of the displacements in the drawing (planar: rotation and bending, default "
                          f"{DEFAULT_SCALE:g}; 3-axis: the deflections, default {DEFAULT_SCALE_3D:g})")
     ap.add_argument("--theta-scale", type=float, default=DEFAULT_THETA_SCALE,
-                    help="exaggeration of θ on the drawing's attitude needle")
+                    help="exaggeration of the attitude: θ on the planar needle, the rotation of the 3-axis ghost "
+                         "body triad")
     ap.add_argument("--serve", action="store_true",
                     help="serve the recording to a browser (gRPC + web viewer on --bind) until Ctrl-C, printing the "
                          "URL, instead of writing an .rrd")
