@@ -91,6 +91,8 @@ class RerunMirror:
     a window.  Servers bind ``bind`` (127.0.0.1 unless the user asks
     otherwise); port 0 picks a free port; ``server_memory_limit`` bounds the
     serve mode's history (Rerun's size syntax, e.g. ``"4MiB"`` or ``"5%"``).
+    ``fits`` (a recorded run's, see :func:`thermal_attitude.viz.view.recorded_batch`) fits the plots' y ranges
+    and the 3-D camera to the data.
     """
 
     def __init__(self, mode: str, *, path=None, url: str | None = None, grpc_port: int | None = None,
