@@ -77,8 +77,8 @@ def test_the_quasistatic_part_is_the_eq14_parabola():
 
 def test_the_planar_boom_reduces_to_the_planar_engines_stations():
     from thermal_attitude.model import params as P
-    from thermal_attitude.model.presets import BOOM
-    from thermal_attitude.model.simulate import simulate
+    from thermal_attitude.model.planar.presets import BOOM
+    from thermal_attitude.model.planar.simulate import simulate
 
     planar = simulate(P.validate(dict(BOOM)), duration=5.0)
     _, base = SC.load_yaml(CONFIG / "boom_3axis.yaml")  # the paper's boom, sun fixed in B: one heated direction

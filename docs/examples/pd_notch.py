@@ -10,7 +10,7 @@ Run from the repository root (needs the optional ``control`` package):
    first coupled frequency f_system (the loop's resonance), discretised by
    Tustin with prewarping at the notch, sampled at ``sim.dt``.
 3. The check: the loop is closed on the simulator itself, by stepping the
-   :class:`~thermal_attitude.model.plant.Plant` (the model the ROS node and the
+   :class:`~thermal_attitude.model.planar.plant.Plant` (the model the ROS node and the
    batch runner step) with the flux history of a sunrise and of one orbit with
    eclipses, and the pointing error θ is reported, with and without the notch.
 """
@@ -25,12 +25,13 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from thermal_attitude.model import loader
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import OrbitSun
 from thermal_attitude.model.linear import linearize, to_control
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import flux_history
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import flux_history
+from thermal_attitude.model.planar.simulate import simulate
 
 
 @dataclass(frozen=True)
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--bandwidth-ratio", type=float, default=0.2, help="ω_c / (2π f_system)")
     args = ap.parse_args(argv)
     try:
-        params = P.load_config(args.config, args.set)
+        params = loader.load_config(args.config, args.set)
     except ValueError as exc:
         ap.error(str(exc))
     if "appendages.names" in params:

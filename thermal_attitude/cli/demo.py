@@ -26,8 +26,8 @@ import numpy as np
 
 from ..io.mcap_writer import log_simulation
 from ..model import params as P
-from ..model.presets import BOOM, coupled_model, thermal_model
-from ..model.simulate import simulate
+from ..model.planar.presets import BOOM, coupled_model, thermal_model
+from ..model.planar.simulate import simulate
 from ..studies.metrics import SETTLED_TAUS, run_metrics
 from ..viz.view import log_simulation as rerun_log_simulation
 from .tables import write_table

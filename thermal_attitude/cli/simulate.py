@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..model.params import load_config
-from ..model.presets import flux_history
-from ..model.simulate import simulate
+from ..model.loader import load_config
+from ..model.planar.presets import flux_history
+from ..model.planar.simulate import simulate
 from .tables import table_path, write_table
 
 

@@ -36,7 +36,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .beam import CantileverModes
+from ..beam import CantileverModes
 
 
 def _require(name: str, value, unit: str, positive: bool = True) -> None:

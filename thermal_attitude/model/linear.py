@@ -40,17 +40,17 @@ from scipy import io as sio
 from scipy import signal
 from scipy.linalg import expm
 
-from .coupled import SCALAR_OUTPUTS, CoupledModel
-from .presets import coupled_model, thermal_model
-from .propagate import ExactPropagator
-from .thermal import SIGMA_SB, HoneycombPanelThermal
+from .planar.coupled import SCALAR_OUTPUTS, CoupledModel
+from .planar.presets import coupled_model, thermal_model
+from .planar.propagate import ExactPropagator
+from .thermal.lag import SIGMA_SB, HoneycombPanelThermal
 
 INPUTS = ("S", "u")
 """Input names: sun flux (deviation from S_OP) and control torque on the hub."""
 INPUT_UNITS = ("W/m^2", "N m")
 OUTPUT_UNITS = {"theta": "rad", "theta_dot": "rad/s", "theta_qs": "rad", "T_TID": "N m", "tip": "m", "dT": "K",
                 "M_T": "N m", "H": "N m s"}
-"""Units of :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS`."""
+"""Units of :data:`~thermal_attitude.model.planar.coupled.SCALAR_OUTPUTS`."""
 FORMATS = (".npz", ".mat", ".json")
 """File formats :func:`save` writes, by suffix."""
 

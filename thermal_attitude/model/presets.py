@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..flux import FluxSchedule, OrbitSun
+from ..thermal.fd import FDThermal
+from ..thermal.fd_boom import N_CELLS_DEFAULT, BoomTubeFD
+from ..thermal.fd_panel import N_CORE_DEFAULT, HoneycombPanelFD
+from ..thermal.lag import BoomTubeThermal, GenericThermal, HoneycombPanelThermal
 from .coupled import Appendage, CoupledModel, Hub
-from .flux import FluxSchedule, OrbitSun
-from .thermal import BoomTubeThermal, GenericThermal, HoneycombPanelThermal
-from .thermal_fd import FDThermal
-from .thermal_fd_boom import N_CELLS_DEFAULT, BoomTubeFD
-from .thermal_fd_panel import N_CORE_DEFAULT, HoneycombPanelFD
 
 BOOM = {
     "hub.I_hub": 1250.0,

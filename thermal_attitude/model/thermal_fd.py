@@ -33,7 +33,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .thermal import SIGMA_SB, BoomTubeThermal, HoneycombPanelThermal, check_flux
+from .lag import SIGMA_SB, BoomTubeThermal, HoneycombPanelThermal, check_flux
 
 NEWTON_TOL = 1e-8
 """Newton stops when the estimated error of the temperatures left is below this, K."""

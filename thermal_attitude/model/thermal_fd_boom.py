@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .thermal import S0_DEFAULT, SIGMA_SB, BoomTubeThermal
-from .thermal_fd import FDThermal
+from .fd import FDThermal
+from .lag import S0_DEFAULT, SIGMA_SB, BoomTubeThermal
 
 N_CELLS_DEFAULT = 32
 """Nodes around the circumference when none are given (ΔT changes by < 1e-4 when they are doubled)."""

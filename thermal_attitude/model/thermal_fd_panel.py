@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .thermal import S0_DEFAULT, HoneycombPanelThermal, check_flux
-from .thermal_fd import FDThermal
+from .fd import FDThermal
+from .lag import S0_DEFAULT, HoneycombPanelThermal, check_flux
 
 N_CORE_DEFAULT = 16
 """Core cells when none are given (ΔT changes by < 1e-4 of ΔT_ss when they are doubled)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.plant import Plant
+from ..model.planar.plant import Plant
 from .sunlit import Sunlit
 
 

@@ -42,8 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from ..model import params as P
-from ..model.presets import PRESETS, coupled_model, thermal_model
-from ..model.simulate import simulate
+from ..model.planar.presets import PRESETS, coupled_model, thermal_model
+from ..model.planar.simulate import simulate
 from . import metrics, sweep
 
 DURATION = 600.0

@@ -5,7 +5,7 @@ The paper's two studies are grids of one parameter: Fig 6 varies I_hub from
 and Fig 11 varies the solar-panel length from 1 to 30 m.  Here any schema
 parameter can be varied on a cartesian grid (:func:`run_grid`) or drawn from a
 distribution (:func:`run_samples`, Monte Carlo).  Every point is one run of
-:func:`thermal_attitude.model.simulate.simulate` reduced to scalars by
+:func:`thermal_attitude.model.planar.simulate.simulate` reduced to scalars by
 :func:`thermal_attitude.studies.metrics.run_metrics`, the one definition of the metrics.
 
 Execution: the points go to a ``concurrent.futures.Executor`` in chunks.  By
@@ -37,8 +37,8 @@ from multiprocessing import forkserver, get_all_start_methods, get_context
 import numpy as np
 
 from ..model import params as P
-from ..model.presets import PRESETS, coupled_model, thermal_model
-from ..model.simulate import simulate
+from ..model.planar.presets import PRESETS, coupled_model, thermal_model
+from ..model.planar.simulate import simulate
 from .metrics import run_metrics, spacecraft_metrics
 
 SAMPLES_PER_PERIOD = 50

@@ -29,9 +29,9 @@ from scipy.optimize import brentq, curve_fit
 
 from ..model import params as P
 from ..model.flux import FluxSchedule, OrbitSun
-from ..model.presets import PRESETS, thermal_model
-from ..model.simulate import simulate
-from ..model.thermal_fd_panel import HoneycombPanelFD
+from ..model.planar.presets import PRESETS, thermal_model
+from ..model.planar.simulate import simulate
+from ..model.thermal.fd_panel import HoneycombPanelFD
 
 S0 = 1367.0
 FD_MODELS = {"boom": "boom_tube_fd", "solar_panel": "honeycomb_panel_fd"}

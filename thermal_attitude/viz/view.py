@@ -36,7 +36,7 @@ def flux_scale(S) -> float:
 
 
 def simulation_batch(out: dict, model=None, *, shape_period: float = SHAPE_PERIOD) -> Batch:
-    """A :class:`Batch` from :func:`~thermal_attitude.model.simulate.simulate` output (or the same columns).
+    """A :class:`Batch` from :func:`~thermal_attitude.model.planar.simulate.simulate` output (or the same columns).
 
     The drawing frames are every ``shape_period`` s of sim time (0.1 s), their shape
     rebuilt from the reported stations v_0.25L, v_0.5L, v_0.75L and tip by
@@ -86,7 +86,7 @@ def is_3axis(columns) -> bool:
 
 def illumination(params: dict, t) -> np.ndarray:
     """ν(t) of a 3-axis config's ``sun.*`` schedule, as the batch run applies it."""
-    from ..model.presets import flux_history
+    from ..model.planar.presets import flux_history
 
     return np.asarray(flux_history({**params, "thermal.S0": 1.0})(np.asarray(t, dtype=float)), dtype=float)
 
@@ -163,12 +163,12 @@ def register(sub) -> None:
 def _config_and_model(config: str | None, overrides: list[str]):
     """(validated parameters, model) of ``--config`` with ``--set`` overrides, or (None, None).
 
-    The parameters are :func:`~thermal_attitude.model.params.load_config`'s; the model is a CoupledModel,
+    The parameters are :func:`~thermal_attitude.model.loader.load_config`'s; the model is a CoupledModel,
     or a SpacecraftModel for a config with an appendage list.
     """
     from ..model import spacecraft
-    from ..model.params import load_config
-    from ..model.presets import coupled_model
+    from ..model.loader import load_config
+    from ..model.planar.presets import coupled_model
 
     if config is None:
         if overrides:

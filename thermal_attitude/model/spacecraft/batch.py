@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..presets import flux_history
+from ..planar.presets import flux_history
 from .dynamics import SpacecraftModel
 from .stations import station_columns
 from .stepper import Stepper, build_model

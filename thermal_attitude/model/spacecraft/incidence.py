@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..thermal import SIGMA_SB, HoneycombPanelThermal
-from ..thermal_fd import FDThermal
+from ..thermal.fd import FDThermal
+from ..thermal.lag import SIGMA_SB, HoneycombPanelThermal
 
 PANEL, BOOM = 0, 1
 """Appendage kind codes of :class:`ThermalTable`."""

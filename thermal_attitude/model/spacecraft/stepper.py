@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ..coupled import Appendage
-from ..presets import thermal_model
+from ..planar.coupled import Appendage
+from ..planar.presets import thermal_model
 from .config import appendage_params, hub_inertia
 from .dynamics import SpacecraftModel
 from .geometry import AppendageGeometry
