@@ -11,6 +11,8 @@
       EI: 84.0
       m_tip: 1.5
       zeta: 0.001
+      zeta_modes: []
+      damping: modal
       N_modes: 5
     thermal:
       model: boom_tube

@@ -11,6 +11,8 @@
       EI: 817.0
       m_tip: 0.0
       zeta: 0.001
+      zeta_modes: []
+      damping: modal
       N_modes: 5
     thermal:
       model: honeycomb_panel

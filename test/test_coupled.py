@@ -50,12 +50,15 @@ def test_quasistatic_angle_eq16_from_eq8(name):
     assert_allclose(model.tip_qs(M_T), v_qs(L), rtol=1e-15)
 
 
+@pytest.mark.parametrize("damping", ["modal", "distributed"])
 @pytest.mark.parametrize("name", NAMES)
-def test_matrices_eq18_eq19(name):
-    p = params(name)
+def test_matrices_eq18_eq19(name, damping):
+    """Eq 18–19 by quadrature; C and D as printed (``distributed``) or as modal damping of ratio ζ (``modal``)."""
+    p = params(name, appendage__damping=damping)
     _, R, L, rhoA, EI, m_tip = geometry(p)
     model = coupled_model(p)
     modes, n = model.modes, model.n_dof
+    kinetic = rhoA * L + m_tip * modes.phi_tip**2
     M = model.M
     assert_allclose(M, M.T, rtol=0, atol=1e-14 * np.abs(M).max())
     assert np.all(np.linalg.eigvalsh(M) > 0)
@@ -64,11 +67,16 @@ def test_matrices_eq18_eq19(name):
         assert_allclose(M[0, 1 + i], b + m_tip * (R + L) * modes.phi_tip[i], rtol=1e-10)
         x2, _ = quad(lambda x, i=i: x**2 * modes.phi([x])[i, 0], 0.0, L, limit=200, epsrel=1e-13)
         assert_allclose(model.G[1 + i], (rhoA * x2 + m_tip * L**2 * modes.phi_tip[i]) / (2 * EI), rtol=1e-10)
-        c_n = 2 * p["appendage.zeta"] * modes.omega[i] * rhoA
-        assert_allclose(model.D[1 + i], c_n * x2 / (2 * EI), rtol=1e-10)
-        assert_allclose(model.C[1 + i, 1 + i], c_n * L, rtol=1e-12)
+        two_zeta_omega = 2 * p["appendage.zeta"] * modes.omega[i]
+        if damping == "distributed":  # Eq 7 and Eq 19 as printed: c_n = 2ζω_nρA on ∫φ_n² = L and on v̇_qs
+            assert_allclose(model.D[1 + i], two_zeta_omega * rhoA * x2 / (2 * EI), rtol=1e-10)
+            assert_allclose(model.C[1 + i, 1 + i], two_zeta_omega * rhoA * L, rtol=1e-12)
+        else:  # 2ζω_n on the modal mass, and on the modal projection of v̇_qs, tip mass included
+            assert_allclose(model.D[1 + i], two_zeta_omega * (rhoA * x2 + m_tip * L**2 * modes.phi_tip[i]) / (2 * EI),
+                            rtol=1e-10)
+            assert_allclose(model.C[1 + i, 1 + i], two_zeta_omega * kinetic[i], rtol=1e-12)
+    assert np.count_nonzero(model.C - np.diag(np.diag(model.C))) == 0
     # mass-orthogonal fixed-base modes: M_qq and K diagonal, K_nn = ω_n² M_nn (the stated diagonal K of Eq 20)
-    kinetic = rhoA * L + m_tip * modes.phi_tip**2
     assert_allclose(M[1:, 1:], np.diag(kinetic), rtol=1e-12, atol=1e-12 * kinetic.max())
     K_expected = np.zeros((n, n))
     K_expected[1:, 1:] = np.diag(modes.omega**2 * kinetic)
@@ -170,9 +178,10 @@ def test_peak_attitude_follows_single_mode_amplification(name):
 
     The attitude response is dominated by the fundamental system mode, so its peak ratio
     max θ / θ_ss follows that closed form with ω = 2π f_system (the paper's Eq 22 with B² = τ/t_s
-    does not: it gives 1.57 for the boom and 1.83 for the panel).
+    does not: it gives 1.57 for the boom and 1.83 for the panel).  The closed form is for an undamped mode, so
+    ζ = 0 (with the preset's modal ζ = 0.001 the boom's first mode loses 7 % of its swing in 120 s).
     """
-    p = params(name)
+    p = params(name, appendage__zeta=0.0)
     model = coupled_model(p)
     th = thermal_model(p)
     out = simulate(p, duration=120.0, dt=0.005)

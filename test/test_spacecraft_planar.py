@@ -40,8 +40,11 @@ def _pairs(out, ref):
     }
 
 
+@pytest.mark.parametrize("damping", ["modal", "distributed"])
 @pytest.mark.parametrize("case", ["boom", "panel"])
-def test_planar_limit(case):
+def test_planar_limit(case, damping):
+    """Under either damping reading (the boom's per-mode ratios differ: ζ_n of its five modes)."""
+    zeta_modes = [0.001, 0.002, 0.003, 0.004, 0.005] if case == "boom" else []
     if case == "boom":
         _, p3 = config.load_yaml("config/boom_3axis.yaml")
         _, pp = P.load_yaml("config/boom.yaml")
@@ -50,6 +53,9 @@ def test_planar_limit(case):
         p3 = config.validate(PANEL_3AXIS)
         _, pp = P.load_yaml("config/solar_panel.yaml")
         app, dT = "panel", "panel.dT"
+    p3 = config.validate({f"appendages.{app}.damping": damping, f"appendages.{app}.zeta_modes": zeta_modes},
+                         base=p3)
+    pp = P.validate({"appendage.damping": damping, "appendage.zeta_modes": zeta_modes}, base=pp)
     out = simulate(p3, duration=600.0, dt=0.01)
     ref = simulate_planar(pp, duration=600.0, dt=0.01)
     pairs = _pairs(out, ref)

@@ -17,6 +17,9 @@ evaluated in a form with no growing exponentials (see :func:`_shape_terms`),
 so that N = 50 modes are as accurate as N = 1.  Shapes are normalised to
 ∫φ² dx = L.  Modal integrals are taken by Gauss–Legendre quadrature with
 enough nodes to be exact to rounding for every retained mode.
+
+:func:`modal_matrices` builds the modal rows of Eq 19 (mass, stiffness, damping under the ``modal`` or the
+``distributed`` reading of ζ, and the quasistatic forcing) for both engines.
 """
 
 from __future__ import annotations
@@ -236,3 +239,106 @@ class CantileverModes:
     def phi_tip(self) -> np.ndarray:
         """φ_n(L); shape (N,)."""
         return self.phi([self.L])[:, 0]
+
+
+DAMPING_READINGS = ("modal", "distributed")
+"""How ζ enters the modal equations (:func:`modal_matrices`)."""
+
+
+@dataclass(frozen=True)
+class ModalMatrices:
+    """The modal rows of Eq 19 for one bending direction, in the coordinates q_n of :class:`CantileverModes`.
+
+    ``M_qq``, ``K_qq``, ``C_qq`` (N × N); ``p`` the quasistatic forcing of M̈_T (the p_n of the G vector);
+    ``d`` the quasistatic forcing of Ṁ_T through the damping (the D vector); ``phi_tip`` φ_n(L).
+    """
+
+    M_qq: np.ndarray
+    K_qq: np.ndarray
+    C_qq: np.ndarray
+    p: np.ndarray
+    d: np.ndarray
+    phi_tip: np.ndarray
+
+
+def modal_matrices(modes: CantileverModes, zeta, damping: str = "modal") -> ModalMatrices:
+    """Mass, stiffness and damping of the fixed-base modes and the quasistatic forcing (Eq 19), for both engines.
+
+    The shapes are normalised to ∫φ_n² dx = L, so M_qq = diag(m_n) with the modal mass
+    m_n = ρA∫φ_n² + m_tip φ_n(L)² (the modes are orthogonal under that inner product) and
+    p_n = [ρA∫x²φ_n + m_tip L²φ_n(L)]/(2EI) = −(∫ρA v_qs φ_n + m_tip v_qs(L) φ_n(L))/M_T.
+
+    * ``modal``: C = diag(2ζ_nω_n) on the mass-normalised modes φ_n/√m_n, i.e. C_qq = diag(2ζ_nω_n m_n); the
+      damping acts on the whole body-frame velocity v̇ = v̇_qs + Σ q̇_n φ_n, so its Ṁ_T forcing is
+      d_n = 2ζ_nω_n p_n.  Mode n rings down at ratio ζ_n.
+    * ``distributed``: Eq 7 and Eq 19 as printed, c = 2ζ_nω_nρA on the beam only, the diagonal of
+      c∫φ_nφ_m kept: C_qq = diag(2ζ_nω_nρA∫φ_n²), d_n = 2ζ_nω_nρA∫x²φ_n/(2EI).  Mode n rings down at
+      ζ_n ρA∫φ_n²/m_n (:func:`effective_zeta`).
+
+    Parameters
+    ----------
+    modes : CantileverModes
+        The fixed-base modes (L, ρA, EI, m_tip, N).
+    zeta : float or array_like
+        ζ for every mode, or N per-mode ratios ζ_n.
+    damping : str
+        ``"modal"`` or ``"distributed"``.
+
+    Returns
+    -------
+    ModalMatrices
+    """
+    if damping not in DAMPING_READINGS:
+        raise ValueError(f"damping must be one of {', '.join(DAMPING_READINGS)}, got {damping!r}")
+    zeta_n = np.broadcast_to(np.asarray(zeta, dtype=float), (modes.N,))
+    tip = modes.phi_tip
+    gram = modes.gram()
+    x2phi = modes.integral(modes.x**2)
+    M_qq = modes.rhoA * gram + modes.m_tip * np.outer(tip, tip)
+    p = (modes.rhoA * x2phi + modes.m_tip * modes.L**2 * tip) / (2.0 * modes.EI)
+    two_zeta_omega = 2.0 * zeta_n * modes.omega
+    if damping == "modal":
+        C_qq, d = np.diag(two_zeta_omega * np.diag(M_qq)), two_zeta_omega * p
+    else:
+        c_n = two_zeta_omega * modes.rhoA
+        C_qq, d = np.diag(c_n * np.diag(gram)), c_n * x2phi / (2.0 * modes.EI)
+    return ModalMatrices(M_qq, modes.EI * modes.gram(derivative=2), C_qq, p, d, tip)
+
+
+def modal_mass(modes: CantileverModes) -> tuple[np.ndarray, np.ndarray]:
+    """The modal mass of each mode and the tip's share of it.
+
+    Parameters
+    ----------
+    modes : CantileverModes
+        The fixed-base modes.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (m_n, s_n): m_n = ρA∫φ_n² + m_tip φ_n(L)² (kg, shapes with ∫φ² = L) and s_n = m_tip φ_n(L)²/m_n.
+    """
+    tip2 = modes.m_tip * modes.phi_tip**2
+    m_n = modes.rhoA * np.diag(modes.gram()) + tip2
+    return m_n, tip2 / m_n
+
+
+def effective_zeta(modes: CantileverModes, zeta, damping: str = "modal") -> np.ndarray:
+    """The damping ratio each fixed-base mode rings down at under a damping reading.
+
+    Parameters
+    ----------
+    modes : CantileverModes
+        The fixed-base modes.
+    zeta : float or array_like
+        ζ, or N per-mode ratios.
+    damping : str
+        ``"modal"`` (ζ_n) or ``"distributed"`` (ζ_n (1 − s_n), s_n the tip's share of the modal mass).
+
+    Returns
+    -------
+    numpy.ndarray
+        (N,) ratios.
+    """
+    mm = modal_matrices(modes, zeta, damping)
+    return np.diag(mm.C_qq) / (2.0 * modes.omega * np.diag(mm.M_qq))

@@ -131,7 +131,16 @@ SCHEMA: dict[str, Param] = {
     "appendage.rhoA": _p(0.087, "kg/m", "mass per unit length rho*A", 0.0, 1e5, True),
     "appendage.EI": _p(84.0, "N m^2", "bending stiffness", 0.0, 1e12, True),
     "appendage.m_tip": _p(1.5, "kg", "tip mass (no rotatory inertia)", 0.0, 1e6),
-    "appendage.zeta": _p(0.001, "", "modal damping ratio (c_damp = 2 zeta omega_n rhoA)", 0.0, 1.0),
+    "appendage.zeta": _p(0.001, "", "damping ratio of every fixed-base mode, read as appendage.damping says", 0.0,
+                         1.0),
+    "appendage.zeta_modes": _p([], "", "per-mode damping ratios zeta_1..zeta_N, each in [0, 1] (empty = zeta for "
+                               "every mode; otherwise exactly N_modes values)"),
+    "appendage.damping": _p("modal", "", "reading of zeta: 'modal' = C = diag(2 zeta_n omega_n) on the "
+                            "mass-normalised fixed-base modes, acting on the whole body-frame velocity (zeta_n is "
+                            "each mode's damping ratio, tip mass included); 'distributed' = Eq 7 and Eq 19 as "
+                            "printed, c_damp = 2 zeta omega_n rhoA on the beam only (with a tip mass, mode n rings "
+                            "down at zeta_n times the beam's share of its modal mass)",
+                            choices=("modal", "distributed")),
     "appendage.N_modes": _p(5, "", "number of fixed-base modes N", 1, 100),
     # thermal
     "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic",
@@ -239,7 +248,19 @@ def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param]
     out = {k: p.default for k, p in schema.items()} if base is None else dict(base)
     for name, value in values.items():
         out[name] = schema[name].check(name, value)
+    _check_zeta_modes(out)
     return out
+
+
+def _check_zeta_modes(out: dict) -> None:
+    """Each ``…zeta_modes`` is empty or N_modes ratios in [0, 1] (one line naming it otherwise)."""
+    for name, value in out.items():
+        if not name.endswith(".zeta_modes") or not value:
+            continue
+        n_modes = out[name[: -len("zeta_modes")] + "N_modes"]
+        if len(value) != n_modes or not all(0.0 <= z <= 1.0 for z in value):
+            raise ValueError(f"parameter {name!r}: got {value!r}; allowed: empty, or N_modes = {n_modes} damping "
+                             "ratios, each in [0, 1]")
 
 
 class _YamlLoader(yaml.SafeLoader):

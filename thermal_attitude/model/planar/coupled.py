@@ -5,16 +5,18 @@ Eq 11 gives Eq 18–20, M Ẍ + C Ẋ + K X = F(t), with
 
     M = [[I_sc, bᵀ], [b, M_qq]]         b_n  = ρA∫(R+x)φ_n + m_tip(R+L)φ_n(L)
                                           M_qq = ρA∫φ_nφ_m + m_tip φ_n(L)φ_m(L)
-    K = diag(0, EI∫φ_n''φ_m'')          C = diag(0, c_n∫φ_n²), c_n = 2ζω_nρA
+    K = diag(0, EI∫φ_n''φ_m'')          C = diag(0, C_qq)
     F = G M̈_T + D Ṁ_T + e_0 u
 
 where G = (g, p_1 … p_N), g = [ρA(R L³/3 + L⁴/4) + m_tip(R L² + L³)]/(2EI)
 (the bracket of Eq 16), p_n = [ρA∫x²φ_n + m_tip L²φ_n(L)]/(2EI),
-D = (0, c_n∫x²φ_n/(2EI)), and u is an external (control) torque on the hub.
+D = (0, d_n), and u is an external (control) torque on the hub.
 
-Damping reading: Eq 7 gives c_damp = 2ζω_nρA; Eq 19 multiplies it by
-∫φ_nφ_m.  The paper states C is diagonal, so C keeps the diagonal terms,
-each with its own ω_n; the same c_n multiplies v̇_qs in the forcing of mode n.
+Damping reading (``Appendage.damping``, :func:`~thermal_attitude.model.beam.modal_matrices`):
+``modal`` (default) makes ζ_n the damping ratio of fixed-base mode n, C_qq = diag(2ζ_nω_n m_n) with the
+modal mass m_n, acting on the body-frame velocity including v̇_qs, so d_n = 2ζ_nω_n p_n;
+``distributed`` is Eq 7 read literally, c_damp = 2ζω_nρA on the beam only, with the diagonal of Eq 19's
+c∫φ_nφ_m kept (the paper states C is diagonal) and d_n = c_n∫x²φ_n/(2EI).
 
 State-space form.  Ṁ_T jumps when the flux steps, so M̈_T carries an impulse.
 It is removed exactly by the momentum-like variable P = M Ẋ − G Ṁ_T, which
@@ -36,7 +38,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..beam import CantileverModes
+from ..beam import DAMPING_READINGS, CantileverModes, modal_matrices
 
 
 def _require(name: str, value, unit: str, positive: bool = True) -> None:
@@ -61,23 +63,61 @@ class Hub:
 
 @dataclass(frozen=True)
 class Appendage:
-    """Cantilevered appendage: L (m), ρA (kg/m), EI (N m²), m_tip (kg), ζ, N modes."""
+    """Cantilevered appendage: L (m), ρA (kg/m), EI (N m²), m_tip (kg), ζ, N modes, the damping reading.
+
+    ``zeta`` is one ratio for every mode or a tuple of N per-mode ratios; ``damping`` is ``"modal"`` or
+    ``"distributed"`` (:func:`~thermal_attitude.model.beam.modal_matrices`).
+    """
 
     L: float
     rhoA: float
     EI: float
     m_tip: float
-    zeta: float
+    zeta: float | tuple[float, ...]
     N: int
+    damping: str = "modal"
 
     def __post_init__(self):
         _require("appendage.L", self.L, "m")
         _require("appendage.rhoA", self.rhoA, "kg/m")
         _require("appendage.EI", self.EI, "N m^2")
         _require("appendage.m_tip", self.m_tip, "kg", positive=False)
-        _require("appendage.zeta", self.zeta, "", positive=False)
         if isinstance(self.N, bool) or not isinstance(self.N, numbers.Integral) or self.N < 1:
             raise ValueError(f"parameter 'appendage.N_modes': got {self.N!r}; must be an integer >= 1")
+        if isinstance(self.zeta, tuple):
+            if len(self.zeta) != self.N:
+                raise ValueError(f"parameter 'appendage.zeta_modes': got {len(self.zeta)} values; must be "
+                                 f"N_modes = {self.N} (or empty)")
+            for z in self.zeta:
+                _require("appendage.zeta_modes", z, "", positive=False)
+        else:
+            _require("appendage.zeta", self.zeta, "", positive=False)
+        if self.damping not in DAMPING_READINGS:
+            raise ValueError(f"parameter 'appendage.damping': got {self.damping!r}; allowed: one of "
+                             + ", ".join(repr(d) for d in DAMPING_READINGS))
+
+    @classmethod
+    def from_params(cls, p: dict) -> Appendage:
+        """The appendage of a validated planar-style parameter set (``appendage.*``).
+
+        Parameters
+        ----------
+        p : dict
+            ``appendage.L``, ``rhoA``, ``EI``, ``m_tip``, ``zeta``, ``zeta_modes`` (used when not empty),
+            ``damping`` and ``N_modes``.
+
+        Returns
+        -------
+        Appendage
+        """
+        return cls(L=p["appendage.L"], rhoA=p["appendage.rhoA"], EI=p["appendage.EI"], m_tip=p["appendage.m_tip"],
+                   zeta=tuple(p["appendage.zeta_modes"]) or p["appendage.zeta"], N=p["appendage.N_modes"],
+                   damping=p["appendage.damping"])
+
+    @property
+    def zeta_n(self) -> np.ndarray:
+        """The damping ratio of each mode, (N,)."""
+        return np.broadcast_to(np.asarray(self.zeta, dtype=float), (self.N,)).copy()
 
 
 def composite_inertia(hub: Hub, app: Appendage) -> float:
@@ -245,24 +285,19 @@ class CoupledModel:
         _require("c_M", c_M, "N m/K", positive=False)
         modes = CantileverModes.solve(app.L, app.rhoA, app.EI, app.m_tip, app.N)
         R, L, x = hub.R_sc, app.L, modes.x
-        tip = modes.phi_tip
         I_sc = composite_inertia(hub, app)
         g = qs_coefficient(hub, app)
-        b = app.rhoA * modes.integral(R + x) + app.m_tip * (R + L) * tip
-        M_qq = app.rhoA * modes.gram() + app.m_tip * np.outer(tip, tip)
-        K_qq = app.EI * modes.gram(derivative=2)
-        c_n = 2.0 * app.zeta * modes.omega * app.rhoA
-        x2phi = modes.integral(x**2)
-        p = (app.rhoA * x2phi + app.m_tip * L**2 * tip) / (2.0 * app.EI)
+        b = app.rhoA * modes.integral(R + x) + app.m_tip * (R + L) * modes.phi_tip
+        mm = modal_matrices(modes, app.zeta_n, app.damping)
         n = app.N + 1
         M = np.empty((n, n))
-        M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = I_sc, b, b, M_qq
+        M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = I_sc, b, b, mm.M_qq
         C = np.zeros((n, n))
-        C[1:, 1:] = np.diag(c_n * np.diag(modes.gram()))
+        C[1:, 1:] = mm.C_qq
         K = np.zeros((n, n))
-        K[1:, 1:] = K_qq
-        G = np.concatenate(([g], p))
-        D = np.concatenate(([0.0], c_n * x2phi / (2.0 * app.EI)))
+        K[1:, 1:] = mm.K_qq
+        G = np.concatenate(([g], mm.p))
+        D = np.concatenate(([0.0], mm.d))
         return cls(hub, app, modes, tau, c_M, I_sc, g, M, C, K, G, D)
 
     @cached_property

@@ -25,6 +25,7 @@ BOOM = {
     "appendage.EI": 84.0,
     "appendage.m_tip": 1.5,
     "appendage.zeta": 0.001,
+    "appendage.damping": "modal",
     "appendage.N_modes": 5,
     "thermal.model": "boom_tube",
     "thermal.tau_model": "eq2",
@@ -47,6 +48,7 @@ SOLAR_PANEL = {
     "appendage.EI": 817.0,
     "appendage.m_tip": 0.0,
     "appendage.zeta": 0.001,
+    "appendage.damping": "modal",
     "appendage.N_modes": 5,
     "thermal.model": "honeycomb_panel",
     "thermal.alpha_cte": 2.3e-5,
@@ -155,11 +157,7 @@ def coupled_model(p: dict, thermal=None) -> CoupledModel:
     """
     thermal = thermal_model(p) if thermal is None else thermal
     hub = Hub(I_hub=p["hub.I_hub"], R_sc=p["hub.R_sc"])
-    app = Appendage(
-        L=p["appendage.L"], rhoA=p["appendage.rhoA"], EI=p["appendage.EI"], m_tip=p["appendage.m_tip"],
-        zeta=p["appendage.zeta"], N=p["appendage.N_modes"],
-    )
-    return CoupledModel.build(hub, app, thermal.tau, thermal.c_M)
+    return CoupledModel.build(hub, Appendage.from_params(p), thermal.tau, thermal.c_M)
 
 
 def flux_history(p: dict):

@@ -7,7 +7,8 @@ value a ROS-representable scalar or flat list::
     appendages:
       names: [wing_pos, wing_neg]
       wing_pos: {kind: panel, root: [..], axis: [..], normal: [..], L: .., rhoA: .., EI: .., m_tip: ..,
-                 zeta: .., N_modes: .., thermal: {model: honeycomb_panel, ...}}
+                 zeta: .., zeta_modes: [], damping: modal, N_modes: ..,
+                 thermal: {model: honeycomb_panel, ...}}
     sun:        {frame: inertial, direction: [..], S0: 1367.0, mode: sunrise, ...}
     initial:    {omega: [..], quaternion: [qw, qx, qy, qz]}
     sim: …  node: …  log: …  rerun: …  (as for the planar plant)
@@ -33,7 +34,7 @@ UNIT_TOL = 1e-9
 """Tolerance on |v| = 1 and on a · n = 0 for the axis, normal, sun and quaternion vectors."""
 
 _FLAT_KEYS = ("appendage.L", "appendage.rhoA", "appendage.EI", "appendage.m_tip", "appendage.zeta",
-              "appendage.N_modes")
+              "appendage.zeta_modes", "appendage.damping", "appendage.N_modes")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _RESERVED = {"names"}
 

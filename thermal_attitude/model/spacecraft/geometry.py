@@ -16,8 +16,8 @@ is that of the rigid appendage plus ∫ dm (r + x a) × b ẇ (Eq 5 generalised)
 
 For the paper's geometry (r = R_sc B1, a = B1, b = B2) D_n = b_n B3 and
 G = g B3, the coefficients of Eq 18 and of θ_qs (Eq 16).  The modal mass,
-stiffness and damping of a direction are the planar ones (Eq 19 with the
-damping reading of :mod:`thermal_attitude.model.planar.coupled`).
+stiffness and damping of a direction are the planar ones (Eq 19 under the
+appendage's damping reading, :func:`thermal_attitude.model.beam.modal_matrices`).
 """
 
 from __future__ import annotations
@@ -26,39 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..beam import CantileverModes
+from ..beam import CantileverModes, ModalMatrices, modal_matrices
 from ..planar.coupled import Appendage
-
-
-@dataclass(frozen=True)
-class DirectionModel:
-    """Planar modal matrices of one bending direction (Eq 19), shared by both directions of a boom.
-
-    ``M_qq``, ``K_qq``, ``C_qq`` (N × N), ``p`` the qs forcing of M̈_T (as G of coupled.py),
-    ``d`` the qs forcing of Ṁ_T through the damping (as D of coupled.py), ``phi_tip`` φ_n(L).
-    """
-
-    M_qq: np.ndarray
-    K_qq: np.ndarray
-    C_qq: np.ndarray
-    p: np.ndarray
-    d: np.ndarray
-    phi_tip: np.ndarray
-
-    @classmethod
-    def build(cls, app: Appendage, modes: CantileverModes) -> DirectionModel:
-        """The modal matrices of Eq 19 for one direction (same terms as CoupledModel.build)."""
-        tip = modes.phi_tip
-        c_n = 2.0 * app.zeta * modes.omega * app.rhoA
-        x2phi = modes.integral(modes.x**2)
-        return cls(
-            M_qq=app.rhoA * modes.gram() + app.m_tip * np.outer(tip, tip),
-            K_qq=app.EI * modes.gram(derivative=2),
-            C_qq=np.diag(c_n * np.diag(modes.gram())),
-            p=(app.rhoA * x2phi + app.m_tip * app.L**2 * tip) / (2.0 * app.EI),
-            d=c_n * x2phi / (2.0 * app.EI),
-            phi_tip=tip,
-        )
 
 
 @dataclass(frozen=True)
@@ -137,6 +106,6 @@ class AppendageGeometry:
         c_a = (app.rhoA * L**4 / 4.0 + m * L**3) / (2.0 * app.EI)
         return np.array([c_r * np.cross(self.root, b) + c_a * np.cross(self.axis, b) for b in self.directions])
 
-    def direction_model(self) -> DirectionModel:
-        """The planar modal matrices of each direction."""
-        return DirectionModel.build(self.app, self.modes)
+    def direction_model(self) -> ModalMatrices:
+        """The planar modal matrices of each direction (Eq 19 under the appendage's damping reading)."""
+        return modal_matrices(self.modes, self.app.zeta_n, self.app.damping)

@@ -24,9 +24,8 @@ def build_model(p: dict) -> SpacecraftModel:
     geos, thermals = [], []
     for name in p["appendages.names"]:
         a = appendage_params(p, name)
-        app = Appendage(L=a["appendage.L"], rhoA=a["appendage.rhoA"], EI=a["appendage.EI"],
-                        m_tip=a["appendage.m_tip"], zeta=a["appendage.zeta"], N=a["appendage.N_modes"])
-        geos.append(AppendageGeometry.place(name, a["kind"], app, a["root"], a["axis"], a["normal"]))
+        geos.append(AppendageGeometry.place(name, a["kind"], Appendage.from_params(a), a["root"], a["axis"],
+                                            a["normal"]))
         thermals.append(thermal_model(a))
     return SpacecraftModel.build(hub_inertia(p), geos, thermals)
 
