@@ -340,5 +340,7 @@ def effective_zeta(modes: CantileverModes, zeta, damping: str = "modal") -> np.n
     numpy.ndarray
         (N,) ratios.
     """
-    mm = modal_matrices(modes, zeta, damping)
-    return np.diag(mm.C_qq) / (2.0 * modes.omega * np.diag(mm.M_qq))
+    if damping not in DAMPING_READINGS:
+        raise ValueError(f"damping must be one of {', '.join(DAMPING_READINGS)}, got {damping!r}")
+    zeta_n = np.broadcast_to(np.asarray(zeta, dtype=float), (modes.N,)).copy()
+    return zeta_n if damping == "modal" else zeta_n * (1.0 - modal_mass(modes)[1])
