@@ -179,7 +179,8 @@ def test_peak_attitude_follows_single_mode_amplification(name):
     The attitude response is dominated by the fundamental system mode, so its peak ratio
     max θ / θ_ss follows that closed form with ω = 2π f_system (the paper's Eq 22 with B² = τ/t_s
     does not: it gives 1.57 for the boom and 1.83 for the panel).  The closed form is for an undamped mode, so
-    ζ = 0 (with the preset's modal ζ = 0.001 the boom's first mode loses 7 % of its swing in 120 s).
+    ζ = 0 (with the preset's modal ζ = 0.001 the boom's first mode loses 7 % of its swing in 120 s); the higher
+    modes, undamped too, then move the peak by up to 0.65 % (the panel: 1.3157 against 1.3073).
     """
     p = params(name, appendage__zeta=0.0)
     model = coupled_model(p)
@@ -187,4 +188,4 @@ def test_peak_attitude_follows_single_mode_amplification(name):
     out = simulate(p, duration=120.0, dt=0.005)
     ratio = out["theta"].max() / model.theta_ss(th.c_M * th.dT_steady(1367.0))
     wt = 2 * math.pi * model.f_system * th.tau
-    assert_allclose(ratio, 1 + 1 / math.sqrt(1 + wt**2), rtol=5e-3)
+    assert_allclose(ratio, 1 + 1 / math.sqrt(1 + wt**2), rtol=7e-3)

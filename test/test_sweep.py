@@ -137,8 +137,8 @@ def step_response_modal_amplitudes(params: dict) -> tuple[float, np.ndarray]:
 
 @pytest.mark.parametrize("preset", [BOOM, SOLAR_PANEL], ids=["boom", "panel"])
 def test_peak_over_quasistatic_attitude_tends_to_two_as_B_goes_to_zero(preset):
-    """B is driven down with a shorter τ (generic thermal model, smaller L_char, Eq 2)."""
-    base = {**preset, "thermal.model": "generic"}
+    """B is driven down with a shorter τ (generic thermal model, smaller L_char, Eq 2); undamped, as the analysis."""
+    base = {**preset, "thermal.model": "generic", "appendage.zeta": 0.0}
     rows = S.run_grid(base, {"thermal.L_char": np.geomspace(1e-2, 3e-5, 6)}, 600.0, 0.01, workers=0)
     B, ratio = column(rows, "B"), column(rows, "theta_peak_over_qs")
     assert np.all(np.diff(B) < 0) and B[-1] < 0.01 and B[0] > 0.6

@@ -203,15 +203,17 @@ def test_fd_batch_and_plant_reject_what_they_cannot_do():
 def test_a_penumbra_ramp_is_followed_at_the_physics_step():
     """During a 10 s ramp the thermal steps are one physics step long, then double back to m: the boom's jitter
     after the ramp matches the run whose every thermal step is a physics step (a staircase of 0.88 s thermal
-    steps would excite the 0.1 Hz mode several times more, the smooth ramp almost not at all)."""
+    steps would excite the 0.1 Hz mode several times more, the smooth ramp almost not at all).  Lightly damped,
+    ζ = 1e-4, so that what the ramp started still rings at 150 s."""
     ramp = FluxSchedule.eclipses(S0, [0.0], ramp=10.0)
     jitter = {}
     for name, fd_dt in (("auto", 0.0), ("physics step", 0.01)):
-        out = simulate(params("boom", thermal__fd_dt=fd_dt), duration=300.0, dt=0.01, flux=ramp)
+        out = simulate(params("boom", thermal__fd_dt=fd_dt, appendage__zeta=1e-4), duration=300.0, dt=0.01,
+                       flux=ramp)
         late = out["t"] > 150.0
         j = (out["theta"] - out["theta_qs"])[late]
         jitter[name] = j.max() - j.min()
     assert_allclose(jitter["auto"], jitter["physics step"], rtol=0.1)
-    lag = simulate(params("boom", fd=False), duration=300.0, dt=0.01, flux=ramp)
+    lag = simulate(params("boom", fd=False, appendage__zeta=1e-4), duration=300.0, dt=0.01, flux=ramp)
     j = (lag["theta"] - lag["theta_qs"])[lag["t"] > 150.0]
     assert jitter["physics step"] < 2.0 * (j.max() - j.min())  # of the lag's order: a smooth ramp
