@@ -80,7 +80,12 @@ def test_descriptors_carry_units_and_ranges(probe):
     assert not frame.read_only and mcap.read_only
 
 
-def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe):
+@pytest.mark.parametrize("change", [
+    {"appendage.EI": 120.0},
+    # the damping reading and per-mode ratios (a list set at run time on a list declared empty)
+    {"appendage.damping": "distributed", "appendage.zeta_modes": [0.05, 0.04, 0.03, 0.02, 0.01]},
+], ids=["EI", "damping"])
+def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe, change):
     plant = start_node("plant_node", *params(node__real_time_factor=20.0, node__publish_rate=RATE,
                                              node__telemetry_reliability="reliable", node__telemetry_depth=1000,
                                              node__autostart=False),
@@ -92,7 +97,7 @@ def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
     wait_until(lambda: newest_stamp(imu) > 5e9, 30, "5 s of sunlight", plant)
     assert {m.vector.y for m in applied} == {0.0}, "sunlight from t = 0"
-    (result,) = probe.set_parameters("/plant", {"appendage.EI": 120.0}, proc=plant)
+    (result,) = probe.set_parameters("/plant", change, atomically=True, proc=plant)
     assert result.successful, result.reason
     wait_until(lambda: applied and applied[-1].vector.y > 0.0, 30, "the rebuild", plant)
     t_rebuild = applied[-1].vector.y
@@ -103,8 +108,10 @@ def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe
     assert t_rebuild == pytest.approx(round(t_rebuild * RATE) / RATE, abs=1e-9), "rebuilt at a sample boundary"
     # after the rebuild: the new model from rest under the same sunlight = a batch sunrise at t_rebuild
     _, base = P.load_yaml(CONFIG / "boom.yaml")
-    new = P.validate({"appendage.EI": 120.0, "sun.sunrise_time": 0.0}, base=base)
+    new = P.validate({**change, "sun.sunrise_time": 0.0}, base=base)
     batch = simulate(new, duration=20.0, dt=DT)
+    old = simulate(P.validate({"sun.sunrise_time": 0.0}, base=base), duration=20.0, dt=DT)
+    assert np.max(np.abs(old["theta"] - batch["theta"])) > 1e-4 * np.max(np.abs(batch["theta"]))  # it matters
     after = [(M.stamp_ns(m.header) * 1e-9 - t_rebuild, M.theta_from_quaternion(m.orientation)) for m in imu
              if t_rebuild <= M.stamp_ns(m.header) * 1e-9 <= t_rebuild + 20.0 + 1e-9]
     k = np.array([round(t / DT) for t, _ in after])

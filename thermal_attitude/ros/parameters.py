@@ -6,7 +6,9 @@
 * :func:`declare` declares every schema entry with a ParameterDescriptor:
   description with unit and allowed values, FloatingPointRange /
   IntegerRange where both bounds are finite, ``read_only`` for start-up-only
-  names.  Open lower bounds (``L > 0``) cannot be expressed by a ROS range,
+  names, dynamic typing for lists (rclpy declares an empty list as a byte
+  array, which would refuse a list of numbers later; the schema checks the
+  items).  Open lower bounds (``L > 0``) cannot be expressed by a ROS range,
   whose bounds are inclusive; the schema check rejects them at set time.
 * :class:`ParameterGate` validates each set request as a whole (atomic: the
   new set is the current one with all requested changes, checked by
@@ -78,6 +80,7 @@ def descriptor(name: str, param: P.Param, read_only: bool = False) -> ParameterD
         description=f"{param.description}{unit}",
         additional_constraints=f"allowed: {param.allowed()}{unit}",
         read_only=read_only,
+        dynamic_typing=param.kind is list,  # rclpy types an empty list BYTE_ARRAY; the schema checks the items
     )
     bounded = param.lo is not None and param.hi is not None
     if bounded and param.kind is float and math.isfinite(param.lo) and math.isfinite(param.hi):
