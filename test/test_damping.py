@@ -22,6 +22,8 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.planar.presets import PRESETS, coupled_model, thermal_model
 from thermal_attitude.model.planar.propagate import ExactPropagator
 from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.studies import metrics
+from thermal_attitude.studies import sweep as S
 
 ZETA_N = [0.01, 0.02, 0.005, 0.015, 0.008]
 
@@ -154,3 +156,12 @@ def test_zeta_modes_and_damping_are_checked():
     a = coupled_model(params("boom", appendage__zeta=0.003))
     b = coupled_model(params("boom", appendage__zeta_modes=[0.003] * 5))
     assert np.array_equal(a.C, b.C) and np.array_equal(a.D, b.D)
+
+
+def test_a_sweep_over_the_reading():
+    """``sweep --vary appendage.damping=modal,distributed``: each row is the point run of its reading."""
+    rows = S.run_grid(PRESETS["boom"], {"appendage.damping": ["modal", "distributed"]}, 300.0, 0.01, workers=0)
+    for row in rows:
+        alone = metrics.point_metrics(params("boom", appendage__damping=row["appendage.damping"]), 300.0, 0.01)
+        assert row["jitter_pp_deg"] == alone["jitter_pp_deg"]
+    assert rows[0]["jitter_pp_deg"] < rows[1]["jitter_pp_deg"]  # modal damps the boom's first mode 11 times more

@@ -32,9 +32,10 @@ def lti_sunrise(lin, t, S):
     return y
 
 
-def test_boom_step_response_equals_simulate_including_the_impulse():
+@pytest.mark.parametrize("damping", ["modal", "distributed"])
+def test_boom_step_response_equals_simulate_including_the_impulse(damping):
     """Boom: ΔT_ss ∝ S, so the export from x = 0 with S = S0 is the sunrise of the batch simulator itself."""
-    p = params("boom", sim__duration=120.0)
+    p = params("boom", sim__duration=120.0, appendage__damping=damping)
     lin = linearize(p)  # about S_OP = S0; for the boom the matrices hold in absolute variables
     out = simulate(p)
     y = lti_sunrise(lin, out["t"], p["thermal.S0"])
