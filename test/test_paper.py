@@ -191,3 +191,17 @@ def test_cli_rejects_bad_json_path(tmp_path, capsys):
     status = main(["paper", "--json", str(tmp_path / "missing" / "t.json"), "--no-figures"])
     err = capsys.readouterr().err
     assert status == 2 and "--json" in err and err.count("\n") == 1
+
+
+def test_the_distributed_reading_gives_the_earlier_table():
+    """``--damping distributed`` reads Eq 7 and 19 as printed: the boom rows this table held before ``modal`` became
+    the presets' reading (docs/validation.md, "The damping reading"); the panel's do not depend on it."""
+    before = {"tip_pp_m": 0.04015, "jitter_pp_deg": 0.02399, "T_TID_peak_Nm": 0.1235}
+    runs = {name: paper.application_run(name, damping="distributed") for name in PUBLISHED}
+    old = paper.paper_table(runs=runs)
+    now = paper.paper_table(runs={name: paper.application_run(name) for name in PUBLISHED})
+    for key, value in before.items():
+        assert within_print(old["boom"][key]["ours"], str(value)), key
+        assert not within_print(now["boom"][key]["ours"], str(value)), key
+    for key, row in now["solar_panel"].items():
+        assert row["ours"] == pytest.approx(old["solar_panel"][key]["ours"], rel=1e-12), key

@@ -119,9 +119,13 @@ class Run:
     metrics: dict
 
 
-def application_run(name: str, duration: float = DURATION, dt: float = DT) -> Run:
-    """The paper's sunrise run of one preset, with its :func:`~thermal_attitude.studies.metrics.run_metrics`."""
-    p = P.validate(PRESETS[name])
+def application_run(name: str, duration: float = DURATION, dt: float = DT, damping: str | None = None) -> Run:
+    """The paper's sunrise run of one preset, with its :func:`~thermal_attitude.studies.metrics.run_metrics`.
+
+    ``damping`` overrides the preset's ``appendage.damping`` (``modal``; ``distributed`` reads Eq 7 and 19 as
+    printed).
+    """
+    p = P.validate({} if damping is None else {"appendage.damping": damping}, base=P.validate(PRESETS[name]))
     thermal = thermal_model(p)
     model = coupled_model(p, thermal)
     out = simulate(p, duration=duration, dt=dt)
@@ -269,10 +273,12 @@ def _study_figure(plt, path: Path, x, rows, xlabel: str, title: str, logx: bool,
     return path
 
 
-def study_figures(plt, directory: Path, duration: float, dt: float, workers: int | None) -> list[Path]:
+def study_figures(plt, directory: Path, duration: float, dt: float, workers: int | None,
+                  damping: str | None = None) -> list[Path]:
     """Figs 6 (boom, I_hub 125–12,500 kg m² against I_ratio) and 11 (panel, L = 1–30 m)."""
-    fig6 = sweep.paper_study("fig6", duration=duration, dt=dt, workers=workers)
-    fig11 = sweep.paper_study("fig11", duration=duration, dt=dt, workers=workers)
+    overrides = {} if damping is None else {"appendage.damping": damping}
+    fig6 = sweep.paper_study("fig6", duration=duration, dt=dt, workers=workers, overrides=overrides)
+    fig11 = sweep.paper_study("fig11", duration=duration, dt=dt, workers=workers, overrides=overrides)
     f_fixed = fig6[0]["f_fixed_Hz"]
     return [
         _study_figure(plt, directory / "fig6_inertia_ratio.png", [r["I_ratio"] for r in fig6], fig6,
@@ -284,9 +290,12 @@ def study_figures(plt, directory: Path, duration: float, dt: float, workers: int
 
 
 def write_figures(directory, runs: dict[str, Run], duration: float = DURATION, dt: float = DT,
-                  workers: int | None = None) -> list[Path]:
-    """Write Figs 3–6 and 8–11 as PNG into ``directory`` (created if missing); returns the paths."""
+                  workers: int | None = None, damping: str | None = None) -> list[Path]:
+    """Write Figs 3–6 and 8–11 as PNG into ``directory`` (created if missing); returns the paths.
+
+    ``damping`` overrides the presets' damping reading in the studies of Figs 6 and 11 (the runs carry their own).
+    """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     plt = _pyplot()
-    return response_figures(plt, directory, runs) + study_figures(plt, directory, duration, dt, workers)
+    return response_figures(plt, directory, runs) + study_figures(plt, directory, duration, dt, workers, damping)

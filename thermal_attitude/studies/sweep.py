@@ -476,9 +476,13 @@ PAPER_STUDIES = {
 Fig 11: panel length 1–30 m."""
 
 
-def paper_study(name: str, duration: float = 600.0, dt: float = 0.01, **kwargs) -> list[dict]:
-    """Run one of :data:`PAPER_STUDIES` through :func:`run_grid` (kwargs: scheduler, workers, progress)."""
+def paper_study(name: str, duration: float = 600.0, dt: float = 0.01, overrides: dict | None = None,
+                **kwargs) -> list[dict]:
+    """Run one of :data:`PAPER_STUDIES` through :func:`run_grid` (kwargs: scheduler, workers, progress).
+
+    ``overrides`` (dotted names) are applied on top of the study's preset (e.g. ``appendage.damping``).
+    """
     if name not in PAPER_STUDIES:
         raise ValueError(f"unknown study {name!r}; one of {', '.join(PAPER_STUDIES)}")
     preset, vary = PAPER_STUDIES[name]
-    return run_grid(PRESETS[preset], vary, duration, dt, **kwargs)
+    return run_grid({**PRESETS[preset], **(overrides or {})}, vary, duration, dt, **kwargs)
