@@ -7,10 +7,11 @@ Two engines stand on one family of thermal models and a few shared pieces:
 * :mod:`.spacecraft`: the 3-axis engine, which reduces to the planar one (it is built on the planar appendage
   and presets, never the reverse);
 * :mod:`.thermal`: the thermal models of the appendage section (first-order lag and finite differences);
-* shared pieces: :mod:`.beam` (cantilever modes), :mod:`.flux` (sun and orbit geometry), :mod:`.params`
-  (the parameter schema and config loader); :mod:`.linear` linearises both engines and stands above them.
+* shared pieces: :mod:`.beam` (cantilever modes and their modal matrices under a damping reading, for both
+  engines), :mod:`.flux` (sun and orbit geometry), :mod:`.params` (the parameter schema and config loader);
+  :mod:`.linear` linearises both engines and :mod:`.modes` reports their modes; both stand above them.
 
 Owns: the physics. May import: numpy, scipy, numba, yaml and itself; never rclpy, ROS messages, rerun, mcap,
 dask or matplotlib. Everything else imports it, never the reverse (import-linter contracts in pyproject.toml
-hold the order linear > spacecraft > planar > thermal, flux, beam).
+hold the order linear, modes > spacecraft > planar > thermal, flux, beam).
 """
