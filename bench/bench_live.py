@@ -69,8 +69,8 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     from rosgraph_msgs.msg import Clock
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     config = SPACECRAFT_CONFIG if arm == "plant-3axis" else H.CONFIG
     with H.Children(domain) as children:
@@ -114,8 +114,8 @@ SPACECRAFT_CONFIG = REPO / "config" / "two_wing.yaml"
 def telemetry_topics(config: Path) -> dict:
     """Telemetry topic → message class of the plant a parameter file selects."""
     from thermal_attitude.model import spacecraft
-    from thermal_attitude.ros import messages as M
-    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.topics import planar as M
+    from thermal_attitude.topics import spacecraft as SM
 
     if config == SPACECRAFT_CONFIG:
         return SM.output_topics(spacecraft.load_yaml(config)[1]["appendages.names"])
@@ -183,8 +183,8 @@ def realtime_arm(arm: str, domain: int, seconds: float) -> dict:
     from sensor_msgs.msg import Imu
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     with H.Children(domain) as children:
         listener = H.Listener(domain)
@@ -272,8 +272,8 @@ def lockstep_arm(arm: str, domain: int, seconds: float) -> dict:
     from geometry_msgs.msg import WrenchStamped
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     leader, responder = arm.split("+")
     with H.Children(domain) as children:

@@ -129,8 +129,8 @@ def fast_mode(rate: float, seconds: float, rtf: float = 0.0) -> list[dict]:
 
     from thermal_attitude.model import params as P
     from thermal_attitude.model.planar.simulate import simulate
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(90 + int(rate) % 7),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")

@@ -67,8 +67,8 @@ def role_bare_fast(node, stop: threading.Event) -> None:
     """Construct and publish the ten telemetry messages plus /clock per sample, as fast as possible."""
     from rosgraph_msgs.msg import Clock
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     pubs = {name: node.create_publisher(M.TOPICS[name][0], name, qos(M.TELEMETRY)) for name in M.OUTPUT_TOPICS}
     clock_pub = node.create_publisher(Clock, M.CLOCK_TOPIC, qos(M.TELEMETRY, "reliable", 10))
@@ -91,8 +91,8 @@ def role_bare_rt(node, stop: threading.Event) -> None:
     """Publish ``imu`` on absolute deadlines at RATE (stamp n / RATE), the real-time floor."""
     from sensor_msgs.msg import Imu
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     pub = node.create_publisher(Imu, "imu", qos(M.TELEMETRY))
     if not _wait_matched([pub], stop):
@@ -119,8 +119,8 @@ def role_pinger(node, stop: threading.Event) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     pub = node.create_publisher(Imu, "imu", qos(M.TELEMETRY, "reliable", 5))
     step = round(FAST_DT * 1e9)
@@ -158,8 +158,8 @@ def role_echo(node, stop: threading.Event) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
-    from thermal_attitude.ros import messages as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     pub = node.create_publisher(WrenchStamped, "control_torque", qos(M.COMMAND))
     node.create_subscription(Imu, "imu", lambda msg: pub.publish(WrenchStamped(header=msg.header)),

@@ -1,5 +1,5 @@
 # solar_panel preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.
-# Regenerate with: python -m thermal_attitude.model.params config
+# Regenerate with: python -m thermal_attitude.model.loader config
 /**/plant:
   ros__parameters:
     hub:

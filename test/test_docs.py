@@ -19,7 +19,7 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 def test_the_parameter_reference_is_the_generated_one():
     assert (ROOT / "docs" / "parameters.md").read_text() == P.parameters_markdown(), (
-        "docs/parameters.md is stale: run python -m thermal_attitude.model.params docs")
+        "docs/parameters.md is stale: run python -m thermal_attitude.model.loader docs")
 
 
 def test_the_readme_is_at_most_250_lines():
@@ -39,10 +39,10 @@ def test_every_subcommand_is_in_the_readme():
 
 
 def test_the_readme_topic_table_is_the_plant_topic_table():
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
 
     rows = dict(re.findall(r"^\| `([^`]+)` \| ([a-z_]+/[A-Za-z0-9]+) \|", README.read_text(), re.M))
-    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.topics import spacecraft as SM
 
     table = {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, (cls, _) in M.TOPICS.items()}
     table |= {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, cls in SM.INPUT_TYPES.items()}

@@ -31,8 +31,8 @@ from thermal_attitude.io.mcap_writer import log_simulation, serialize
 from thermal_attitude.model import params as P
 from thermal_attitude.model.planar.presets import SOLAR_PANEL
 from thermal_attitude.model.planar.simulate import simulate
-from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
+from thermal_attitude.topics import planar as M
 
 pytestmark = pytest.mark.ros
 

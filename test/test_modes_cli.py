@@ -17,7 +17,7 @@ from fe_reference import FEReference
 from scipy.linalg import eig, eigh
 from test_damping import decay_rate
 
-from thermal_attitude.model import params as P
+from thermal_attitude.model import loader
 from thermal_attitude.model.planar.presets import coupled_model
 from thermal_attitude.model.planar.propagate import ExactPropagator
 
@@ -40,7 +40,7 @@ def fe_of(p):
 @pytest.mark.parametrize("config", ["config/boom.yaml", "config/solar_panel.yaml"])
 def test_frequencies_and_tip_share_against_fe(tmp_path, config):
     rep = report(tmp_path, "--set", "appendage.N_modes=10", config=config)
-    p = P.load_config(config, ["appendage.N_modes=10"])
+    p = loader.load_config(config, ["appendage.N_modes=10"])
     fe = fe_of(p)
     fixed = np.array([m["f_hz"] for m in rep["fixed_base"]]) * 2 * math.pi
     coupled = np.array([m["f_hz"] for m in rep["coupled"]]) * 2 * math.pi
@@ -88,7 +88,7 @@ def coupled_decay(p):
 def test_coupled_zeta_against_decay(tmp_path, damping):
     sets = ["appendage.zeta_modes=[0.01, 0.02, 0.005, 0.015, 0.008]", f"appendage.damping={damping}"]
     rep = report(tmp_path, *[a for s in sets for a in ("--set", s)])
-    measured = coupled_decay(P.load_config(CONFIG, sets))
+    measured = coupled_decay(loader.load_config(CONFIG, sets))
     reported = np.array([m["zeta"] for m in rep["coupled"]])
     np.testing.assert_allclose(reported, measured, rtol=1e-4)
     if damping == "distributed":  # the boom's first mode is damped at a tenth of the ratio typed

@@ -16,8 +16,8 @@ from std_srvs.srv import SetBool, Trigger
 
 import procs
 from thermal_attitude.model import params as P
-from thermal_attitude.ros import messages as M
 from thermal_attitude.ros.qos import qos
+from thermal_attitude.topics import planar as M
 
 pytestmark = pytest.mark.ros
 

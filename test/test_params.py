@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from thermal_attitude.model import loader
 from thermal_attitude.model import params as P
 from thermal_attitude.model.planar.coupled import Appendage, CoupledModel, Hub
 from thermal_attitude.model.planar.presets import PRESETS, coupled_model
@@ -34,7 +35,7 @@ def test_presets_match_table_1(name):
 
 @pytest.mark.parametrize("name", ["boom", "solar_panel"])
 def test_config_file_is_the_generated_one_with_every_key(name):
-    assert (CONFIG / f"{name}.yaml").read_text() == P.config_text(name)
+    assert (CONFIG / f"{name}.yaml").read_text() == loader.config_text(name)
     assert set(P.load_yaml(CONFIG / f"{name}.yaml")[1]) == set(P.SCHEMA)
 
 
@@ -116,14 +117,14 @@ def test_override_parsing():
 def test_load_config_applies_overrides_in_the_schema_of_the_file():
     from thermal_attitude.model.spacecraft import config as SC
 
-    planar = P.load_config(CONFIG / "boom.yaml", ["hub.I_hub=500", "appendage.N_modes=3"])
+    planar = loader.load_config(CONFIG / "boom.yaml", ["hub.I_hub=500", "appendage.N_modes=3"])
     assert planar == {**P.load_yaml(CONFIG / "boom.yaml")[1], "hub.I_hub": 500.0, "appendage.N_modes": 3}
-    three_axis = P.load_config(CONFIG / "two_wing.yaml", ["sun.S0=1000"])  # an appendage list: the 3-axis schema
+    three_axis = loader.load_config(CONFIG / "two_wing.yaml", ["sun.S0=1000"])  # an appendage list: the 3-axis schema
     assert three_axis == {**SC.load_yaml(CONFIG / "two_wing.yaml")[1], "sun.S0": 1000.0}
     with pytest.raises(ValueError, match=r"^unknown parameter\(s\): hub.I_hub$"):  # a planar name on a 3-axis file
-        P.load_config(CONFIG / "two_wing.yaml", ["hub.I_hub=500"])
+        loader.load_config(CONFIG / "two_wing.yaml", ["hub.I_hub=500"])
     with pytest.raises(ValueError, match="two_wing.yaml.missing: cannot read parameter file"):
-        P.load_config(CONFIG / "two_wing.yaml.missing")
+        loader.load_config(CONFIG / "two_wing.yaml.missing")
 
 
 def test_numbers_with_an_exponent_are_floats_as_the_node_reads_them(tmp_path):
@@ -133,7 +134,7 @@ def test_numbers_with_an_exponent_are_floats_as_the_node_reads_them(tmp_path):
     assert P.parse_override("appendage.EI=1e3") == ("appendage.EI", 1000.0)
     path = tmp_path / "exp.yaml"
     path.write_text("plant:\n  ros__parameters:\n    appendage: {EI: 1e3, rhoA: 8.7E-2, N_modes: 3}\n")
-    p = P.load_config(path)
+    p = loader.load_config(path)
     assert (p["appendage.EI"], p["appendage.rhoA"], p["appendage.N_modes"]) == (1000.0, 0.087, 3)
     assert parse_vary("appendage.EI=1e2,2.5e2") == ("appendage.EI", [100.0, 250.0])
     assert P.parse_value("node.frame_id_1e3x") == "node.frame_id_1e3x"

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from thermal_attitude.model import loader
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import OrbitSun
 from thermal_attitude.model.linear import linearize, to_control
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--bandwidth-ratio", type=float, default=0.2, help="ω_c / (2π f_system)")
     args = ap.parse_args(argv)
     try:
-        params = P.load_config(args.config, args.set)
+        params = loader.load_config(args.config, args.set)
     except ValueError as exc:
         ap.error(str(exc))
     if "appendages.names" in params:

@@ -16,7 +16,7 @@ from scipy import signal
 from ..model import params as P
 from ..model.flux import OrbitSun
 from ..model.linear import LinearPlant, linearize
-from ..model.params import load_config
+from ..model.loader import load_config
 from ..model.planar.simulate import simulate
 
 CHANNELS = (("S", "theta"), ("u", "theta"), ("S", "T_TID"))

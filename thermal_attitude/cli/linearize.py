@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from ..model import linear
-from ..model import params as P
+from ..model import linear, loader
 
 
 def register(sub) -> None:
@@ -22,7 +21,7 @@ def linearize_config(path: str, overrides: list[str], S_op: float | None) -> lin
     """The export of the engine a config selects: planar, or 3-axis about rest when it lists appendages."""
     from ..model import spacecraft
 
-    p = P.load_config(path, overrides)
+    p = loader.load_config(path, overrides)
     if spacecraft.is_spacecraft(p):
         return linear.linearize_spacecraft(p, S_op=S_op)
     return linear.linearize(p, S_op=S_op)

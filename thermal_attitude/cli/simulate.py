@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..model.params import load_config
+from ..model.loader import load_config
 from ..model.planar.presets import flux_history
 from ..model.planar.simulate import simulate
 from .tables import table_path, write_table

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ..model.params import load_config
+from ..model.loader import load_config
 from ..studies import sweep as S
 from .tables import table_path, write_table
 

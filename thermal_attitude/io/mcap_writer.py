@@ -376,7 +376,7 @@ def log_simulation(out: dict, path, params: dict, topics=None, compression: str 
     byte for byte.  The parameter set is stored as the Metadata record ``thermal_attitude`` (key
     ``params``, JSON).  Returns {"messages": n, "bytes": file size}.
     """
-    from ..ros import messages as M
+    from ..topics import planar as M
 
     names = select_topics(topics, M.OUTPUT_TOPICS)
 

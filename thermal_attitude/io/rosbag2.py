@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from ..ros import messages as M
+from ..topics import planar as M
 
 ROS_DISTRO = "jazzy"
 BAG_VERSION = 9  # rosbag2 metadata version of Jazzy (QoS policies as strings)

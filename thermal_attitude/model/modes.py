@@ -128,7 +128,7 @@ def modes_report(path: str, overrides: list[str] = ()) -> dict:
     Parameters
     ----------
     path : str
-        A planar or 3-axis ``node_name: ros__parameters:`` file (:func:`~thermal_attitude.model.params.load_config`).
+        A planar or 3-axis ``node_name: ros__parameters:`` file (:func:`~thermal_attitude.model.loader.load_config`).
     overrides : list of str
         ``key=value`` overrides.
 

@@ -477,18 +477,18 @@ def config_text(preset: str) -> str:
     from .planar.presets import PRESETS
 
     header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
-              "Regenerate with: python -m thermal_attitude.model.params config")
+              "Regenerate with: python -m thermal_attitude.model.loader config")
     return dump_yaml(validate(PRESETS[preset]), header=header)
 
 
 DOCS_INTRO = """\
 The plant's parameters, one row per entry of the schema (`SCHEMA` in `thermal_attitude/model/params.py`).
-This file is generated from it: `python -m thermal_attitude.model.params docs` rewrites it, and
+This file is generated from it: `python -m thermal_attitude.model.loader docs` rewrites it, and
 `test/test_docs.py` fails when it is stale.
 
 The YAML files use the ROS 2 layout `plant: ros__parameters:` with the groups nested (`hub:`, `appendage:`, …);
 the CLI reads the same files (`config/boom.yaml` and `config/solar_panel.yaml` are complete examples, regenerated
-with `python -m thermal_attitude.model.params config`). Every value outside its range, and every unknown name, is
+with `python -m thermal_attitude.model.loader config`). Every value outside its range, and every unknown name, is
 rejected with a one-line error naming the parameter and its range (at start-up: exit status 2; at run time: the
 whole set is rejected with the reason and the plant keeps running). Physics keys (`hub.*`, `appendage.*`,
 `thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt, the state goes back to rest and sim time
@@ -529,7 +529,7 @@ def parameters_markdown() -> str:
 
 
 def main(argv=None) -> int:
-    """``python -m thermal_attitude.model.params config [DIR] | docs [PATH]``: write the generated files.
+    """``python -m thermal_attitude.model.loader config [DIR] | docs [PATH]``: write the generated files.
 
     ``config`` writes DIR/boom.yaml and DIR/solar_panel.yaml (default DIR: config); ``docs`` writes the
     parameter reference (default PATH: docs/parameters.md).
@@ -538,7 +538,7 @@ def main(argv=None) -> int:
 
     from .planar.presets import PRESETS
 
-    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.params", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.loader", description=main.__doc__)
     sub = ap.add_subparsers(dest="what", required=True)
     sub.add_parser("config", help="write the preset parameter files").add_argument(
         "directory", type=Path, nargs="?", default=Path("config"))

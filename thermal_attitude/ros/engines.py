@@ -16,7 +16,7 @@ import numpy as np
 
 from ..model import params as P
 from ..runtime.planar import build_plant, model_summary
-from . import messages as M
+from ..topics import planar as M
 
 LOGGING_ONLY = frozenset(
     ["node.telemetry_reliability", "node.telemetry_depth", "log.mcap_path", "log.compression", "log.topics"]
@@ -63,7 +63,7 @@ def spacecraft(names: list[str]) -> Engine:
     """The 3-axis engine for an appendage list."""
     from ..model.spacecraft import config
     from ..runtime.spacecraft import SpacecraftRuntimePlant
-    from . import spacecraft_messages as SM
+    from ..topics import spacecraft as SM
 
     schema = config.schema_for(names)
 

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ..model import params as P
-from . import messages as M
+from ..topics import planar as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run

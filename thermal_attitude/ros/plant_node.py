@@ -98,8 +98,8 @@ from std_srvs.srv import SetBool, Trigger
 
 from ..runtime.planar import publish_every
 from ..runtime.runner import Runtime
+from ..topics import planar as M
 from . import engines
-from . import messages as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run
@@ -126,7 +126,7 @@ key parameters:
   appendage.*, hub.*, thermal.*   the planar spacecraft (a change rebuilds the model)
   hub.J_hub, appendages.*         the 3-axis spacecraft (docs/spacecraft.md)
 reference: docs/parameters.md (every parameter, unit and range), docs/ros_node.md;
-topics: thermal_attitude/ros/messages.py (planar), thermal_attitude/ros/spacecraft_messages.py (3-axis)
+topics: thermal_attitude/topics/planar.py (planar), thermal_attitude/topics/spacecraft.py (3-axis)
 """
 
 

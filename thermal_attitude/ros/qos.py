@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .messages import COMMAND, TELEMETRY
+from ..topics.planar import COMMAND, TELEMETRY
 
 
 def qos(kind: str, reliability: str = "best_effort", depth: int = 5) -> QoSProfile:

@@ -160,7 +160,7 @@ class Player:
         import rclpy
         from rosgraph_msgs.msg import Clock
 
-        from . import messages as M
+        from ..topics import planar as M
         from .qos import qos
 
         self.node, self.reader, self.args, self._ok = node, reader, args, rclpy.ok

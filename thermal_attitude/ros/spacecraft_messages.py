@@ -39,7 +39,7 @@ import numpy as np
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import Imu
 
-from . import messages as M
+from . import planar as M
 
 INPUT_TOPICS = ("sun_flux", "illumination", "eclipse", "control_torque", "sun_vector")
 INPUT_SETTERS = {**M.INPUT_SETTERS, "sun_vector": "set_sun_vector"}

@@ -31,7 +31,7 @@ from std_msgs.msg import Bool, Float64
 
 from ..model import params as P
 from ..model.flux import OrbitSun
-from . import messages as M
+from ..topics import planar as M
 from . import parameters as ros_params
 from .qos import qos
 from .spin import run

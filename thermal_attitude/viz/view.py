@@ -131,11 +131,11 @@ def register(sub) -> None:
 def _config_and_model(config: str | None, overrides: list[str]):
     """(validated parameters, model) of ``--config`` with ``--set`` overrides, or (None, None).
 
-    The parameters are :func:`~thermal_attitude.model.params.load_config`'s; the model is a CoupledModel,
+    The parameters are :func:`~thermal_attitude.model.loader.load_config`'s; the model is a CoupledModel,
     or a SpacecraftModel for a config with an appendage list.
     """
     from ..model import spacecraft
-    from ..model.params import load_config
+    from ..model.loader import load_config
     from ..model.planar.presets import coupled_model
 
     if config is None:

@@ -24,10 +24,10 @@ import numpy as np
 
 from ..thermal.fd import FDThermal, ThermalSchedule
 from ..thermal.lag import check_flux
+from .assembly import lag_target, ramp_output_column
 from .coupled import SCALAR_OUTPUTS
 from .presets import coupled_model, fd_start, thermal_model
 from .propagate import ExactPropagator
-from .simulate import lag_target, ramp_output_column
 
 
 class Plant:
