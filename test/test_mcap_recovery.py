@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import random
 import signal
 import subprocess
@@ -406,3 +407,34 @@ def test_replay_help_prints_usage_and_starts_no_node(tmp_path):
     assert done.stdout.startswith("usage: replay ") and "--clock" in done.stdout and "--rate" in done.stdout
     assert "rosbag2 directory" in done.stdout and "Reference: docs/mcap.md" in done.stdout
     assert not (tmp_path / "roslog").exists()  # rclpy.init was never called: no node, no log file
+
+
+def test_info_into_a_closed_pipe_ends_quietly(complete):
+    """``info FILE | head``: the reader is gone before info writes; info exits 0 with nothing on stderr."""
+    path, _, _ = complete
+    for extra in ([], ["--json"]):
+        r, w = os.pipe()
+        os.close(r)  # a reader that has already gone: every write to w fails with EPIPE
+        try:
+            done = subprocess.run(CLI + ["info", *extra, str(path)], stdout=w, stderr=subprocess.PIPE, text=True,
+                                  env=procs.ros_env(), timeout=120)
+        finally:
+            os.close(w)
+        assert done.returncode == 0 and done.stderr == "", done.stderr
+
+
+def test_info_gives_no_sim_time_rate_for_the_wall_clock_diagnostics(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    path = tmp_path / "diag.mcap"
+    with McapLogger(path) as log:
+        for k in range(5):  # every 0.5 s of wall time, at a real-time factor of 40: 20 s of sim time apart
+            msg = DiagnosticArray()
+            msg.header.stamp.sec = 20 * k
+            log.write("/diagnostics", msg, 20 * k * 1_000_000_000)
+            log.write("/x", Float64(data=1.0), 20 * k * 1_000_000_000)
+    s = json.loads(here("info", "--json", path).stdout)
+    rates = {t["topic"]: t["rate_hz"] for t in s["topics"]}
+    assert rates["/diagnostics"] is None and rates["/x"] == pytest.approx(0.05)
+    line = next(x for x in here("info", path).stdout.splitlines() if "/diagnostics" in x)
+    assert "wall clock" in line and "Hz" not in line

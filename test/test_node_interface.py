@@ -155,6 +155,21 @@ def test_help_prints_usage_and_exits_without_starting_a_node(module):
     assert "docs/parameters.md" in done.stdout and done.stderr == ""
 
 
+
+@pytest.mark.parametrize("module, topics", [("sun_source", ("sun_flux", "illumination", "eclipse", "sun_vector")),
+                                            ("pd_controller", ("imu", "control_torque"))])
+def test_help_names_every_parameter_and_topic(module, topics):
+    import importlib
+
+    schema = importlib.import_module(f"thermal_attitude.ros.{module}").SCHEMA
+    done = subprocess.run([procs.PYTHON, "-m", f"thermal_attitude.ros.{module}", "--help"], env=procs.ros_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    words = {line.split()[0] for line in done.stdout.splitlines() if line.startswith("  ") and line.split()}
+    assert set(schema) <= words, set(schema) - words
+    assert "\ntopics" in done.stdout and set(topics) <= words, set(topics) - words
+
+
 def cantilever_tip_mass_frequency(L: float, rhoA: float, EI: float, m_tip: float) -> float:
     """Fundamental of a clamped-free beam with a tip mass: 1 + cos λ cosh λ + μλ (cos λ sinh λ − sin λ cosh λ) = 0."""
     mu = m_tip / (rhoA * L)

@@ -131,10 +131,11 @@ def test_quaternion_pd_law_against_the_axis_angle_of_the_error_rotation():
 def test_3_axis_inputs_are_checked():
     from geometry_msgs.msg import Vector3Stamped
 
+    from thermal_attitude.model.spacecraft.config import ReferenceTorque
     from thermal_attitude.topics import spacecraft as SM
 
-    values = {"node.max_torque": 10.0, "node.reference_frame_id": "inertial", "sun.frame": "inertial",
-              "node.max_flux": 2e4}
+    values = {"node.max_torque": 10.0, "node.frame_id": "body", "node.reference_frame_id": "inertial",
+              "sun.frame": "inertial", "node.max_flux": 2e4}
     s = Vector3Stamped(header=M.header(0, "inertial"))
     s.vector.x, s.vector.y, s.vector.z = 0.0, 3.0, 4.0
     assert np.allclose(SM.read_input("sun_vector", s, values), [0.0, 0.6, 0.8])
@@ -149,6 +150,16 @@ def test_3_axis_inputs_are_checked():
     u = WrenchStamped()
     u.wrench.torque.x, u.wrench.torque.y, u.wrench.torque.z = 1.0, -2.0, 3.0
     assert np.array_equal(SM.read_input("control_torque", u, values), [1.0, -2.0, 3.0])
+    for frame in ("body", ""):
+        u.header.frame_id = frame
+        assert np.array_equal(SM.read_input("control_torque", u, values), [1.0, -2.0, 3.0]), frame
+    u.header.frame_id = "inertial"
+    ref = SM.read_input("control_torque", u, values)
+    assert isinstance(ref, ReferenceTorque) and np.array_equal(ref.u_N, [1.0, -2.0, 3.0])
+    u.header.frame_id = "not_a_frame"
+    with pytest.raises(ValueError, match="'not_a_frame'.*'body'.*'inertial'"):
+        SM.read_input("control_torque", u, values)
+    u.header.frame_id = "body"
     u.wrench.torque.y = 11.0
     with pytest.raises(ValueError, match="exceeds"):
         SM.read_input("control_torque", u, values)

@@ -32,6 +32,7 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model import spacecraft
 from thermal_attitude.ros import pd_controller
 from thermal_attitude.ros.qos import qos
+from thermal_attitude.runtime.spacecraft import SpacecraftRuntimePlant
 from thermal_attitude.topics import planar as M
 
 pytestmark = pytest.mark.ros
@@ -165,7 +166,7 @@ def test_3_axis_pd_loop_in_lockstep_is_the_in_process_loop(probe, config_file):
 
     gains = P.validate({**GAINS, "law": "quaternion"}, schema=pd_controller.SCHEMA)
     q_ref = pd_controller.target_quaternion(Q_REF)
-    p = spacecraft.SpacecraftPlant(values)
+    p = SpacecraftRuntimePlant(spacecraft.SpacecraftPlant(values))  # the live plant: the config's sun schedule
     steps = round(1.0 / (LOOP_RATE * DT))
     expected = {}
     for k in range(n):

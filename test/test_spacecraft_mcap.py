@@ -57,7 +57,9 @@ def test_rosbags_reads_every_topic_with_the_batch_values(recording):
     names = p["appendages.names"]
     types, got = _rosbags(path)
     expected = {"/attitude", "/imu", "/disturbance_torque", "/angular_momentum", "/sun_flux_applied",
-                "/control_torque_applied", *(f"/{k}/{n}" for n in names for k in ("tip_deflection", "delta_T"))}
+                "/sun_vector_applied", "/control_torque_applied", "/angular_acceleration",
+                *(f"/{k}/{n}" for n in names
+                  for k in ("tip_deflection", "delta_T", "angular_momentum", "thermal_moment"))}
     assert set(types) == expected
     assert types["/attitude"] == "geometry_msgs/msg/QuaternionStamped" and types["/imu"] == "sensor_msgs/msg/Imu"
     stamps = [round(t * 1e9) for t in out["t"]]
@@ -75,6 +77,25 @@ def test_rosbags_reads_every_topic_with_the_batch_values(recording):
     assert {m.header.frame_id for _, m in att} == {"inertial"}
     assert {m.header.frame_id for _, m in got["/imu"]} == {"body"}
     assert np.ptp(out["Tx"]) > 0 and np.ptp(out["qx"]) > 0  # the run moves on all axes compared
+    from scipy.spatial.transform import Rotation
+
+    q_xyzw = np.column_stack([out[f"q{a}"] for a in "xyzw"])
+    sun_B = Rotation.from_quat(q_xyzw).inv().apply(np.asarray(p["sun.direction"]))  # N to B, by scipy
+    got_sun = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in got["/sun_vector_applied"]])
+    np.testing.assert_allclose(got_sun, sun_B, rtol=0, atol=1e-12)
+    assert np.ptp(got_sun[:, 0]) > 1e-6, "the sun turns in B with the attitude"
+    for name in names:  # the appendages' momenta are the batch columns as they are
+        for a in "xyz":
+            assert [getattr(m.vector, a) for _, m in got[f"/angular_momentum/{name}"]] == out[f"{name}.h{a}"].tolist()
+    # ω̇ against the central difference of ω over one physics step of the same batch run, away from t = 0 and the
+    # sunrise (where ω̇ jumps)
+    full = spacecraft.simulate(p, duration=DURATION)
+    dt, every = p["sim.dt"], round(1 / (p["node.publish_rate"] * p["sim.dt"]))
+    w_full = np.column_stack([full[f"w{a}"] for a in "xyz"])
+    w_dot = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in got["/angular_acceleration"]])
+    ks = [j for j in range(1, len(stamps) - 1) if abs(out["t"][j] - SUNRISE) > 0.05]
+    central = np.array([(w_full[j * every + 1] - w_full[j * every - 1]) / (2 * dt) for j in ks])
+    assert np.max(np.abs(central - w_dot[ks])) <= 1e-2 * np.max(np.abs(w_dot[ks]))
 
 
 def test_mcap_ros2_decodes_the_appendages_and_the_flux(recording):
@@ -164,3 +185,38 @@ def test_view_of_a_planar_recording_with_a_3axis_config_is_one_line(tmp_path, ca
     assert main(["view", str(planar), "--config", CONFIG, "-o", str(tmp_path / "x.rrd")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "tip_deflection/wing_pos" in err[0] and "not a run of this 3-axis config" in err[0]
+
+
+def test_view_without_config_takes_the_parameters_the_recording_holds(recording, tmp_path, capsys):
+    path, out, p = recording
+    rrd = tmp_path / "bare.rrd"
+    assert main(["view", str(path), "-o", str(rrd)]) == 0, capsys.readouterr().err
+    for column, entity in (("qx", "attitude/qx"), ("Hx", "momentum/Hx"), ("wing_pos.tip_z", None)):
+        entity = entity or next(s.entity for s in B3.series_for(S3.scene_for(spacecraft.build_model(p)), out)
+                                if s.column == column)
+        t_ns, values = R.read_series(rrd, entity)
+        assert t_ns.tolist() == [round(t * 1e9) for t in out["t"]], entity
+        np.testing.assert_array_equal(values, out[column], err_msg=entity)
+
+
+def test_view_of_a_3axis_recording_without_parameters_or_config_is_one_line(recording, tmp_path):
+    from cli_util import run_process
+    from mcap.writer import Writer
+
+    path, _, _ = recording
+    bare = tmp_path / "no_params.mcap"
+    with open(path, "rb") as f, open(bare, "wb") as g:  # the same messages, no Metadata record
+        reader, writer = make_reader(f), Writer(g)
+        writer.start(profile="ros2", library="test")
+        summary = reader.get_summary()
+        schemas = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        channels = {cid: writer.register_channel(c.topic, c.message_encoding, schemas[c.schema_id], c.metadata)
+                    for cid, c in summary.channels.items()}
+        for _, channel, message in reader.iter_messages(log_time_order=False):
+            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        writer.finish()
+    done = run_process("view", bare, "-o", tmp_path / "x.rrd")
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "3-axis" in lines[0] and "--config" in lines[0], done.stderr
+    assert not (tmp_path / "x.rrd").exists()

@@ -1,7 +1,9 @@
 """``thermal-attitude info FILE.mcap``: what a recording holds, like ``ros2 bag info``.
 
 Topics with type, message count, rate and serialization format; duration,
-start and end; compression.  ``FILE`` may be a rosbag2 directory holding one
+start and end; compression.  Rates are in sim time (the log time of the
+plant's recordings), except for /diagnostics, which the plant publishes on
+the wall clock (``node.diagnostics_period``): its rate is not given.  ``FILE`` may be a rosbag2 directory holding one
 .mcap file.  A truncated recording (a killed recorder), or one with a corrupt
 chunk, is recovered up to the damage and described, with a warning saying
 where it ends.
@@ -10,10 +12,31 @@ where it ends.
 from __future__ import annotations
 
 import json
+import os
 import sys
 from datetime import UTC, datetime
 
 from .mcap_reader import McapReader
+
+WALL_CLOCK_TOPICS = ("diagnostics",)
+"""Topics (last name component) published on the wall clock: a rate in the log's sim time says nothing of them."""
+PER_APPENDAGE_TOPICS = ("tip_deflection", "delta_T")
+"""Topics that the 3-axis plant publishes per appendage, as ``<topic>/<name>`` (the planar plant: ``<topic>``)."""
+
+
+def recorded_params(path) -> dict | None:
+    """The parameter set a recording stores (Metadata ``thermal_attitude``, key ``params``, JSON), or None."""
+    reader = McapReader(path)
+    for record in reader.metadata.get("thermal_attitude", []):
+        if "params" in record:
+            return json.loads(record["params"])
+    return None
+
+
+def is_spacecraft_recording(path) -> bool:
+    """Whether a recording holds the 3-axis plant's telemetry (its topics name it)."""
+    parts = (name.strip("/").split("/") for name in McapReader(path).topics)
+    return any(p in PER_APPENDAGE_TOPICS for name in parts for p in name[:-1])
 
 
 def register(sub) -> None:
@@ -29,7 +52,8 @@ def summary(reader: McapReader) -> dict:
     topics = []
     for t in sorted(reader.topics.values(), key=lambda t: t.topic):
         topics.append({
-            "topic": t.topic, "type": t.type_name, "count": t.count, "rate_hz": t.rate,
+            "topic": t.topic, "type": t.type_name, "count": t.count,
+            "rate_hz": None if t.topic.rsplit("/", 1)[-1] in WALL_CLOCK_TOPICS else t.rate,
             "serialization_format": t.message_encoding, "schema_encoding": t.schema_encoding,
             "first_time_ns": t.first_time, "last_time_ns": t.last_time,
         })
@@ -79,7 +103,8 @@ def format_summary(s: dict) -> str:
     width_y = max((len(t["type"]) for t in s["topics"]), default=0)
     width_c = max((len(str(t["count"])) for t in s["topics"]), default=0)
     for t in s["topics"]:
-        rate = f"{t['rate_hz']:.6g} Hz" if t["rate_hz"] is not None else "-"
+        rate = (f"{t['rate_hz']:.6g} Hz" if t["rate_hz"] is not None
+                else "wall clock" if t["topic"].rsplit("/", 1)[-1] in WALL_CLOCK_TOPICS else "-")
         lines.append(f"  Topic: {t['topic']:<{width_t}} | Type: {t['type']:<{width_y}} | Count: {t['count']:>{width_c}}"
                      f" | Rate: {rate:>12} | Serialization Format: {t['serialization_format']}")
     return "\n".join(lines)
@@ -89,10 +114,11 @@ def run(args) -> int:
     """Print the summary of ``args.file``; McapReadError (a ValueError) becomes the CLI's one-line error."""
     reader = McapReader(args.file)
     s = summary(reader)
-    if args.json:
-        print(json.dumps(s, indent=2))
-    else:
-        print(format_summary(s))
+    try:
+        print(json.dumps(s, indent=2) if args.json else format_summary(s), flush=True)
+    except BrokenPipeError:  # the reader of stdout went away (``info … | head``): end quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nor complain at the exit's flush
+        return 0
     if reader.truncated:
         print(f"thermal-attitude info: warning: {args.file} is truncated ({reader.problem}); "
               f"{reader.message_count} messages recovered", file=sys.stderr)

@@ -176,6 +176,22 @@ class OrbitSun:
         """Orbit period, s."""
         return 2.0 * math.pi * math.sqrt(self.radius**3 / MU_EARTH)
 
+    def sun_vector(self) -> tuple[float, float, float]:
+        """The unit vector towards the sun in the orbit's inertial frame N, the one the shadow model assumes.
+
+        N is the orbit's frame: the orbit lies in the N1–N2 plane with orbit noon on the N1 side, so the sun
+        is (cos β, 0, sin β) and the satellite–sun angle ψ has cos ψ = cos β cos u.  The sun's own motion
+        (about 1°/day) is neglected.  The batch 3-axis run, the live 3-axis plant (``sun.mode: orbit`` with
+        ``sun.frame: inertial``) and the ``sun_source`` node all take the sun from here.
+
+        Returns
+        -------
+        tuple of 3 floats
+            (cos β, 0, sin β).
+        """
+        beta = math.radians(self.beta_deg)
+        return math.cos(beta), 0.0, math.sin(beta)
+
     def illumination(self, t: float) -> float:
         """Visible fraction of the solar disc.
 

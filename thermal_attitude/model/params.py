@@ -175,7 +175,7 @@ SCHEMA: dict[str, Param] = {
     "thermal.fd_initial": _p("uniform", "", "FD: initial temperatures: uniform fd_T0, or the periodic state of"
                              " the sun.* orbit", choices=("uniform", "periodic_orbit")),
     "thermal.fd_T0": _p(200.0, "K", "FD: uniform initial temperature", 0.0, 1e4, True),
-    # sun-flux history (batch runs; the node takes flux from its topics)
+    # sun-flux history (batch runs and the live 3-axis plant until a flux input; the live planar plant ignores it)
     "sun.mode": _p("sunrise", "", "flux history", choices=("sunrise", "eclipses", "orbit", "dark")),
     "sun.sunrise_time": _p(0.0, "s", "sunrise mode: time of the step 0 -> S0", -1e9, 1e9),
     "sun.events": _p([0.0], "s", "eclipses mode: alternating sunrise/sunset ramp start times", None, None),
@@ -448,7 +448,11 @@ with `python -m thermal_attitude.model.loader config`). Every value outside its 
 rejected with a one-line error naming the parameter and its range (at start-up: exit status 2; at run time: the
 whole set is rejected with the reason and the plant keeps running). Physics keys (`hub.*`, `appendage.*`,
 `thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt, the state goes back to rest and sim time
-carries on. `sun.*` and `sim.duration` are for batch runs. A namespaced plant needs a `/**/plant:` (or
+carries on (the 3-axis plant carries its state over instead, docs/ros_node.md). `sim.duration` is for batch
+runs. The `sun.*` history is the batch run's flux; the live 3-axis plant follows it too, from t = 0 and after
+every `~/reset`, until a `sun_flux` or `illumination` input or `~/set_sunlight` replaces it (a `sun_vector` input
+replaces `sun.direction` only; docs/spacecraft.md). The live planar plant takes its flux from its topics only and
+starts dark. A namespaced plant needs a `/**/plant:` (or
 `/ns/plant:`) key.
 """
 """The prose above the table of docs/parameters.md."""

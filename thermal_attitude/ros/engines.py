@@ -42,6 +42,7 @@ class Engine:
     summary: Callable  # plant -> one line for the log
     start_only: frozenset
     rebuild: frozenset  # names whose change rebuilds the model
+    check_rebuild: Callable = lambda old, new: None  # (old values, new values): ValueError if the state cannot carry
 
 
 def _planar_messages(out: dict, stamp_ns: int, values: dict) -> dict:
@@ -62,7 +63,7 @@ PLANAR = Engine(
 def spacecraft(names: list[str]) -> Engine:
     """The 3-axis engine for an appendage list."""
     from ..model.spacecraft import config
-    from ..runtime.spacecraft import SpacecraftRuntimePlant
+    from ..runtime.spacecraft import SpacecraftRuntimePlant, check_carry
     from ..topics import spacecraft as SM
 
     schema = config.schema_for(names)
@@ -85,12 +86,12 @@ def spacecraft(names: list[str]) -> Engine:
     def to_messages(out: dict, stamp_ns: int, values: dict) -> dict:
         return SM.to_messages(out, names, stamp_ns, values["node.frame_id"], values["node.reference_frame_id"])
 
-    rebuilds = ("hub.", "appendages.", "initial.", "sun.frame", "sun.direction", "sun.S0", "sim.dt")
+    rebuilds = ("hub.", "appendages.", "sun.frame", "sun.direction", "sun.S0", "sim.dt")
     return Engine(
         name="3-axis", schema=schema, validate=config.validate, build=build, outputs=SM.output_topics(names),
         inputs=SM.INPUT_TYPES, setters=SM.INPUT_SETTERS, stamped=SM.STAMPED_INPUTS, read_input=SM.read_input,
         to_messages=to_messages, summary=summary, start_only=LOGGING_ONLY | {"appendages.names"},
-        rebuild=frozenset(n for n in schema if n.startswith(rebuilds)),
+        rebuild=frozenset(n for n in schema if n.startswith(rebuilds)), check_rebuild=check_carry,
     )
 
 

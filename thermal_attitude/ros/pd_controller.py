@@ -38,6 +38,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ..model import params as P
+from ..model.spacecraft.config import QUATERNION_TOL, unit_quaternion
 from ..topics import planar as M
 from . import parameters as ros_params
 from .qos import qos
@@ -60,11 +61,20 @@ SCHEMA: dict[str, P.Param] = {
 USAGE = f"""\
 usage: pd_controller [--help] [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] [-p use_sim_time:=true]]
 
-A PD attitude controller: imu in, control_torque out (u = -kp (theta - theta_ref) - kd theta_dot).
+A PD attitude controller: imu in, control_torque out.
+  law:=planar       torque.z = -kp (theta - theta_ref) - kd theta_dot (the planar plant)
+  law:=quaternion   u = -2 kp sign(q_e,w) q_e,vec - kd omega on three axes, q_e = q_ref^-1 q (the 3-axis plant)
+  each component clipped to +-max_torque
 
   --params-file FILE   a parameter file keyed '/**/pd_controller:' (or -p for each parameter)
 parameters:
 {ros_params.usage_lines(SCHEMA)}
+  use_sim_time         true: the node clock follows the plant's /clock
+topics:
+  imu              sensor_msgs/Imu, subscribed (QoS: telemetry, imu_reliability): orientation and angular_velocity;
+                   a non-finite one, or an attitude off unit norm by more than 1e-6, is skipped and counted
+  control_torque   geometry_msgs/WrenchStamped, published (reliable): the torque, N m, with the imu's stamp and
+                   frame (the plant's body frame)
 reference: docs/parameters.md; gains for the boom preset: the plant logs I_sc at start-up
 """
 
@@ -78,11 +88,16 @@ def pd_torque(theta: float, theta_dot: float, values: dict) -> float:
 
 
 def target_quaternion(q_ref) -> np.ndarray:
-    """``q_ref`` as a unit quaternion (w, x, y, z); ValueError unless 4 finite numbers, not all zero."""
-    q = np.asarray(q_ref, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or not np.linalg.norm(q) > 1e-9:
-        raise ValueError(f"parameter 'q_ref': got {list(q_ref)!r}; expected 4 finite numbers (w, x, y, z), not all 0")
-    return q / np.linalg.norm(q)
+    """``q_ref`` normalised (w, x, y, z); ValueError beyond the plant's quaternion tolerance (``unit_quaternion``)."""
+    return unit_quaternion("parameter 'q_ref'", q_ref)
+
+
+def measured_quaternion(q) -> tuple | None:
+    """A measured attitude (w, x, y, z) normalised by the same rule as ``q_ref``; None beyond the tolerance."""
+    norm = math.sqrt(math.fsum(c * c for c in q))
+    if abs(norm - 1.0) > QUATERNION_TOL:
+        return None
+    return tuple(c / norm for c in q)
 
 
 def quaternion_torque(q, omega, values: dict, q_ref: np.ndarray) -> np.ndarray:
@@ -129,7 +144,13 @@ class PdController(ros_params.GatedParameters, Node):
         if self._values["law"] == "planar":
             t.z = pd_torque(M.theta_from_quaternion(o), w.z, self._values)
         else:
-            t.x, t.y, t.z = quaternion_torque(q, omega, self._values, self._q_ref).tolist()
+            unit = measured_quaternion(q)
+            if unit is None:
+                self._skipped += 1
+                self.get_logger().warning(f"attitude {q} is not a unit quaternion (within {QUATERNION_TOL:g}): "
+                                          f"skipped ({self._skipped} so far)", throttle_duration_sec=5.0)
+                return
+            t.x, t.y, t.z = quaternion_torque(unit, omega, self._values, self._q_ref).tolist()
         self._pub.publish(out)
 
 

@@ -69,15 +69,25 @@ publish_time) restart at 0.
 
 Parameters are the whole :data:`thermal_attitude.model.params.SCHEMA` (every rejected set is
 counted and logged; whole numbers are accepted for floats: :mod:`.parameters`).  A change of
-any physics parameter (hub.*, appendage.*, thermal.*, sim.dt) rebuilds the
-model at the next telemetry sample (so the sample grid is kept); the state
-goes back to rest (θ = 0, q = 0, ΔT = 0, H = 0) while sim time and the held
-inputs carry on, so the current flux acts from that instant as a new step.
+any physics parameter (hub.*, appendage.*, thermal.*, sim.dt; for the 3-axis
+plant hub.*, appendages.*, sun.frame, sun.direction, sun.S0, sim.dt) rebuilds
+the model at the next telemetry sample (so the sample grid is kept), while
+sim time and the held inputs carry on.  The planar state goes back to rest
+(θ = 0, q = 0, ΔT = 0, H = 0), so the current flux acts from that instant as
+a new step; the 3-axis state carries over (attitude, ω, ΔT, and the modal
+state of every appendage whose modes are unchanged:
+:meth:`~thermal_attitude.runtime.spacecraft.SpacecraftRuntimePlant.take_state`),
+and a change it cannot carry (another N_modes or kind, finite-difference
+appendages) is rejected with the reason.  The 3-axis ``initial.*`` only
+changes what ``~/reset`` restores.
 Other node.* changes apply at the next sample as well; node.telemetry_*,
-log.* and rerun.* are start-up only (read-only).  sun.* and sim.duration are
-for batch runs and do nothing here.
+log.* and rerun.* are start-up only (read-only).  sim.duration is for batch
+runs; sun.* too for the planar plant, while the 3-axis plant follows the
+config's sun schedule until a flux input replaces it
+(:mod:`thermal_attitude.runtime.spacecraft`).
 
-Services: ``~/reset`` (std_srvs/Trigger): rest state, t = 0, dark, no torque
+Services: ``~/reset`` (std_srvs/Trigger): t = 0, no torque, and the planar
+plant at rest and dark, the 3-axis one at ``initial.*`` under the config's sun
 (/clock jumps back to 0); ``~/set_sunlight`` (std_srvs/SetBool): flux thermal.S0
 and eclipse off, or flux 0; ``~/run`` (std_srvs/SetBool): step or pause.
 """
@@ -150,6 +160,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
         self._overruns_reported = 0
         self._sink_errors = 0
+        self._range_warned: set[str] = set()  # range notes already logged (per plant: a rebuild checks afresh)
         self._mcap = self._rerun = None
         self._shape_sampler = None
         self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
@@ -276,8 +287,10 @@ class PlantNode(ros_params.GatedParameters, Node):
     def _prepare(self, values: dict, changed: frozenset):
         """Check a complete new set; build the new plant if physics changed (ValueError rejects the set)."""
         n_pub = publish_every(values)
-        plant = self._engine.build(values) if changed & self._engine.rebuild else None
-        return values, n_pub, plant
+        rebuild = bool(changed & self._engine.rebuild)
+        if rebuild:
+            self._engine.check_rebuild(self._gate.values, values)
+        return values, n_pub, self._engine.build(values) if rebuild else None
 
     def _apply_params(self, prepared) -> None:
         self._rt.reconfigure(*prepared)
@@ -288,8 +301,10 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._log_t0 = self._log_time() + round(self._rt.plant.dt * 1e9)
 
     def _on_rebuild(self, t: float) -> None:
+        self._range_warned = set()
         summary = self._engine.summary(self._rt.plant)
-        self.get_logger().info(f"model rebuilt at t = {t:.9g} s; state reset to rest; {summary}")
+        state = "state carried over" if hasattr(self._rt.plant, "take_state") else "state reset to rest"
+        self.get_logger().info(f"model rebuilt at t = {t:.9g} s; {state}; {summary}")
 
     def _log_time(self, stamp: int | None = None) -> int:
         """MCAP log time (ns) of sim time ``stamp`` (ns; default now): increasing across resets."""
@@ -412,6 +427,7 @@ class PlantNode(ros_params.GatedParameters, Node):
     # --- diagnostics (stepping thread) --------------------------------------------------------------------------------
 
     def _maybe_diagnostics(self) -> None:
+        self._warn_range()
         now = time.monotonic()
         wall0, steps0, samples0, sim0 = self._window
         span = now - wall0
@@ -425,7 +441,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         new_overruns, self._overruns_reported = pacer.overruns - self._overruns_reported, pacer.overruns
         array = DiagnosticArray(status=[
             self._timing_status(span, s.steps - steps0, s.samples - samples0, sim - sim0, lateness, new_overruns),
-            self._inputs_status(),
+            self._inputs_status(), self._range_status(),
         ])
         array.header = M.header(round(sim * 1e9), "")
         self._diag_pub.publish(array)
@@ -467,6 +483,21 @@ class PlantNode(ros_params.GatedParameters, Node):
             **self._rerun_values(),
         )
         return timing
+
+    def _warn_range(self) -> None:
+        """Log each new note of the plant's range check once (the 3-axis plant's ``range_notes``)."""
+        notes = getattr(self._rt.plant, "range_notes", {})
+        for key in notes.keys() - self._range_warned:
+            self._range_warned.add(key)
+            self.get_logger().warning(f"model range: {notes[key]}")
+
+    def _range_status(self) -> DiagnosticStatus:
+        notes = getattr(self._rt.plant, "range_notes", {})
+        status = self._status("model range")
+        status.level = DiagnosticStatus.WARN if notes else DiagnosticStatus.OK
+        status.message = f"{len(notes)} range warning(s)" if notes else "within the model's range"
+        status.values = _key_values(**{key.replace("/", "_"): text for key, text in notes.items()})
+        return status
 
     def _inputs_status(self) -> DiagnosticStatus:
         rt, s = self._rt, self._rt.stats

@@ -22,7 +22,6 @@ rejected with its reason.
 
 from __future__ import annotations
 
-import math
 import sys
 
 from geometry_msgs.msg import Vector3Stamped
@@ -57,7 +56,13 @@ Sun flux (or illumination) and eclipse on a circular orbit, for the plant's inpu
   --params-file FILE   a parameter file keyed '/**/sun_source:' (or -p for each parameter)
 parameters:
 {ros_params.usage_lines(SCHEMA)}
-  use_sim_time         true: the orbit follows the plant's /clock
+  use_sim_time         true: the orbit follows the plant's /clock (needed for sun_vector: the plant checks its
+                       stamps against sim time)
+topics (published at publish_rate on the node clock, reliable):
+  sun_flux       std_msgs/Float64, S = S0 x illumination, W/m^2 (output:=flux)
+  illumination   std_msgs/Float64, 0-1 (output:=illumination)
+  eclipse        std_msgs/Bool, true in the umbra
+  sun_vector     geometry_msgs/Vector3Stamped, (cos beta, 0, sin beta) in frame_id, stamped with the node clock
 reference: docs/parameters.md; the orbit model: thermal_attitude/model/flux.py (OrbitSun)
 """
 
@@ -65,12 +70,6 @@ reference: docs/parameters.md; the orbit model: thermal_attitude/model/flux.py (
 def orbit(values: dict) -> OrbitSun:
     """The orbit of a validated parameter set."""
     return OrbitSun(values["altitude"], values["beta_deg"], values["S0"], values["start_phase_deg"], values["shadow"])
-
-
-def sun_direction(sun: OrbitSun) -> tuple[float, float, float]:
-    """Unit vector towards the sun in the orbit's inertial frame N: (cos β, 0, sin β)."""
-    beta = math.radians(sun.beta_deg)
-    return math.cos(beta), 0.0, math.sin(beta)
 
 
 def illumination(sun: OrbitSun, t: float) -> float:
@@ -116,7 +115,7 @@ class SunSource(ros_params.GatedParameters, Node):
             self._illumination_pub.publish(Float64(data=x))
         self._eclipse_pub.publish(Bool(data=x == 0.0))
         msg = Vector3Stamped(header=M.header(self.get_clock().now().nanoseconds, self._values["frame_id"]))
-        msg.vector.x, msg.vector.y, msg.vector.z = sun_direction(self._orbit)
+        msg.vector.x, msg.vector.y, msg.vector.z = self._orbit.sun_vector()
         self._sun_vector_pub.publish(msg)
 
     def _prepare(self, values: dict, changed: frozenset):

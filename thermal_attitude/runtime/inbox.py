@@ -7,9 +7,11 @@ An input is offered as ``(topic, setter, read)``: ``read()`` returns the
 checked value or raises ValueError (the input is rejected, counted, and
 nothing is queued).  An accepted input is queued as ``(setter, value)`` and
 applied by :meth:`Inbox.take`'s caller at the next step boundary, as
-``getattr(plant, setter)(value)``.  A stamped input (the control torque) also
-carries its stamp, checked here against the newest stamp accepted so far and
-the plant's sim time (:func:`checked_stamp`).
+``getattr(plant, setter)(value)``.  A stamped input (the control torque, the
+3-axis sun vector) also carries its stamp, checked here against the newest
+stamp accepted so far on its topic and the plant's sim time
+(:func:`checked_stamp`).  Only the *answer* topic (the control torque) sets
+:attr:`Inbox.newest_stamp`, the stamp a lockstep wait looks for.
 
 Thread-safety: :meth:`Inbox.offer` runs on the thread that receives the inputs
 and :meth:`Inbox.take` on the stepping thread; the queue is the only shared
@@ -76,22 +78,24 @@ class Inbox:
     def __init__(self, topics, on_reject: Callable[[str, ValueError], None] | None = None, clock=time.monotonic):
         self.clock = clock
         self.counts = Counts(dict.fromkeys(topics, 0), dict.fromkeys(topics, 0))
-        self.newest_stamp = -1  # ns; -1 before any stamped input (and after a reset)
+        self.newest_stamp = -1  # ns of the newest accepted answer (control torque); -1 before any (and after a reset)
+        self._newest: dict[str, int] = {}  # topic → ns of its newest accepted stamp
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._on_reject = on_reject
 
     def offer(self, topic: str, setter: str, read: Callable[[], object], *, stamp: tuple[int, int] | None = None,
               sim_time_ns: int = 0, max_lead: float = 0.0, tag=None,
-              direct: Callable[[Input], bool] | None = None) -> Input | None:
+              direct: Callable[[Input], bool] | None = None, answer: bool = False) -> Input | None:
         """Check and queue one input; returns it, or None if it was rejected (counted, state untouched).
 
         ``direct(item)``, if given, is offered a stamped input first: True means it was applied there and is not
-        queued.  The newest stamp is recorded only after the item is queued or applied.
+        queued.  The newest stamp of the topic (and, for an ``answer``, :attr:`newest_stamp`) is recorded only
+        after the item is queued or applied.
         """
         try:
             value = read()
-            stamp_ns = None if stamp is None else checked_stamp(*stamp, self.newest_stamp, sim_time_ns, max_lead,
-                                                                topic)
+            stamp_ns = None if stamp is None else checked_stamp(*stamp, self._newest.get(topic, -1), sim_time_ns,
+                                                                max_lead, topic)
         except ValueError as exc:
             self.counts.rejected[topic] += 1
             self.counts.last_rejection = str(exc)
@@ -103,8 +107,15 @@ class Inbox:
         if stamp_ns is None or direct is None or not direct(item):
             self._queue.put((self.clock(), item))
         if stamp_ns is not None:
-            self.newest_stamp = stamp_ns
+            self._newest[topic] = stamp_ns
+            if answer:
+                self.newest_stamp = stamp_ns
         return item
+
+    def reset_stamps(self) -> None:
+        """Forget the accepted stamps (a reset: sim time starts again at 0)."""
+        self.newest_stamp = -1
+        self._newest.clear()
 
     def put(self, item) -> None:
         """Queue an item that needs no check (a service request, a parameter set)."""

@@ -55,12 +55,11 @@ applied).  Everything that changes the plant goes through it:
 * **Torque timeout** (``node.torque_timeout`` > 0): a torque not refreshed
   within that much sim time is set to zero at the step boundary where it expires.
 * **Services** (:meth:`Runtime.request`, blocking until the stepping thread has
-  served it): ``reset`` (rest, t = 0, dark, no torque), ``sunlight`` (on/off),
+  served it): ``reset`` (t = 0, no torque, the plant's ``reset()``), ``sunlight`` (on/off),
   ``run`` (step or pause).
-* **Reconfiguration** (:meth:`Runtime.reconfigure`): a new parameter set, and
-  possibly a new plant, applied at the next sample instant (the sample grid
-  is kept).  A new plant starts from rest at the current sim time with the
-  held inputs.
+* **Reconfiguration** (:meth:`Runtime.reconfigure`): a new parameter set, and possibly a new plant, applied at the
+  next sample instant (the sample grid is kept).  A new plant goes on at the current sim time with the held inputs,
+  from the old one's state if it has ``take_state`` (else from rest); a set without one goes to ``configure``.
 * **Pacing** (:class:`.pacing.Pacer`): real time, a factor of it, or unlimited;
   ``node.stop_time`` holds the stepping at that sim time.  The lateness the
   pacer records is that of each wake for an event; ``Stats.overhead`` holds,
@@ -199,12 +198,12 @@ class Runtime:
         """Check an input now and queue it for the next step boundary; False if it was rejected (see :mod:`.inbox`)."""
         lockstep, served = self.values["node.lockstep"], self.stats.answers_served_on_arrival
         item = self.inbox.offer(topic, setter, read, stamp=stamp, sim_time_ns=round(self.t * 1e9),
-                                max_lead=self.values["node.max_stamp_lead"], tag=tag,
-                                direct=self._answer if lockstep else None)
+                                max_lead=self.values["node.max_stamp_lead"], tag=tag, answer=setter == TORQUE_SETTER,
+                                direct=self._answer if lockstep and setter == TORQUE_SETTER else None)
         if item is not None and self.stats.answers_served_on_arrival != served:
             return True
         self._wake.set()  # after the stamp is recorded: the lockstep wait clears, checks, then waits
-        if item is not None and item.stamp_ns is not None and lockstep:
+        if item is not None and item.setter == TORQUE_SETTER and item.stamp_ns is not None and lockstep:
             time.sleep(0)  # let the stepping thread, waiting for this input, take the GIL now (not in 0.5 ms)
         return item is not None
 
@@ -356,7 +355,7 @@ class Runtime:
         if (self._on_prepare is None or not self._paced or self.values["node.lockstep"] or self._prepared is not None
                 or self._pending
                 or target % self.n_pub != 0 or (other is not None and other <= target)
-                or not hasattr(self.plant, "peek") or self.plant.max_ahead(1) == 0):
+                or not hasattr(self.plant, "peek") or self.plant.max_ahead(target - self.k) == 0):
             return
         out = self.plant.peek(target - self.k)
         self._on_prepare(out["t"], out)
@@ -380,9 +379,9 @@ class Runtime:
             self._serve(item)
             return
         self._set(item.setter, item.value)
-        if item.stamp_ns is not None:
-            self.stats.control_latency.append(self.t - item.stamp_ns * 1e-9)
         if item.setter == TORQUE_SETTER:
+            if item.stamp_ns is not None:
+                self.stats.control_latency.append(self.t - item.stamp_ns * 1e-9)
             self._t_torque = self.t
         self._on_input(item)
 
@@ -398,9 +397,10 @@ class Runtime:
             self.plant.reset()
             self.k = 0
             self._held.clear()
-            self.inbox.newest_stamp, self._t_torque = -1, None
+            self.inbox.reset_stamps()
+            self._t_torque = None
             self._epoch += 1
-            req.message = "reset: rest state, t = 0 s, dark, no torque"
+            req.message = f"reset: t = 0 s, no torque, {getattr(self.plant, 'RESET_STATE', 'rest state, dark')}"
         elif req.action == "sunlight":
             self._set("set_sunlight", req.value)
             req.message = f"sunlight {'on' if req.value else 'off'} from t = {t:.9g} s"
@@ -420,12 +420,15 @@ class Runtime:
             new.start_at(t)
             for setter, value in self._held.items():
                 getattr(new, setter)(value)
+            getattr(new, "take_state", _ignore)(self.plant)  # the state carries over (3-axis); else it is at rest
             already_sent = self._published == (self._epoch, self.k)
             self.plant, self.k = new, 0
             self._epoch += 1
             if already_sent:  # paused or held: the sample at this instant went out before the rebuild
                 self._published = (self._epoch, 0)
             self._on_rebuild(t)
+        elif hasattr(self.plant, "configure"):
+            self.plant.configure(self.values)
         if new is not None or any(old[k] != self.values[k] for k in ("node.real_time_factor", "node.max_lag")):
             self.pacer.configure(self.plant.dt, self.values["node.real_time_factor"], self.values["node.max_lag"])
             self.pacer.restart(self.k)
@@ -440,7 +443,7 @@ class Runtime:
             return
         self._t_torque = None
         self.stats.torque_timeouts += 1
-        u = self._held.get(TORQUE_SETTER, 0.0)
+        u = getattr(self.plant, "torque", self._held.get(TORQUE_SETTER, 0.0))  # in use (B), whatever frame it came in
         self._warn(f"control torque {u} N m not refreshed for {age:.6g} s (node.torque_timeout = {limit:g} s):"
                    f" set to 0 at t = {self.t:.9g} s")
         zero = np.zeros_like(u, dtype=float)
@@ -482,7 +485,7 @@ class Runtime:
             self.stats.lockstep_timeouts += 1
             return
         for _, item in self.inbox.take():
-            if isinstance(item, Input) and item.stamp_ns is not None:
+            if isinstance(item, Input) and item.stamp_ns is not None and item.setter == TORQUE_SETTER:
                 self._apply(item)
             else:
                 self._order += 1

@@ -26,6 +26,9 @@ from collections.abc import Iterator
 class Sunlit:
     """An engine with the shared sun inputs and a sim-time origin (see the module docstring)."""
 
+    RESET_STATE = "rest state, dark"
+    """What :meth:`reset` restores besides t = 0 and no torque (the ``~/reset`` reply)."""
+
     def __init__(self, engine, S0: float):
         self.engine = engine
         self.S0 = float(S0)

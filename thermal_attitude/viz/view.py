@@ -339,6 +339,8 @@ def run_view(args) -> int:
     if not src.exists():
         raise OSError(f"{src}: no such file or directory")
     params, model = _config_and_model(args.config, args.set)
+    if params is None and src.suffix not in (".csv", ".parquet"):
+        params, model = _recorded_spacecraft(src)
     out = Path(args.out) if args.out else src.with_suffix(".rrd")
     if src.suffix in (".csv", ".parquet"):
         table = read_table(src)
@@ -360,6 +362,21 @@ def run_view(args) -> int:
     S0 = params["thermal.S0"] if params is not None else flux_scale(batch.series.get("S", (None, ()))[1])
     return _finish(args, batch, out, model=model, scale=scale, theta_scale=args.theta_scale, S0=S0,
                    fits=fits_for(batch.series, S0))
+
+
+def _recorded_spacecraft(src: Path):
+    """A 3-axis MCAP without --config: (params, model) from its params metadata; ValueError if it has none."""
+    from ..io.info import is_spacecraft_recording, recorded_params
+    from ..model import spacecraft
+
+    first = mcap_files(src)[0]
+    if not is_spacecraft_recording(first):
+        return None, None
+    params = recorded_params(first)
+    if params is None or not spacecraft.is_spacecraft(params):
+        raise ValueError(f"{src} is a 3-axis run with no parameter set in the file: give its --config")
+    params = spacecraft.config.validate(params)
+    return params, spacecraft.build_model(params)
 
 
 def _view_3axis(args, src: Path, out: Path, table: dict, params, model) -> int:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..planar.presets import flux_history
+from .config import sun_direction
 from .dynamics import SpacecraftModel
 from .stations import station_columns
 from .stepper import Stepper, build_model
@@ -60,6 +61,57 @@ def output_names(model: SpacecraftModel) -> tuple[str, ...]:
     return (*STATE_COLUMNS[1:], *appendage_columns(model))
 
 
+class DerivedColumns:
+    """The body angular acceleration and each appendage's thermal moment from the output columns.
+
+    Built once per model; calling it on columns (floats for one sample, or arrays) gives
+
+    * ``dwx, dwy, dwz``: ω̇ = J_sc⁻¹ (T + u − ω × J_sc ω), rad/s², B (the definition of T inverted: the right
+      limit, with the inputs held over the step that starts there);
+    * ``<name>.M_T`` (panel) or ``.M_T_1, .M_T_2`` (boom): M_T = c_M ΔT per bending direction (Eq 14), N m.
+
+    The arithmetic is written out element by element, so that one sample costs a few µs in plain floats.
+
+    Parameters
+    ----------
+    model : SpacecraftModel
+    """
+
+    def __init__(self, model: SpacecraftModel):
+        self.J = model.J_sc.tolist()
+        self.J_inv = np.linalg.inv(model.J_sc).tolist()
+        lay = model.layout
+        self.moments = []
+        for i, geo in enumerate(model.appendages):
+            suffixes = [""] if geo.n_dir == 1 else ["_1", "_2"]
+            for d, suffix in zip(range(lay.dirs[i].start, lay.dirs[i].stop), suffixes, strict=True):
+                self.moments.append((f"{geo.name}.M_T{suffix}", f"{geo.name}.dT{suffix}", float(model.c_M[d])))
+
+    def __call__(self, cols: dict) -> dict:
+        """The derived columns of ``cols`` (at least ω, T, u and every ΔT column of :func:`columns`).
+
+        Parameters
+        ----------
+        cols : dict
+            Column name → float or array.
+
+        Returns
+        -------
+        dict
+            ``dwx|dwy|dwz`` and the thermal moments, as floats or arrays like ``cols``.
+        """
+        J, Ji = self.J, self.J_inv
+        w = (cols["wx"], cols["wy"], cols["wz"])
+        h = [J[i][0] * w[0] + J[i][1] * w[1] + J[i][2] * w[2] for i in range(3)]
+        r = (cols["Tx"] + cols["ux"] - (w[1] * h[2] - w[2] * h[1]),
+             cols["Ty"] + cols["uy"] - (w[2] * h[0] - w[0] * h[2]),
+             cols["Tz"] + cols["uz"] - (w[0] * h[1] - w[1] * h[0]))
+        out = {f"dw{a}": Ji[i][0] * r[0] + Ji[i][1] * r[1] + Ji[i][2] * r[2] for i, a in enumerate("xyz")}
+        for name, dT, c_M in self.moments:
+            out[name] = c_M * cols[dT]
+        return out
+
+
 def _per_sample(f, t: np.ndarray, shape: tuple) -> np.ndarray:
     v = np.broadcast_to(np.asarray(f(t), dtype=float), (t.size, *shape))
     if not np.all(np.isfinite(v)):
@@ -80,7 +132,7 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     illumination : callable, optional
         ν(t) for an array of times (default: the ``sun.mode`` history, as a fraction of S0).
     sun : callable, optional
-        Unit sun vectors (len(t), 3) in ``sun.frame`` (default: ``sun.direction`` throughout).
+        Unit sun vectors (len(t), 3) in ``sun.frame`` (default: :func:`.config.sun_direction` throughout).
     torque : callable, optional
         Control torques (len(t), 3), N m, in B (default zero).
 
@@ -98,7 +150,7 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     t = np.arange(K + 1) * dt
     nu_of_t = flux_history({**params, "thermal.S0": 1.0}) if illumination is None else illumination
     nu = _per_sample(nu_of_t, t, ())
-    s = np.asarray(params["sun.direction"], dtype=float)
+    s = np.asarray(sun_direction(params), dtype=float)
     sun_k = _per_sample(lambda _t: s, t[:1], (3,)) if sun is None else _per_sample(sun, t, (3,))
     u = np.zeros((1, 3)) if torque is None else _per_sample(torque, t, (3,))
     stepper = Stepper(model, dt, params["sun.S0"], params["sun.frame"] == "body")

@@ -24,6 +24,7 @@ definite or violates the triangle inequality) with one line naming the parameter
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,11 @@ import numpy as np
 from .. import params as P
 
 UNIT_TOL = 1e-9
-"""Tolerance on |v| = 1 and on a · n = 0 for the axis, normal, sun and quaternion vectors."""
+"""Tolerance on |v| = 1 and on a · n = 0 for the axis, normal and sun vectors."""
+QUATERNION_TOL = 1e-6
+"""Tolerance on |q| = 1 for every attitude quaternion (``initial.quaternion``, the pd_controller's ``q_ref`` and the
+attitude it measures): within it q is normalised (a quaternion typed to 6 decimals is within 3e-7), beyond it
+rejected."""
 
 _FLAT_KEYS = ("appendage.L", "appendage.rhoA", "appendage.EI", "appendage.m_tip", "appendage.zeta",
               "appendage.zeta_modes", "appendage.damping", "appendage.N_modes")
@@ -45,7 +50,8 @@ SPACECRAFT_SCHEMA: dict[str, P.Param] = {
                                 items=str),
     "sun.frame": P.Param("inertial", "", "frame of sun.direction: 'inertial' (N) or 'body' (fixed in B)",
                          choices=("inertial", "body")),
-    "sun.direction": P.Param([0.0, 1.0, 0.0], "", "unit vector towards the sun, in sun.frame"),
+    "sun.direction": P.Param([0.0, 1.0, 0.0], "", "unit vector towards the sun, in sun.frame (sun.mode orbit with"
+                             " sun.frame inertial: not used, the orbit's sun (cos beta, 0, sin beta) in N is)"),
     "sun.S0": P.Param(1367.0, "W/m^2", "solar flux at full sun (illumination 1, normal incidence)", 0.0, 1e5, True),
     "initial.omega": P.Param([0.0, 0.0, 0.0], "rad/s", "initial body rate in B (appendages at rest in B)"),
     "initial.quaternion": P.Param([1.0, 0.0, 0.0, 0.0], "", "initial attitude of B relative to N, scalar first"),
@@ -112,6 +118,54 @@ def _unit(p: dict, name: str, size: int = 3) -> np.ndarray:
     return v
 
 
+@dataclass(frozen=True)
+class ReferenceTorque:
+    """A control torque given in the reference frame N (``node.reference_frame_id``), N m."""
+
+    u_N: np.ndarray
+
+
+def unit_quaternion(name: str, q) -> np.ndarray:
+    """q / |q| for a quaternion of 4 finite numbers within :data:`QUATERNION_TOL` of unit norm.
+
+    Parameters
+    ----------
+    name : str
+        What the quaternion is, for the message.
+    q : sequence of 4 floats
+        Scalar first.
+
+    Returns
+    -------
+    numpy.ndarray
+        The normalised quaternion.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``name``: not 4 finite numbers, or | |q| − 1 | > QUATERNION_TOL.
+    """
+    v = np.asarray(q, dtype=float)
+    if v.shape != (4,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: got {list(np.ravel(q))!r}; expected 4 finite numbers (w, x, y, z)")
+    norm = float(np.linalg.norm(v))
+    if abs(norm - 1.0) > QUATERNION_TOL:
+        raise ValueError(f"{name}: got {v.tolist()!r} of norm {norm:.12g}; must be a unit quaternion "
+                         f"(|q| = 1 within {QUATERNION_TOL:g}, then normalised)")
+    return v / norm
+
+
+def sun_direction(p: dict) -> list[float]:
+    """The sun direction of a validated set, in ``sun.frame``: the orbit's sun (:meth:`.OrbitSun.sun_vector`,
+    (cos β, 0, sin β) in N) with ``sun.mode: orbit`` and ``sun.frame: inertial``, else ``sun.direction``."""
+    if p["sun.mode"] == "orbit" and p["sun.frame"] == "inertial":
+        from ..flux import OrbitSun
+
+        orbit = OrbitSun(p["sun.altitude"], p["sun.beta_deg"], p["sun.S0"], p["sun.start_phase_deg"], p["sun.shadow"])
+        return list(orbit.sun_vector())
+    return list(p["sun.direction"])
+
+
 def hub_inertia(p: dict) -> np.ndarray:
     """J_hub as a 3×3 array; raises ValueError unless symmetric, positive definite and physical."""
     J = _vector(p, "hub.J_hub", 9).reshape(3, 3)
@@ -131,7 +185,7 @@ def _check_geometry(p: dict, names: list[str]) -> None:
     hub_inertia(p)
     _unit(p, "sun.direction")
     _vector(p, "initial.omega", 3)
-    _unit(p, "initial.quaternion", 4)
+    p["initial.quaternion"] = unit_quaternion("parameter 'initial.quaternion'", p["initial.quaternion"]).tolist()
     for name in names:
         g = f"appendages.{name}."
         _vector(p, g + "root", 3)

@@ -23,6 +23,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from .batch import output_names
+from .config import sun_direction
 from .stepper import Stepper, build_model
 from .thermal_fd import FDDrive
 
@@ -69,7 +70,7 @@ class SpacecraftPlant:
         self.z = self.model.initial_state(self.params["initial.omega"])
         self.q = np.array(self.params["initial.quaternion"], dtype=float)
         self._nu = np.zeros(1)
-        self._sun = np.array([self.params["sun.direction"]], dtype=float)
+        self._sun = np.array([sun_direction(self.params)], dtype=float)
         self._u = np.zeros((1, 3))
         if self.drive is not None:
             self.drive.reset()
