@@ -77,8 +77,19 @@ def test_fe_closed_form_matches_time_stepping():
 
 @pytest.mark.parametrize("name,n_el", [("boom", 40), ("solar_panel", 80)])
 def test_fe_conserves_angular_momentum(name, n_el):
+    """H = 0 (no external torque) to the round-off of an n-DOF mode superposition, scaled with the problem.
+
+    H is a sum of n modal contributions, each M-orthogonal to the rigid mode only to the eigensolver's
+    accuracy, and each a dot product of n terms: a budget of n² ε relative to the momentum scale
+    I_sc·max|θ̇|.  Measured |H|/(I_sc·max|θ̇|): 6–10 ε (boom, n = 81) and 8–340 ε (panel, n = 161) on the
+    OpenBLAS Haswell, Sandybridge, Nehalem and Katmai kernels, 1 or 2 threads; the bound is n² ε (6561 ε,
+    25921 ε).  A thermal load leaking onto θ (f_θ = 1e-9 of the tip moment) gives 3–5e-7.
+    """
     r = fe_response(name, n_el)
-    assert np.abs(r["H"]).max() < 1e-13
+    fe = fe_model(params(name, 5), n_el)
+    n = fe.M.shape[0]
+    scale = fe.M[0, 0] * np.abs(r["theta_dot"]).max()
+    assert np.abs(r["H"]).max() < n**2 * np.finfo(float).eps * scale
     assert np.abs(r["theta_dot"]).max() > 1e-5
 
 
