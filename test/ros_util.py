@@ -73,10 +73,20 @@ def params(**values) -> list[str]:
     return out
 
 
+_PROBES: set = set()
+"""The open :class:`Probe` nodes: an error in one's spin thread is raised by the next :func:`wait_until` poll."""
+
+
 def wait_until(predicate, timeout: float, what: str, proc=None, poll: float = 0.01):
-    """Poll ``predicate`` until it returns a truthy value; AssertionError (with the child's log) on timeout."""
+    """Poll ``predicate`` until it returns a truthy value; AssertionError (with the child's log) on timeout.
+
+    An exception raised in a probe's executor thread (a failing callback) is raised here at once, not
+    turned into a timeout.
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        for probe in list(_PROBES):
+            probe.raise_spin_error()
         value = predicate()
         if value:
             return value
@@ -103,14 +113,24 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received: dict[str, list] = {}
+        self._closing = False
+        self.spin_error: BaseException | None = None
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+        _PROBES.add(self)
 
     def _spin(self):
         try:
             self.executor.spin()
-        except Exception:  # the context is shut down at close()
-            pass
+        except Exception as exc:
+            if not self._closing:  # else: the context is being shut down by close()
+                self.spin_error = exc
+
+    def raise_spin_error(self) -> None:
+        """Raise the exception that stopped this probe's executor (a callback's error), if any."""
+        if self.spin_error is not None:
+            error, self.spin_error = self.spin_error, None
+            raise AssertionError(f"the probe's executor stopped: {error!r}") from error
 
     def record(self, topic: str, msg_type, qos) -> list:
         """Subscribe; returns the list the messages are appended to (``box.subscription`` is the subscription)."""
@@ -181,10 +201,13 @@ class Probe:
         return out
 
     def close(self):
+        _PROBES.discard(self)
+        self._closing = True
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
+        self.raise_spin_error()
 
 
 @pytest.fixture

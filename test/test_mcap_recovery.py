@@ -268,6 +268,7 @@ def test_messages_after_close_are_refused_and_close_is_idempotent(tmp_path):
     assert McapReader(tmp_path / "c.mcap").message_count == 1
 
 
+@pytest.mark.ros
 def test_corrupt_chunk_in_a_complete_file_is_a_clear_error(complete, tmp_path):
     path, _, chunks = complete
     data = bytearray(path.read_bytes())

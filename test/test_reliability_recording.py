@@ -33,12 +33,21 @@ RATE, DT, STOP = 10.0, 0.01, 1.0
 N = round(STOP * RATE) + 1
 
 
+NOT_STARTED = ("no such file", "empty file, not an MCAP file", "no valid Header record after the magic")
+"""What McapReader says of a recording not created yet, or whose header is not written yet."""
+
+
 def messages(path, topic: str | None = None) -> list:
-    """Messages readable now (the file may still be open: then recovered up to the last closed chunk)."""
+    """Messages readable now (the file may still be open: then recovered up to the last closed chunk).
+
+    A file not started yet reads as no messages; any other error (a corrupt chunk, ...) surfaces.
+    """
     try:
         return [m for m in McapReader(path).messages() if topic is None or m.topic == topic]
-    except McapReadError:
-        return []
+    except McapReadError as exc:
+        if any(text in str(exc) for text in NOT_STARTED) or path.stat().st_size < 8:  # 8: the magic, part-written
+            return []
+        raise
 
 
 def test_log_topics_are_recorded_under_resolved_names_and_reach_the_disk_while_paused(probe, tmp_path):

@@ -19,6 +19,7 @@ import warnings
 import numpy as np
 import psutil
 import pytest
+from geometry_msgs.msg import Vector3Stamped
 from rerun.chunk import RrdReader
 from ros_util import CONFIG, params, start_node, wait_until
 from std_msgs.msg import Float64
@@ -55,14 +56,23 @@ def _save_from(url: str, path) -> object:
                        procs.ros_env())
 
 
+STILL_BEING_WRITTEN = ("exceeds file size", "file too small to be an RRD", "does not exist in the chunk store")
+"""What reading an .rrd says while the saver is in the middle of a frame, or has written no data yet."""
+
+
 def _saved(path, entity: str, n: int):
-    """The entity's series once the file being saved holds at least n samples, else None."""
+    """The entity's series once the file being saved holds at least n samples, else None.
+
+    A file caught in the middle of a write reads as None; any other error surfaces.
+    """
     if not path.exists():
         return None
     try:
         t_ns, values = R.read_series(path, entity)
-    except Exception:  # noqa: BLE001 - the file is still being written
-        return None
+    except (RuntimeError, ValueError) as exc:
+        if any(text in str(exc) for text in STILL_BEING_WRITTEN):
+            return None
+        raise
     return (t_ns, values) if t_ns.size >= n else None
 
 
@@ -191,14 +201,19 @@ N_SAMPLES = int(STOP * RATE) + 1
 @pytest.mark.ros
 @pytest.mark.slow
 def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
+    """Every wait is on a condition: the plant's own sim time (its ``sun_flux_applied`` stamps) says when to
+    publish the sunrise and that it took effect before the stop; the saved file is read once both series
+    hold every sample (the mirror sends θ first and S last in each batch: neither stands for the other)."""
     grpc_port, web_port = servers.free_port("127.0.0.1"), servers.free_port("127.0.0.1")
+    applied = probe.record("sun_flux_applied", Vector3Stamped, qos(M.TELEMETRY))
     plant = start_node("plant_node", *params(
-        node__autostart=False, node__real_time_factor=20.0, node__publish_rate=RATE, node__stop_time=STOP,
+        node__autostart=False, node__real_time_factor=10.0, node__publish_rate=RATE, node__stop_time=STOP,
         rerun__mode="serve", rerun__grpc_port=grpc_port, rerun__web_port=web_port,
     ), params_file=CONFIG / "boom.yaml")
     url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     flux = probe.publisher("sun_flux", Float64, qos(M.COMMAND))
     probe.wait_matched(flux, plant)
+    probe.wait_recording(plant)
     wait_until(lambda: _listening(plant.pid, grpc_port), 30, "the plant's gRPC server", plant)
     assert _listening(plant.pid, grpc_port) == {"127.0.0.1"}
     web = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
@@ -206,20 +221,28 @@ def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
     out = tmp_path / "live.rrd"
     saver = _save_from(url, out)
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
-    sim_s = lambda: (_saved(out, "sun/S", 1) or ([0],))[0][-1] * 1e-9  # noqa: E731
-    wait_until(lambda: sim_s() >= 2.0, 60, "2 s of sim time in the saved file", saver)
+    stamp = lambda m: m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec  # noqa: E731
+    wait_until(lambda: applied and stamp(applied[-1]) >= 2.0, 60, "2 s of sim time on sun_flux_applied", plant)
     S0 = P.SCHEMA["thermal.S0"].default
     flux.publish(Float64(data=S0))  # the sunrise, while the plant runs
+    lit_msg = wait_until(lambda: next((m for m in applied if m.vector.x == S0 or stamp(m) >= STOP), None), 60,
+                         "the flux applied, or the stop time", plant)
+    assert lit_msg.vector.x == S0, f"the plant reached {stamp(lit_msg):g} s before the flux arrived"
+    t_S = lit_msg.vector.y  # the sim time at which the flux took its value
 
-    t_ns, theta = wait_until(lambda: _saved(out, "attitude/theta", N_SAMPLES), 120, "every sample saved", saver)
-    t_S_ns, S = _saved(out, "sun/S", N_SAMPLES)
+    def complete():
+        series = [_saved(out, entity, N_SAMPLES) for entity in ("attitude/theta", "sun/S")]
+        return series if all(series) else None
+
+    (t_ns, theta), (t_S_ns, S) = wait_until(complete, 120, "every sample of θ and S saved", saver)
     procs.stop(saver)
     np.testing.assert_array_equal(t_ns, np.arange(N_SAMPLES, dtype=np.int64) * 100_000_000)
     np.testing.assert_array_equal(t_S_ns, t_ns)
     lit = np.flatnonzero(S > 0)
     assert lit.size and np.all(S[lit[0]:] == S0) and np.all(S[:lit[0]] == 0.0)
     # the flux was applied at a step boundary between the last dark sample and the first lit one
-    # (10 steps of 10 ms apart): exactly one of those sunrise times reproduces the saved θ(t)
+    # (10 steps of 10 ms apart): exactly one of those sunrise times reproduces the saved θ(t), and it is
+    # the one the plant reported on sun_flux_applied
     _, base = P.load_yaml(CONFIG / "boom.yaml")
     k = np.round(t_ns / 10_000_000).astype(int)
     errors = {}
@@ -228,6 +251,7 @@ def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
                          duration=STOP)
         expected = batch["theta"][k] * DEG
         errors[k_S] = np.max(np.abs(theta - expected)) / np.max(np.abs(expected))
-    best = sorted(errors.values())
+    best = sorted(errors, key=errors.get)
     assert np.max(np.abs(theta)) > 0.05
-    assert best[0] < 1e-6 < best[1], errors
+    assert errors[best[0]] < 1e-6 < errors[best[1]], errors
+    assert best[0] == round(t_S / 0.01), (best[0], t_S)
