@@ -95,27 +95,63 @@ def test_system_frequency_approaches_fixed_base_from_above():
     assert_allclose(f[3], f_fixed, rtol=1e-5)
 
 
-def test_boley_parameter_eq21():
-    assert_allclose(boley_parameter(22.02, 0.096), math.sqrt(22.02 / (1 / 0.096)), rtol=1e-15)
-    assert_allclose(dynamic_amplification(1.45), 1 + 1 / math.sqrt(1 + 1.45**2), rtol=1e-15)  # Eq 22 as printed
+@pytest.mark.parametrize("name,tau,f_fixed,B_paper", [("boom", 22.02, 0.096, 1.45), ("solar_panel", 1.99, 0.21, 0.65)])
+def test_boley_parameter_eq21_gives_the_papers_values(name, tau, f_fixed, B_paper):
+    """The paper's B (Eq 21) from its printed t_T and fixed-base frequency, to its two decimals; and from the
+    preset's own τ (Eq 2) and fixed-base frequency within 2 % (measured: boom 0.3 %; panel 1.8 %, its τ being
+    2.05 s against the paper's 1.99 s, see test_paper's panel time-constant gap)."""
+    assert abs(boley_parameter(tau, f_fixed) - B_paper) <= 0.005
+    model, th = coupled_model(params(name)), thermal_model(params(name))
+    assert_allclose(boley_parameter(th.tau, model.f_fixed_base), B_paper, rtol=0.02)
+
+
+def test_dynamic_amplification_eq22_limits():
+    """Eq 22: about 1 for B ≫ 1 (quasistatic), approaching 2 as B → 0, and 1 + 1/√(1 + B²) between."""
+    assert dynamic_amplification(1e6) == pytest.approx(1.0, abs=1e-6)
+    assert dynamic_amplification(1e-6) == pytest.approx(2.0, abs=1e-6)
+    assert dynamic_amplification(1.0) == pytest.approx(1 + 2**-0.5, rel=1e-15)
+    assert dynamic_amplification(0.75) == pytest.approx(1.8, rel=1e-15)  # 1 + 1/√(1 + 9/16) = 1 + 4/5
+
+
+VELOCITY_JUMP_N20 = {"boom": 1.27e-4, "solar_panel": 3.22e-4}
+"""Measured max_x |Δv̇(x)| / |Δv̇_qs(L)| across the impulse at N = 20 (5.2e-4 and 1.3e-3 at N = 10)."""
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_velocity_jump_keeps_physical_velocity_continuous(name):
-    """At the flux step the exact θ̇(0+) is 0 (the FE model, loaded by M_T itself, starts at rest).
+    """At the flux step the exact θ̇(0+) is 0 and v̇(x) is continuous (the FE model, loaded by M_T itself,
+    starts at rest); the impulse keeps H = ∂T/∂θ̇ (Eq 5) unchanged.
 
-    The modal impulse response M ΔẊ = G ΔṀ_T projects the jump of v̇_qs onto the modes; the
-    residual θ̇(0+) must vanish as N grows, like λ_N^−4 (roughly 16× per doubling of N).
+    The modal impulse response M ΔẊ = G ΔṀ_T projects the jump of v̇_qs = −Ṁ_T x²/(2EI) onto the modes;
+    here its result is checked from the definitions, by quadrature, without the model's M and G:
+    * ΔH = I_sc Δθ̇ + ∫ρA(R+x)Δv̇ dx + m_tip(R+L)Δv̇(L) = 0, measured ≤ 8e-15 of the quasi-static part; bound 1e-12;
+    * the residual θ̇(0+) vanishes as N grows, like λ_N^−4 (roughly 16× per doubling of N);
+    * the residual physical velocity Δv̇(x) = Δv̇_qs + Σ Δq̇_n φ_n, ~1/N², within 2× its measured size.
     """
     th = thermal_model(params(name))
-    jumps = [abs(coupled_model(params(name, appendage__N_modes=N)).velocity_jump(th.dT_steady(1367.0))[0])
-             for N in (5, 10, 20, 40)]
+    dT = th.dT_steady(1367.0)
+    jumps = [abs(coupled_model(params(name, appendage__N_modes=N)).velocity_jump(dT)[0]) for N in (5, 10, 20, 40)]
     assert all(a / b > 8.0 for a, b in zip(jumps[:-1], jumps[1:], strict=True))
-    model = coupled_model(params(name, appendage__N_modes=20))
-    dX = model.velocity_jump(th.dT_steady(1367.0))
-    # total angular momentum unchanged by the impulse: I_sc Δθ̇ + b·Δq̇ − g ΔṀ_T = 0
-    dMT = th.c_M * th.dT_steady(1367.0) / th.tau
-    assert_allclose(model.M[0] @ dX, model.g * dMT, rtol=1e-12)
+    p = params(name, appendage__N_modes=20)
+    model = coupled_model(p)
+    I_hub, R, L, rhoA, EI, m_tip = geometry(p)
+    dX = model.velocity_jump(dT)
+    dMT_dot = th.c_M * dT / th.tau
+
+    def dv_qs(x):
+        return -dMT_dot * x**2 / (2 * EI)
+
+    def dv(x):
+        return dv_qs(x) + dX[1:] @ model.modes.phi([x])[:, 0]
+
+    def momentum(v_dot):
+        beam, _ = quad(lambda x: rhoA * (R + x) * v_dot(x), 0.0, L, limit=200, epsrel=1e-13)
+        return beam + m_tip * (R + L) * v_dot(L)
+
+    I_sc = I_hub + quad(lambda x: rhoA * (R + x) ** 2, 0.0, L)[0] + m_tip * (R + L) ** 2
+    assert abs(I_sc * dX[0] + momentum(dv)) < 1e-12 * abs(momentum(dv_qs))
+    residual = max(abs(dv(x)) for x in np.linspace(0.0, L, 201)) / abs(dv_qs(L))
+    assert residual < 2 * VELOCITY_JUMP_N20[name]
 
 
 def test_twenty_modes_well_conditioned():
@@ -164,13 +200,38 @@ def test_angular_momentum_output_is_eq5(name):
     assert_allclose(plant.shape([L])[0], out["tip"], rtol=1e-13)
 
 
+PEAK_GAP_FE = {"boom": 9.2e-10, "solar_panel": 4.2e-9}
+"""Measured max θ (modal, N = 10, ζ = 0) / max θ (FE, 40 and 80 elements) − 1 over 0–120 s at dt = 0.005; with
+N = 3: −1.6e-8 and −4.2e-6, N = 5 on the panel: −1.45e-7."""
+
+
 @pytest.mark.parametrize("name", NAMES)
-def test_peak_attitude_follows_single_mode_amplification(name):
+def test_peak_attitude_matches_the_fe_peak_undamped(name):
+    """The overshoot under test (max θ / θ_ss − 1: 6.7 % boom, 32 % panel) against the independent FE model,
+    both undamped (the modal damping of Eq 19 has no FE counterpart), within 2× the measured gap."""
+    p = params(name, appendage__zeta=0.0, appendage__N_modes=10)
+    th = thermal_model(p)
+    out = simulate(p, duration=120.0, dt=0.005)
+    names = ("I_hub", "R_sc", "L", "rhoA", "EI", "m_tip")
+    fe = FEReference.build(**dict(zip(names, geometry(p), strict=True)), n_el=40 if name == "boom" else 80)
+    ref = fe.step_response(out["t"], th.c_M * th.dT_steady(1367.0), th.tau)
+    assert abs(out["theta"].max() / ref["theta"].max() - 1) < 2 * PEAK_GAP_FE[name]
+    assert out["theta"].argmax() == ref["theta"].argmax()
+
+
+SINGLE_MODE_GAP = {"boom": -4.85e-3, "solar_panel": -1.16e-3}
+"""Measured (max θ / θ_ss) / (1 + 1/√(1 + (ωτ)²)) − 1 with the presets' damping."""
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_peak_attitude_is_near_single_mode_amplification(name):
     """One mode driven by M_T = M_Tss(1 − e^{−t/τ}) peaks at 1 + 1/√(1 + (ωτ)²) times its static value.
 
-    The attitude response is dominated by the fundamental system mode, so its peak ratio
-    max θ / θ_ss follows that closed form with ω = 2π f_system (the paper's Eq 22 with B² = τ/t_s
-    does not: it gives 1.57 for the boom and 1.83 for the panel).
+    The attitude response is dominated by the fundamental system mode, so its peak ratio max θ / θ_ss is
+    near that closed form with ω = 2π f_system; an approximation (the higher modes and the damping are left
+    out), measured 0.49 % below it for the boom (7 % of its 6.7 % overshoot) and 0.12 % for the panel.  The
+    bound is 1.25× those gaps; the exact peak is checked against FE above.  (The paper's Eq 22 with
+    B² = τ/t_s does not follow it: it gives 1.57 for the boom and 1.83 for the panel.)
     """
     p = params(name)
     model = coupled_model(p)
@@ -178,4 +239,4 @@ def test_peak_attitude_follows_single_mode_amplification(name):
     out = simulate(p, duration=120.0, dt=0.005)
     ratio = out["theta"].max() / model.theta_ss(th.c_M * th.dT_steady(1367.0))
     wt = 2 * math.pi * model.f_system * th.tau
-    assert_allclose(ratio, 1 + 1 / math.sqrt(1 + wt**2), rtol=5e-3)
+    assert abs(ratio / (1 + 1 / math.sqrt(1 + wt**2)) - 1) < 1.25 * abs(SINGLE_MODE_GAP[name])

@@ -96,16 +96,32 @@ def test_fe_conserves_angular_momentum(name, n_el):
 # --- modal model against FE --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name,N,n_el", [("boom", 5, 40), ("boom", 20, 40), ("solar_panel", 10, 80),
-                                         ("solar_panel", 20, 80)])
+MARGIN = 2.0
+"""Each modal-vs-FE gap is bounded by MARGIN × its measured value (truncation and mesh, far above round-off)."""
+
+MEASURED_GAPS = {  # (preset, N_modes, FE elements): measured max|modal − FE| / max|FE| over 0–200 s, dt = 0.05
+    ("boom", 5, 40): {"theta": 1.19e-8, "tip": 2.56e-8, "theta_dot": 7.39e-6, "T_TID": 3.77e-3},
+    ("boom", 20, 40): {"theta": 1.17e-8, "tip": 2.38e-8, "theta_dot": 7.62e-6, "T_TID": 5.03e-3},
+    ("solar_panel", 10, 80): {"theta": 1.69e-7, "tip": 1.56e-6, "theta_dot": 2.01e-5, "T_TID": 6.13e-3},
+    ("solar_panel", 20, 80): {"theta": 1.79e-7, "tip": 1.43e-6, "theta_dot": 2.45e-5, "T_TID": 6.99e-3},
+}
+"""With 3 modes the same gaps are: boom θ 4.4e-8, tip 1.5e-7, θ̇ 3.9e-5, T_TID 9.1e-3; panel θ 1.3e-5, tip 7.8e-5,
+θ̇ 6.2e-4, T_TID 3.1e-2 (and with 5 modes on the panel: tip 9.8e-6, T_TID 1.4e-2): each case fails on θ or tip."""
+
+
+@pytest.mark.parametrize("name,N,n_el", sorted(MEASURED_GAPS))
 def test_modal_matches_fe(name, N, n_el):
+    """θ, tip, θ̇ and the whole T_TID history (Eq 10) against FE, each within MARGIN of its measured gap.
+
+    T_TID holds undamped high-mode content that converges slowly in both models (module docstring): its
+    gap is 4–7e-3 of its peak and does not fall with N, so it guards the history's shape, θ and tip the modes.
+    """
     out = simulate(params(name, N), duration=T_END, dt=DT)
     ref = fe_response(name, n_el)
-    assert gap(out["theta"], ref["theta"]) < 1e-5
-    assert gap(out["tip"], ref["tip"]) < 1e-5
-    assert gap(out["theta_dot"], ref["theta_dot"]) < 1e-4
-    # T_TID holds undamped high-mode content that converges slowly in both models (see module docstring)
-    assert_allclose(np.abs(out["T_TID"]).max(), np.abs(ref["T_TID"]).max(), rtol=2e-3)
+    gaps = {key: gap(out[key], ref[key]) for key in ("theta", "tip", "theta_dot", "T_TID")}
+    bounds = {key: MARGIN * value for key, value in MEASURED_GAPS[name, N, n_el].items()}
+    assert all(gaps[key] < bounds[key] for key in gaps), {key: f"{gaps[key]:.3g} (bound {bounds[key]:.3g})"
+                                                          for key in gaps}
 
 
 def test_gap_shrinks_with_modes():
@@ -116,9 +132,12 @@ def test_gap_shrinks_with_modes():
 
 
 def test_modal_initial_velocity_matches_fe_at_the_step():
-    """Just after the flux step the FE hub is still at rest; the modal θ̇(0+) = 0 up to truncation."""
+    """Just after the flux step the FE hub is at rest (its load is M_T itself, continuous at t = 0: θ̇_FE(0) = 0
+    by construction); the modal θ̇(0+) = 0 up to truncation of the velocity jump (Eq 17–20).
+
+    Measured |θ̇(0+)| / max|θ̇_FE|: 3.8e-5 (N = 5), 2.2e-6 (10), 1.25e-7 (20); bound MARGIN × 1.25e-7.
+    """
     out = simulate(params("solar_panel", 20), duration=1.0, dt=0.01)
     ref = fe_response("solar_panel", 80)
-    assert ref["theta_dot"][0] == 0.0
-    assert abs(out["theta_dot"][0]) < 1e-6 * np.abs(ref["theta_dot"]).max()
+    assert abs(out["theta_dot"][0]) < MARGIN * 1.25e-7 * np.abs(ref["theta_dot"]).max()
     assert math.isfinite(out["T_TID"][0])
