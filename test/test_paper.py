@@ -27,7 +27,8 @@ from scipy.optimize import brentq
 
 from thermal_attitude.cli import main
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import PRESETS, thermal_model
+from thermal_attitude.model.coupled import boley_parameter
+from thermal_attitude.model.presets import PRESETS, coupled_model, thermal_model
 from thermal_attitude.studies import metrics, paper, thermal_fd_study
 
 # The paper's values, transcribed here independently of paper.py (Applications section).
@@ -154,19 +155,30 @@ def test_panel_gaps_are_the_steady_temperature_difference():
 
 
 def test_panel_time_constant_gap():
+    """The paper's t_T = 1.99 s is Eq 2 with c = 896 J/(kg K), not Table 1's 921; with the model's fixed-base
+    frequency, that τ gives the paper's B = 0.65 and the preset's (c = 921, τ = 2.05 s) does not."""
     base = P.validate(PRESETS["solar_panel"])
     th = thermal_model(P.validate({"thermal.c": 896.0}, base=base))
     assert within_print(th.tau, "1.99")
-    f_fixed = 0.21373357612  # ours, unchanged by the thermal properties
-    assert within_print(math.sqrt(1.99 * f_fixed), "0.65") and not within_print(math.sqrt(2.05 * f_fixed), "0.65")
+    assert within_print(thermal_model(base).tau, "2.05")
+    f_fixed = coupled_model(base).f_fixed_base  # unchanged by the thermal properties
+    assert within_print(f_fixed, "0.21")
+    assert within_print(boley_parameter(th.tau, f_fixed), "0.65")
+    assert not within_print(boley_parameter(thermal_model(base).tau, f_fixed), "0.65")
 
 
 def test_tau_tube_gap_is_the_radiation_term():
+    """The model's Eq 24 radiation term (1/τ_tube − 1/τ_Eq2) is the formula from Table 1 here, and 9.39× the
+    one implied by the paper's two printed time constants (21.93 s against 22.02 s): the paper's τ_tube is
+    not Eq 24 as printed.  The model's τ_tube is 3.71 % below its τ_Eq2 where the paper's is 0.41 %."""
     R, h, rho, c, k, a, e, sigma = 9.53e-3, 2.03e-4, 8026.0, 502.0, 16.6, 0.30, 0.13, 5.670374419e-8
     radiation = 4 * sigma * e / (rho * c * h) * (a * S0 / (math.pi * sigma * e)) ** 0.75  # Eq 24, second term
+    th = thermal_model(P.validate(PRESETS["boom"]))
+    assert_allclose(th.tau_eq2, R**2 * rho * c / k, rtol=1e-12)  # Eq 2, the conduction term
+    assert_allclose(1 / th.tau_tube - 1 / th.tau_eq2, radiation, rtol=1e-9)
     implied = 1 / 21.93 - 1 / 22.02  # the paper's τ_tube minus its own conduction-only τ (Eq 2)
     assert_allclose(radiation / implied, 9.39, rtol=2e-3)
-    assert_allclose(radiation * (k / (rho * c * R**2) + radiation) ** -1, 0.0371, rtol=2e-3)
+    assert_allclose(1 - th.tau_tube / th.tau_eq2, 0.0371, rtol=2e-3)
 
 
 @pytest.mark.slow

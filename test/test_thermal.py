@@ -36,7 +36,8 @@ def test_boom_time_constants():
     radiation = 4 * SIGMA * e / (rho * c * h) * (a * S0 / (math.pi * SIGMA * e)) ** 0.75
     assert_allclose(th.tau_tube, 1.0 / (k / (rho * c * R**2) + radiation), rtol=1e-13)  # Eq 24
     # the paper's 22.02 s is Eq 2 with the unrounded radius 3/8 in = 9.525 mm (Table values are rounded)
-    assert_allclose(0.009525**2 * rho * c / k, 22.02, atol=0.005)
+    unrounded = thermal_model(P.validate({"thermal.R_tube": 0.009525}, base=P.validate(PRESETS["boom"])))
+    assert abs(unrounded.tau_eq2 - 22.02) <= 0.005
     assert th.tau == th.tau_eq2  # the preset uses Eq 2, as the paper's Boley parameter does
 
 
@@ -82,7 +83,8 @@ def test_panel_time_constant_and_moment():
     E, A_f, h, dT = 68.9e9, 2.54e-4, 9.525e-3 + 2.54e-4, 3.0
     EI = E * A_f * h**2 / 2
     M_T = E * 2.3e-5 * (0.5 * dT * A_f * h / 2 - (-0.5 * dT) * A_f * h / 2)
-    assert_allclose(EI * 2.3e-5 * dT / h, M_T, rtol=1e-13)
+    # the model's M_T(ΔT) is that facesheet integral, with the paper's EI = 817 N m² for the faces' E A_f h²/2
+    assert_allclose(th.c_M * dT, M_T * 817.0 / EI, rtol=1e-13)
     assert_allclose(th.c_M, 817.0 * 2.3e-5 / h, rtol=1e-13)
 
 
