@@ -18,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rclpy
 from rcl_interfaces.msg import ParameterType
@@ -95,6 +96,21 @@ def wait_until(predicate, timeout: float, what: str, proc=None, poll: float = 0.
         time.sleep(poll)
     log = f"\nchild log:\n{procs.output(proc)}" if proc is not None else ""
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}{log}")
+
+
+def schedule_drift(arrivals, window: float = 1.0) -> tuple[float, float]:
+    """(drift, span) of a real-time schedule from (arrival wall time s, sim stamp ns) pairs.
+
+    The offset wall − sim of each sample is the schedule's offset plus that sample's latency; its minimum
+    over a window of ``window`` wall seconds is the schedule's offset plus the least latency.  ``drift`` is
+    that minimum over the last window minus the one over the first, ``span`` the wall time between the
+    windows' starts: sim time running ahead of the wall clock by a fraction r shows as drift ≈ −r·span,
+    whatever single sample comes late.
+    """
+    w = np.array([a for a, _ in arrivals])
+    offset = w - np.array([s for _, s in arrivals]) * 1e-9
+    first, last = w <= w[0] + window, w >= w[-1] - window
+    return float(offset[last].min() - offset[first].min()), float(w[-1] - window - w[0])
 
 
 class _Box(list):

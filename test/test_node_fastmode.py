@@ -13,7 +13,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_util import CONFIG, params, start_node, wait_until
+from ros_util import CONFIG, params, schedule_drift, start_node, wait_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
@@ -30,6 +30,12 @@ N = int(DURATION * RATE) + 1
 STAMPED = [name for name in M.OUTPUT_TOPICS if hasattr(M.TOPICS[name][0], "header")]
 
 
+def timing_values(diag) -> list[dict]:
+    """The key/values of every "plant: timing" status received so far, in order."""
+    return [{kv.key: kv.value for kv in status.values} for array in list(diag) for status in array.status
+            if status.name == "plant: timing"]
+
+
 def clock_ns(msg: Clock) -> int:
     return msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
 
@@ -39,14 +45,19 @@ def test_fast_mode_clock_stamps_and_counts(probe, rtf):
     plant = start_node("plant_node", *params(
         node__autostart=False, node__real_time_factor=rtf, node__publish_rate=RATE, node__stop_time=DURATION,
         node__telemetry_reliability="reliable", node__telemetry_depth=4 * N,
+        node__diagnostics_period=0.2,
     ), params_file=CONFIG / "boom.yaml")
     deep = qos(M.TELEMETRY, "reliable", 4 * N)
     clock = probe.record(M.CLOCK_TOPIC, Clock, deep)
     boxes = {name: probe.record(name, M.TOPICS[name][0], deep) for name in M.OUTPUT_TOPICS}
+    diag = probe.record(M.DIAGNOSTICS_TOPIC, DiagnosticArray, qos(M.COMMAND))
     probe.wait_recording(plant)
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
     wait_until(lambda: len(clock) >= N and all(len(b) >= N for b in boxes.values()), 60, "every message", plant)
-    time.sleep(0.5)  # nothing more may arrive once the plant holds at stop_time (checked below)
+    # nothing more can come: the plant, held at stop_time, reports how many samples it sent in all
+    held = wait_until(lambda: next((v for v in timing_values(diag) if v["state"] == "held at stop_time"), None),
+                      30, "the plant held at stop_time", plant)
+    assert int(held["samples_total"]) == N, held
 
     expected = [round(k / RATE * 1e9) for k in range(N)]
     ticks = [clock_ns(m) for m in clock]
@@ -68,20 +79,17 @@ def test_real_time_mode_does_not_run_ahead_of_the_wall_clock(probe):
     clock = probe.record(M.CLOCK_TOPIC, Clock, qos(M.TELEMETRY))
     wait_until(lambda: probe.node.count_publishers("imu") >= 1, 20, "the plant", plant)
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
-    wait_until(lambda: arrivals and arrivals[-1][1] >= 3e9, 30, "3 s of sim time", plant)
-    (w0, s0), (w1, s1) = arrivals[0], arrivals[-1]
-    assert (s1 - s0) * 1e-9 <= (w1 - w0) + 0.25, "sim time must not run ahead of wall time"
+    wait_until(lambda: arrivals and arrivals[-1][1] >= 4e9, 30, "4 s of sim time", plant)
+    # the rule: sim time keeps to the wall clock; over the ~2 s between the first and the last second of
+    # arrivals, the schedule's offset (least latency per window) may not shrink by more than 0.05 s (2.5 %);
+    # a plant 8 % too fast shrinks it by 0.16 s
+    drift, span = schedule_drift(list(arrivals))
+    print(f"real time: schedule drift {drift * 1e3:.1f} ms over {span:.2f} s")
+    assert span >= 1.5 and drift > -0.05, f"sim time ran ahead of wall time: {drift:.3f} s over {span:.2f} s"
     assert not clock, "no /clock at real time with publish_clock = auto"
 
-    def timing():
-        for array in reversed(list(diag)):
-            for status in array.status:
-                values = {kv.key: kv.value for kv in status.values}
-                if status.name == "plant: timing" and int(values["lateness_samples"]) > 0:
-                    return values
-        return None
-
-    values = wait_until(timing, 10, "a timing status with samples", plant)
+    values = wait_until(lambda: next((v for v in reversed(timing_values(diag)) if int(v["lateness_samples"]) > 0),
+                                     None), 10, "a timing status with samples", plant)
     late = [float(values[f"lateness_{q}_ms"]) for q in ("p50", "p99", "max")]
     cost = [float(values[f"overhead_per_sample_{q}_us"]) for q in ("p50", "p99", "max")]
     assert 0.0 <= late[0] <= late[1] <= late[2], values

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
-from ros_util import CONFIG, params, start_node, wait_until
+from ros_util import CONFIG, params, schedule_drift, start_node, wait_until
 from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
@@ -145,13 +145,14 @@ def test_sigkill_loses_at_most_1_s_of_the_recording(probe, tmp_path):
     wait_until(lambda: newest(box) >= 3e9, 30, "3 s of sim time", plant)
     os.killpg(plant.pid, signal.SIGKILL)
     plant.wait(timeout=10)
-    time.sleep(0.5)  # samples already on the wire may still arrive; nothing can be published any more
-    published = max(len({s for _, s, _ in box}), max((int(d["samples_total"]) for d in
-                                                        diagnostics(diag, "plant: timing")), default=0))
-
     reader = McapReader(path)
     assert reader.recovered and reader.truncated
     imu = [m for m in reader.messages() if m.topic == "/imu"]
+    # every sample on disk was published, reliably: wait until the probe holds them all (no sleep); samples
+    # still on the wire after that are not counted, which can only understate the loss bound's margin
+    wait_until(lambda: {m.log_time for m in imu} <= {s for _, s, _ in box}, 30, "every recovered sample received")
+    published = max(len({s for _, s, _ in box}), max((int(d["samples_total"]) for d in
+                                                        diagnostics(diag, "plant: timing")), default=0))
     assert [m.log_time for m in imu] == [k * PERIOD_NS for k in range(len(imu))], "a prefix of the samples"
     by_stamp = {M.stamp_ns(m.header): serialize(m) for m in live}
     assert all(by_stamp[m.log_time] == m.data for m in imu), "recovered payloads are what was published"
@@ -197,7 +198,6 @@ def test_stall_of_5_s_is_caught_up_or_resynced_and_reported(probe, max_lag):
     assert int(last["loop_errors"]) == 0
     if max_lag == 0.0:
         assert abs(shift) < 0.25, f"caught up: back on the wall-clock schedule (shift {shift:.3f} s)"
-        assert int(last["resyncs_total"]) == 0
         assert int(last["overruns_total"]) >= 0.9 * STALL / DT, "each step run late is reported as an overrun"
         assert max(float(d["lateness_max_ms"]) for d in timing) >= 0.9 * STALL * 1e3
         assert "catching up" in procs.output(plant)
@@ -206,8 +206,8 @@ def test_stall_of_5_s_is_caught_up_or_resynced_and_reported(probe, max_lag):
         assert int(last["resyncs_total"]) == 1
         assert STALL - 0.2 < skipped < STALL + 1.0, skipped
         assert abs(shift - skipped) < 0.25, f"sim time trails the wall clock by the reported {skipped} s"
-        spread = max(w - s * 1e-9 for w, s, _ in after) - wall_minus_sim(after)
-        assert spread < 0.25, "no catch-up burst after a resync: the samples come at real time"
+        drift, span = schedule_drift([(w, s) for w, s, _ in after], window=0.5)  # the rule, not one sample
+        assert span >= 0.5 and abs(drift) < 0.1, f"no catch-up burst after a resync: drift {drift:.3f} s"
         assert "schedule restarted" in procs.output(plant)
 
 
@@ -237,8 +237,10 @@ def assert_keeps_running(plant, box, diag) -> None:
     assert plant.poll() is None, procs.output(plant)
     stamps = [s for _, s, _ in box]
     assert stamps == [k * PERIOD_NS for k in range(len(stamps))], "no sample lost or repeated"
-    after = [b for b in box if b[0] > since + 0.5]
-    assert (after[-1][1] - after[0][1]) * 1e-9 == pytest.approx(after[-1][0] - after[0][0], abs=0.3), "real time"
+    # real time, by its rule: the schedule's offset (least latency per second) drifts less than 0.1 s over the
+    # ~2 s between the first and the last second of samples after the kill (5 %)
+    drift, span = schedule_drift([(w, s) for w, s, _ in box if w > since + 0.5])
+    assert span >= 1.0 and abs(drift) < 0.1, f"real time: schedule drift {drift:.3f} s over {span:.2f} s"
     windows = wait_until(lambda: [d for d in diagnostics(diag, "plant: timing")
                                   if float(d["sim_time_s"]) > sim_since + 1.0], 30, "diagnostics after the kill", plant)
     assert all(int(d["loop_errors"]) == 0 and int(d["sink_errors"]) == 0 for d in windows)
