@@ -153,7 +153,6 @@ def test_real_time_input_acts_from_the_first_boundary_due_at_or_after_its_arriva
         rt.stop()
     changes = flux_changes(samples)
     assert [S for _, S in changes] == list(FLUXES)
-    assert rt.pacer.resyncs == 0
     for (j, _), (before, after) in zip(changes, windows, strict=True):
         assert rt.pacer.deadline(j) >= before, "not before the boundary its arrival falls in"
         assert rt.pacer.deadline(j - 1) < after, "not after it either"

@@ -181,7 +181,9 @@ def test_sweeps_run_the_fd_model():
     ratio = th.dT_steady(S0) / thermal_model(lag).dT_steady(S0)
     assert_allclose(m_fd["theta_ss_deg"] / m_lag["theta_ss_deg"], ratio, rtol=1e-12)
     assert ratio < 0.98  # the FD steady state is Eq 23 with the radiating τ, not Eq 2's
-    assert m_fd["theta_peak_deg"] != m_lag["theta_peak_deg"]
+    # the FD run's peak is the FD simulation's own, 0.86 % below the lag model's (its ΔT rises differently)
+    assert_allclose(m_fd["theta_peak_deg"], math.degrees(np.max(simulate(fd, duration=300.0)["theta"])), rtol=1e-12)
+    assert 5e-3 < 1 - m_fd["theta_peak_deg"] / m_lag["theta_peak_deg"] < 1.2e-2
 
 
 def test_fd_batch_and_plant_reject_what_they_cannot_do():
