@@ -35,20 +35,27 @@ def planar(kind: str) -> dict:
     return P.validate({"thermal.model": FD[kind]}, base=P.validate(PRESETS[PLANAR[kind]]))
 
 
+PLANAR_LIMIT_GAPS = {  # measured max|3-axis − planar| / max|planar|
+    "boom": {"theta": 2.89e-8, "theta_dot": 1.46e-7, "tip": 2.89e-8, "T_TID": 5.41e-7},
+    "panel": {"theta": 1.99e-6, "theta_dot": 5.33e-6, "tip": 1.98e-6, "T_TID": 2.11e-5},
+}
+
+
 @pytest.mark.parametrize("kind", ["boom", "panel"])
 def test_planar_limit_with_fd_models(kind):
     """About a fixed axis the 3-axis engine with the FD model reproduces the planar FD run: ΔT at every sample
-    (the engine's lag state is landed on the FD line), θ, θ̇, the tip and T_TID to the error of its held targets,
-    exponential between samples where the planar first-order hold is linear (θ: 3e-8 boom, 2e-6 panel)."""
+    (the engine's lag state is landed on the FD line; measured 2.7e-14 boom, 1.4e-14 panel; bound 1e-12), θ, θ̇,
+    the tip and T_TID to the error of its held targets, exponential between samples where the planar
+    first-order hold is linear: each within 2× its measured gap (PLANAR_LIMIT_GAPS)."""
     duration = 300.0 if kind == "boom" else 60.0
     out = simulate(spacecraft(kind), duration=duration, dt=0.01)
     ref = simulate_planar(planar(kind), duration=duration, dt=0.01)
     dT = out["a.dT_1"] if kind == "boom" else out["a.dT"]
-    assert np.max(np.abs(dT - ref["dT"])) < 1e-9 * np.max(np.abs(ref["dT"]))
+    assert np.max(np.abs(dT - ref["dT"])) < 1e-12 * np.max(np.abs(ref["dT"]))
     theta = 2.0 * np.arctan2(out["qz"], out["qw"])
-    for ours, theirs, tol in ((theta, ref["theta"], 1e-5), (out["wz"], ref["theta_dot"], 1e-4),
-                              (out["a.tip_y"], ref["tip"], 1e-5), (out["Tz"], ref["T_TID"], 1e-3)):
-        assert np.max(np.abs(ours - theirs)) < tol * np.max(np.abs(theirs))
+    ours = {"theta": theta, "theta_dot": out["wz"], "tip": out["a.tip_y"], "T_TID": out["Tz"]}
+    gaps = {k: np.max(np.abs(ours[k] - ref[k])) / np.max(np.abs(ref[k])) for k in ours}
+    assert all(gaps[k] < 2 * PLANAR_LIMIT_GAPS[kind][k] for k in gaps), gaps
     assert np.max(np.abs(theta)) > 1e-3
 
 
