@@ -106,25 +106,49 @@ def test_halving_grid_and_step_changes_dT_by_less_than_a_thousandth(preset):
                                    BoomTubeFD(**BOOM, emissivity_inner=0.6, n_cells=24)],
                          ids=["panel", "boom", "boom_inner_radiation"])
 def test_energy_balance(model):
-    """Absorbed = emitted + Δstored: each step of BDF2 (backward Euler first and after each flux jump) closes
-    to solver tolerance, and the run's totals agree with the time integrals to the scheme's O(dt²)."""
+    """Absorbed = emitted + Δstored, written here from Table 1's constants (not the model's own functions): each
+    step of BDF2 (backward Euler first and after each flux jump) closes to solver tolerance, and the run's totals
+    agree with the time integrals to the scheme's O(dt²).  Per unit area (panel) or length (boom):
+
+    * panel: α S in at the upper face; ε_u σ T_0⁴ + ε_l σ T_n⁴ out; stored Σ C_i T_i with the face nodes
+      holding the facesheet (2700 kg/m³ × 896 J/(kg K) × t_face) and half a core cell;
+    * boom: α S R Δφ max(0, cos φ_j) in at the nodes; ε σ T_j⁴ R Δφ out; stored ρ c h R Δφ Σ T_j (the inner
+      cavity's radiation only moves heat between nodes).
+    """
+    absorbed, emitted, stored = physical_balance(model)
     dt = model.tau / 100
     n = int(round(3 * model.tau / dt))
     S = np.concatenate((np.full(n, S0), np.zeros(n), np.full(n, 0.5 * S0)))
     T = model.solve(S, dt)
-    E = model.stored(T)
-    Q = np.array([np.sum(model.absorbed(s) - model.emitted(T_j)) for s, T_j in zip(S, T[1:], strict=True)])
+    E = np.array([stored(T_j) for T_j in T])
+    Q = np.array([absorbed(s) - emitted(T_j) for s, T_j in zip(S, T[1:], strict=True)])
     euler = np.concatenate(([True], S[1:] != S[:-1]))
     bdf2 = np.concatenate(([0.0], 1.5 * E[2:] - 2.0 * E[1:-1] + 0.5 * E[:-2]))
     change = np.where(euler, E[1:] - E[:-1], bdf2)
-    scale = dt * np.max(np.abs(model.absorbed(S0)).sum())
+    scale = dt * absorbed(S0)
     assert np.max(np.abs(change - dt * Q)) < 1e-8 * scale
     # time-continuous balance: the stored change against ∫(absorbed − emitted) dt by the trapezoid rule
     # (the flux is held over each step), agreeing to O(dt²)
-    emitted = np.array([np.sum(model.emitted(T_j)) for T_j in T])
-    absorbed = np.array([np.sum(model.absorbed(s)) for s in S])
-    integral = dt * np.sum(absorbed - 0.5 * (emitted[1:] + emitted[:-1]))
-    assert abs(E[-1] - E[0] - integral) < 1e-4 * dt * absorbed.sum()
+    out = np.array([emitted(T_j) for T_j in T])
+    into = np.array([absorbed(s) for s in S])
+    integral = dt * np.sum(into - 0.5 * (out[1:] + out[:-1]))
+    assert abs(E[-1] - E[0] - integral) < 1e-4 * dt * into.sum()
+
+
+def physical_balance(model):
+    """(absorbed(S), emitted(T), stored(T)) totals from the constants of PANEL / BOOM and the node layout."""
+    if isinstance(model, HoneycombPanelFD):
+        n_core = model.n_nodes - 1
+        dy = PANEL["t_core"] / n_core
+        C = np.full(n_core + 1, PANEL["rho"] * PANEL["c"] * dy)
+        C[0] = C[-1] = 2700.0 * 896.0 * PANEL["t_face"] + PANEL["rho"] * PANEL["c"] * dy / 2
+        return (lambda S: 0.79 * S, lambda T: 0.81 * SIGMA * T[0] ** 4 + 0.86 * SIGMA * T[-1] ** 4,
+                lambda T: C @ T)
+    n = model.n_nodes
+    R, dphi = BOOM["R_tube"], 2 * math.pi / n
+    lit = np.maximum(0.0, np.cos(np.arange(n) * dphi)).sum()
+    return (lambda S: 0.30 * S * R * dphi * lit, lambda T: 0.13 * SIGMA * np.sum(T**4) * R * dphi,
+            lambda T: BOOM["rho"] * BOOM["c"] * BOOM["h_wall"] * R * dphi * np.sum(T))
 
 
 def panel_rhs():
