@@ -3,6 +3,15 @@
 wings_and_boom.yaml (two canted wings and a two-direction boom, 5 modes each, full inertia coupling) starts at
 ω0 = (0.01, 0.02, 0.005) rad/s with its appendages at rest in B, so the tumble itself excites them.
 H_N = C(q) H_B and E = ½ Vᵀ𝕄V + ½ qᵀKq are evaluated from the recorded states.
+
+What this proves, and what it does not:
+* |H| is held by the rotation split by construction, so the |H_N| check guards that bookkeeping (a step that
+  drops or double-counts a momentum term breaks it), not the physics of the coupling;
+* the direction of H_N in N is not held by construction: it checks the attitude integration (second order);
+* E is evaluated with the dynamics' own mass and stiffness matrices: it proves that the integrator conserves
+  the model's energy, not that the matrices are the right ones.  Those are checked against formulations that
+  share none of them: the planar limit against the paper's engine (test_spacecraft_planar::test_planar_limit)
+  and a tumbling run against an independent nonlinear solve_ivp reference (test_spacecraft_crosscheck).
 """
 
 import numpy as np
@@ -13,7 +22,7 @@ from thermal_attitude.model.spacecraft.stepper import Stepper
 
 
 @pytest.mark.slow
-def test_torque_free_tumble_conserves_momentum_and_energy():
+def test_torque_free_tumble_keeps_the_models_own_momentum_and_energy():
     _, p = config.load_yaml("config/wings_and_boom.yaml")
     values = {"initial.omega": [0.01, 0.02, 0.005], "sun.mode": "dark",
               **{f"appendages.{n}.zeta": 0.0 for n in p["appendages.names"]}}

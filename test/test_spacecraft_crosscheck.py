@@ -12,6 +12,13 @@ velocities (ω, q̇) as states and the flux-step impulse applied as a velocity j
     q̇_quat = ½ q_quat ⊗ (0, ω),   τ ΔṪ = ΔT_target − ΔT.
 
 The engine instead steps the momentum-like state with a split step (exact linear flow, Cayley rotation).
+
+Independent of the engine: the 3-axis rigid-flexible dynamics (inertia, coupling and modal masses as point
+sums, the equations in acceleration form, the quaternion kinematics) and the incidence.  Shared with it, and
+checked elsewhere: the cantilever mode shapes and frequencies (CantileverModes, test_beam.py against the
+clamped-free roots and by quadrature), the thermal law ΔT_ss(S) and τ (thermal_model, test_thermal.py and
+test_paper.py against the paper's formulas and values) and the direction-cosine matrix (dcm, against SciPy's
+Rotation below).  A defect in one of those would not show here.
 """
 
 import numpy as np
@@ -233,7 +240,7 @@ def test_tumbling_wings_and_boom_sun_fixed_in_body():
 
 @pytest.mark.slow
 def test_tumbling_two_wing_sun_fixed_in_inertial_frame():
-    """20 s of the same tumble with the sun fixed in N: the reference holds each step's target, as the engine does."""
+    """10 s of the same tumble with the sun fixed in N: the reference holds each step's target, as the engine does."""
     p = tumbling_params("inertial", [0.6, 0.0, 0.8])
     dt, T = 0.02, 10.0
     out = simulate(p, duration=T, dt=dt)
@@ -262,3 +269,13 @@ def _compare_states(out, ref, Y, idx):
         tip_ref = np.array([ref.tip(y, k) for y in Y])
         errs[name] = np.max(np.abs(tip - tip_ref)) / np.max(np.abs(tip_ref))
     return errs
+
+
+def test_the_shared_rotation_matrix_is_scipys():
+    """dcm (shared with the reference above) against SciPy's Rotation: v_N = C(q) v_B, q scalar first."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.random.default_rng(7).normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    expected = Rotation.from_quat(q, scalar_first=True).as_matrix()
+    assert np.max(np.abs(dcm(q) - expected)) < 1e-14
