@@ -12,6 +12,11 @@ from thermal_attitude.model.thermal_fd_panel import HoneycombPanelFD
 from thermal_attitude.studies import thermal_fd_study as study
 
 S0 = 1367.0
+PAPER_EQ1 = {"solar_panel": (3.3, 1.99), "boom": (11.0, 22.02)}
+"""The paper's ΔT_ss (K) and t_T (s) of Eq 1: "a steady-state value of 3.3 K", "t_T = 1.99 s" (panel);
+"11 K", "22.02 s from Eq. (2)" (boom)."""
+UMBRA, RAMP = 36 * 60.0, 10.0
+"""The orbit of docs/thermal.md: a 36-minute umbra, 10 s penumbra ramps (500 km, β = 0)."""
 
 
 @pytest.fixture(scope="module")
@@ -80,9 +85,9 @@ def test_orbit_schedule_has_the_36_minute_umbra_and_10_second_ramps():
     assert_allclose(period, 5676.98, atol=0.05)
     t = np.arange(0.0, 3 * period, 0.5)
     S = flux(t)
-    assert_allclose(np.sum(S == 0.0) * 0.5, 3 * study.ECLIPSE, atol=3 * 0.5)
+    assert_allclose(np.sum(S == 0.0) * 0.5, 3 * UMBRA, atol=3 * 0.5)
     ramp = (S > 0.0) & (S < S0)
-    assert_allclose(np.sum(ramp) * 0.5, 6 * study.PENUMBRA, atol=6 * 0.5)
+    assert_allclose(np.sum(ramp) * 0.5, 6 * RAMP, atol=6 * 0.5)
 
 
 def test_paper_rows_layout_and_values():
@@ -96,7 +101,7 @@ def test_paper_rows_layout_and_values():
         at = r["dT_fd_at_K"]
         assert at["t_s"] == list(study.SAMPLE_TIMES[name]) and len(at["ours"]) == len(at["paper"])
         assert np.all(np.diff(at["ours"]) > 0)  # heating
-        A, tau = study.PAPER_EQ1[name]
+        A, tau = PAPER_EQ1[name]
         assert_allclose(at["paper"], A * -np.expm1(-np.array(at["t_s"]) / tau), rtol=1e-12)
     th = thermal_model(study.fd_params("solar_panel"))
     assert_allclose(rows["solar_panel"]["dT_ss_fd_K"]["ours"], th.lag.dT_steady(S0), rtol=1e-8)  # Eq 26–27
