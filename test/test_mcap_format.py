@@ -13,7 +13,6 @@ import json
 import random
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -270,21 +269,32 @@ def test_chunks_are_bounded_in_log_time_and_bytes(tmp_path):
     assert max(sizes) == 46 * record and len(sizes) == 23
 
 
-def test_open_chunk_reaches_the_disk_within_the_flush_interval(tmp_path):
+def test_open_chunk_reaches_the_disk_once_the_flush_interval_has_passed(tmp_path, monkeypatch):
+    """The rule, on the logger's own clock (a fake monotonic clock here, no sleeps): a chunk open for less than
+    flush_interval stays open, one open for flush_interval is written with the next message or by poll()."""
+    from types import SimpleNamespace
+
+    from thermal_attitude.io import mcap_writer
     from thermal_attitude.io.mcap_reader import McapReader
 
+    now = [1000.0]
+    monkeypatch.setattr(mcap_writer, "time", SimpleNamespace(monotonic=lambda: now[0]))
     path = tmp_path / "wall.mcap"
-    log = McapLogger(path, chunk_span=1e6, flush_interval=0.3)
+    log = McapLogger(path, chunk_span=1e6, flush_interval=0.25)  # binary fractions: exact clock sums
     try:
         log.write("theta", Float64(data=1.0), 0)
         assert McapReader(path).message_count == 0  # still in the open chunk
-        time.sleep(0.35)
-        log.write("theta", Float64(data=2.0), 1)  # the chunk is older than 0.3 s: written with this message
+        now[0] += 0.125
+        log.poll()
+        assert McapReader(path).message_count == 0  # half the interval: too young
+        now[0] += 0.125
+        log.write("theta", Float64(data=2.0), 1)  # the chunk is flush_interval old: written with this message
         assert McapReader(path).message_count == 2
         log.write("theta", Float64(data=3.0), 2)
+        now[0] += 0.125
         log.poll()  # too young: stays open
         assert McapReader(path).message_count == 2
-        time.sleep(0.35)
+        now[0] += 0.125
         log.poll()  # no new message: a timer's poll() writes it
         reader = McapReader(path)
         assert reader.recovered and [m.log_time for m in reader.messages()] == [0, 1, 2]
