@@ -154,14 +154,15 @@ def test_ros2_run_plant_from_the_install_tree_simulates_and_records(colcon_insta
     try:
         deadline = time.monotonic() + 60.0
         stamps: list[float] = []
-        while time.monotonic() < deadline and not stamps:  # the first chunk reaches disk after <= 0.5 s of wall time
-            time.sleep(0.5)
+        # the condition, not a sleep: the file holds the sample at stop_time (its chunk is flushed within
+        # log.flush_interval of wall time while the plant holds there)
+        while time.monotonic() < deadline and not (stamps and stamps[-1] >= 2.0 - 1e-9):
+            time.sleep(0.05)
             assert proc.poll() is None, proc.stdout.read()
             try:
                 stamps = [m.log_time * 1e-9 for m in McapReader(bag).messages(topics=["/theta"])]
             except McapReadError:
                 stamps = []
-        time.sleep(2.0)  # unlimited pacing: the 2 s of sim time take well under this
         os.killpg(proc.pid, signal.SIGINT)
         output = proc.communicate(timeout=30)[0]
     finally:

@@ -25,7 +25,6 @@ import os
 import random
 import shutil
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -148,10 +147,9 @@ def lockstep_run(probe, path: Path) -> list[tuple]:
     wait_until(lambda: probe.node.count_publishers("control_torque") >= 1 and
                probe.node.count_subscribers("control_torque") >= 1 and probe.node.count_subscribers("imu") >= 1,
                20, "the controller and the plant", plant)
-    # The graph shows both ends before Fast DDS has matched every writer to its reader; a sample sent before
-    # that is lost and would cost a lockstep timeout. No condition visible from here tells when the plant's
-    # imu writer and the controller's torque writer are matched, so give discovery a settled second.
-    time.sleep(1.0)
+    # The graph shows both ends before Fast DDS has matched every writer to its reader; the plant itself holds
+    # a lockstep run's first sample until its torque reader and imu writer are matched with the controller
+    # (node.lockstep: the peers wait), and a lost torque would show as a lockstep timeout below.
     assert probe.call(SetBool, "/plant/set_sunlight", SetBool.Request(data=True), plant).success
     assert probe.call(SetBool, "/plant/run", SetBool.Request(data=True), plant).success
 
