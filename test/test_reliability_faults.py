@@ -131,7 +131,7 @@ def test_sigint_and_sigterm_leave_a_complete_mcap(probe, tmp_path, sig):
     imu = [(t, d) for topic, t, d in messages if topic == "/imu"]
     assert [t for t, _ in imu] == [k * PERIOD_NS for k in range(len(imu))], "every sample up to the signal"
     received = {s for _, s, _ in box}
-    assert len(imu) >= len(received), "everything published before the signal is in the file"
+    assert received <= {t for t, _ in imu}, "every sample received before the signal is in the file"
 
 
 def test_sigkill_loses_at_most_1_s_of_the_recording(probe, tmp_path):
