@@ -9,6 +9,7 @@ the simulation's floats bit for bit (θ, θ_qs converted to degrees).
 from __future__ import annotations
 
 import math
+import socket
 import warnings
 
 import numpy as np
@@ -24,7 +25,6 @@ from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import drawing as D
 from thermal_attitude.viz import mirror as mir
 from thermal_attitude.viz import record as R
-from thermal_attitude.viz import servers
 from thermal_attitude.viz import view as V
 
 EVENTS = [1.0, 20.0, 40.0]
@@ -266,15 +266,21 @@ def test_full_queue_drops_and_counts(tmp_path):
 
 @pytest.mark.slow
 def test_unreachable_viewer_never_blocks_the_caller():
-    """While the sender is still trying to reach a viewer that is not there, log() keeps returning at once."""
-    port = servers.free_port("127.0.0.1")
-    mirror = mir.RerunMirror("connect", url=f"rerun+http://127.0.0.1:{port}/proxy")
-    accepted = [mirror.log(k * 0.01, {"theta": 0.0}) for k in range(1000)]
-    connecting = not mirror.ready.is_set()
-    mirror.close(timeout=60.0)
-    assert all(accepted)
-    assert connecting, "the 1000 samples were queued while the connection attempt was still going on"
-    assert not mirror.log(10.0, {"theta": 0.0})
+    """While the sender is stuck reaching a viewer that never answers, log() keeps returning.
+
+    The viewer is a listening socket that never accepts: the connection attempt cannot end while the test
+    holds it (a condition, not a race against how long a refused connection takes to be given up).
+    """
+    with socket.socket() as hole:
+        hole.bind(("127.0.0.1", 0))
+        hole.listen(16)
+        mirror = mir.RerunMirror("connect", url=f"rerun+http://127.0.0.1:{hole.getsockname()[1]}/proxy")
+        accepted = [mirror.log(k * 0.01, {"theta": 0.0}) for k in range(1000)]
+        connecting = not mirror.ready.is_set()
+        mirror.close(timeout=5.0)  # the sender is still stuck: close() gives up after its timeout
+        assert all(accepted)
+        assert connecting, "the 1000 samples were queued while the connection attempt was still going on"
+        assert not mirror.log(10.0, {"theta": 0.0})
 
 
 @pytest.mark.parametrize("kwargs, match", [
