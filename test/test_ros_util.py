@@ -8,7 +8,7 @@ import pytest
 from ros_util import wait_until
 from std_msgs.msg import Float64
 
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 
 pytest_plugins = ["ros_util"]
