@@ -18,6 +18,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rclpy
 from rcl_interfaces.msg import ParameterType
@@ -73,10 +74,20 @@ def params(**values) -> list[str]:
     return out
 
 
+_PROBES: set = set()
+"""The open :class:`Probe` nodes: an error in one's spin thread is raised by the next :func:`wait_until` poll."""
+
+
 def wait_until(predicate, timeout: float, what: str, proc=None, poll: float = 0.01):
-    """Poll ``predicate`` until it returns a truthy value; AssertionError (with the child's log) on timeout."""
+    """Poll ``predicate`` until it returns a truthy value; AssertionError (with the child's log) on timeout.
+
+    An exception raised in a probe's executor thread (a failing callback) is raised here at once, not
+    turned into a timeout.
+    """
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        for probe in list(_PROBES):
+            probe.raise_spin_error()
         value = predicate()
         if value:
             return value
@@ -85,6 +96,21 @@ def wait_until(predicate, timeout: float, what: str, proc=None, poll: float = 0.
         time.sleep(poll)
     log = f"\nchild log:\n{procs.output(proc)}" if proc is not None else ""
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}{log}")
+
+
+def schedule_drift(arrivals, window: float = 1.0) -> tuple[float, float]:
+    """(drift, span) of a real-time schedule from (arrival wall time s, sim stamp ns) pairs.
+
+    The offset wall − sim of each sample is the schedule's offset plus that sample's latency; its minimum
+    over a window of ``window`` wall seconds is the schedule's offset plus the least latency.  ``drift`` is
+    that minimum over the last window minus the one over the first, ``span`` the wall time between the
+    windows' starts: sim time running ahead of the wall clock by a fraction r shows as drift ≈ −r·span,
+    whatever single sample comes late.
+    """
+    w = np.array([a for a, _ in arrivals])
+    offset = w - np.array([s for _, s in arrivals]) * 1e-9
+    first, last = w <= w[0] + window, w >= w[-1] - window
+    return float(offset[last].min() - offset[first].min()), float(w[-1] - window - w[0])
 
 
 class _Box(list):
@@ -103,14 +129,24 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received: dict[str, list] = {}
+        self._closing = False
+        self.spin_error: BaseException | None = None
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+        _PROBES.add(self)
 
     def _spin(self):
         try:
             self.executor.spin()
-        except Exception:  # the context is shut down at close()
-            pass
+        except Exception as exc:
+            if not self._closing:  # else: the context is being shut down by close()
+                self.spin_error = exc
+
+    def raise_spin_error(self) -> None:
+        """Raise the exception that stopped this probe's executor (a callback's error), if any."""
+        if self.spin_error is not None:
+            error, self.spin_error = self.spin_error, None
+            raise AssertionError(f"the probe's executor stopped: {error!r}") from error
 
     def record(self, topic: str, msg_type, qos) -> list:
         """Subscribe; returns the list the messages are appended to (``box.subscription`` is the subscription)."""
@@ -181,10 +217,13 @@ class Probe:
         return out
 
     def close(self):
+        _PROBES.discard(self)
+        self._closing = True
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
+        self.raise_spin_error()
 
 
 @pytest.fixture
