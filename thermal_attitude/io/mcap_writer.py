@@ -27,6 +27,7 @@ at most the open chunk (<= 0.5 s of data by default), and
 
 from __future__ import annotations
 
+import collections
 import json
 import os
 import signal
@@ -34,21 +35,27 @@ import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from .cdr import serialize
+from .mcap_file import McapFile
 from .ros_types import message_definition, ros_type_name, type_hash
 from .rosbag2 import TopicRecord, bag_metadata_yaml, default_qos, qos_dict, qos_yaml
 from .telemetry import flux_since, stamps_ns, telemetry_rows
 
 LIBRARY = "thermal_attitude.io.mcap_writer"
-COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+COMPRESSIONS = ("zstd", "lz4", "none")
 DEFAULT_CHUNK_SIZE = 1 << 20  # bytes of uncompressed records per chunk
 DEFAULT_CHUNK_SPAN = 0.5  # s of log (sim) time per chunk
 DEFAULT_FLUSH_INTERVAL = 0.5  # s of wall time a chunk may stay open
+WRITER_PERIOD = 0.05
+"""s of wall time between the background writer thread's passes over its queue; it finishes a chunk open
+longer than ``flush_interval - 2 WRITER_PERIOD``, so that a row reaches the disk within ``flush_interval``."""
+MAX_QUEUE_ROWS = 65536
+"""Most rows a background logger holds for its writer thread (about 4 s of the plant in fast mode, 100 MB)."""
 
 
 def normalize_topic(topic: str) -> str:
@@ -66,11 +73,31 @@ def _check_time(name: str, value) -> int:
 
 @dataclass
 class _Channel(TopicRecord):
-    """A recorded topic: its bag-metadata record plus channel id, class and next sequence number."""
+    """A recorded topic: its bag-metadata record plus channel id and class."""
 
     cid: int = 0
     cls: type = object
-    sequence: int = 0
+
+
+class Rows:
+    """A fixed list of topics recorded together, one message each per row (:meth:`McapLogger.rows`).
+
+    ``rows(log_time_ns, publish_time_ns, payloads)`` records one row: ``payloads`` are the CDR bytes (or
+    messages, serialised on the writer's side) of the topics in the order given, the filtered-out ones
+    included; returns False if the row was dropped (a full queue: see :class:`McapLogger`).
+    """
+
+    def __init__(self, logger: McapLogger, channels: tuple, picked: tuple[int, ...] | None):
+        self._logger, self.channels, self._picked = logger, channels, picked
+        self.dropped = 0  # rows dropped (counted by the callers)
+        self.skipped = 0  # of those, rows whose sequence numbers the writer has skipped
+        logger._recorders.append(self)
+
+    def __call__(self, log_time_ns: int, publish_time_ns: int, payloads) -> bool:
+        if self._picked is not None:
+            payloads = [payloads[j] for j in self._picked]
+        return self._logger._put(self, _check_time("log_time_ns", log_time_ns),
+                                 _check_time("publish_time_ns", publish_time_ns), payloads)
 
 
 class McapLogger:
@@ -78,17 +105,25 @@ class McapLogger:
 
     ``McapLogger(path, compression='zstd', chunk_size=1 MiB, topics=None)``; keyword options
     ``chunk_span`` (s of log time per chunk), ``flush_interval`` (s of wall time; None: never, for
-    deterministic chunking), ``qos`` (topic -> rclpy QoSProfile or list of them) and ``metadata``
-    (name -> {key: value}, extra MCAP Metadata records).  Channels are created on the first write of
-    a topic, with that message's type.  ``topics`` limits recording to those names (relative or
-    absolute); other writes return False.
+    deterministic chunking), ``qos`` (topic -> rclpy QoSProfile or list of them), ``metadata``
+    (name -> {key: value}, extra MCAP Metadata records), ``background`` and ``max_queue``.  Channels are
+    created on the first write of a topic, with that message's type.  ``topics`` limits recording to
+    those names (relative or absolute); other writes return False.
+
+    ``background=True`` (the plant node): a write only appends the row to a queue, and a writer thread
+    (:data:`WRITER_PERIOD`) turns what is queued into records, chunks and file writes; the chunk's
+    compression, crc and write release the GIL.  The queue holds at most ``max_queue`` rows: a row beyond
+    it (a disk too slow, a writer starved of CPU) is dropped and counted in :attr:`dropped` (messages) and
+    :attr:`dropped_rows`, and its sequence numbers are skipped, so a reader sees the gap; the caller never
+    waits for the disk.  Otherwise every write is written to the open chunk before it returns.
 
     Thread safe; :func:`install_signal_close` closes the file from a signal handler.
     """
 
     def __init__(self, path, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE, topics=None, *,
                  chunk_span: float = DEFAULT_CHUNK_SPAN, flush_interval: float | None = DEFAULT_FLUSH_INTERVAL,
-                 qos: dict | None = None, metadata: dict[str, dict[str, str]] | None = None):
+                 qos: dict | None = None, metadata: dict[str, dict[str, str]] | None = None,
+                 background: bool = False, max_queue: int = MAX_QUEUE_ROWS):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         if not (isinstance(chunk_size, int) and chunk_size > 0):
@@ -97,27 +132,35 @@ class McapLogger:
             raise ValueError(f"chunk_span must be > 0 s, got {chunk_span!r}")
         if flush_interval is not None and not flush_interval > 0:
             raise ValueError(f"flush_interval must be > 0 s or None, got {flush_interval!r}")
+        if isinstance(max_queue, bool) or not isinstance(max_queue, int) or max_queue < 1:
+            raise ValueError(f"max_queue must be an int >= 1, got {max_queue!r}")
         self.topics = None if topics is None else {normalize_topic(t) for t in topics}
-        self.chunk_span_ns = int(chunk_span * 1e9)
         self.flush_interval = flush_interval
+        self.max_queue = max_queue
         self._qos_override = {normalize_topic(k): v for k, v in (qos or {}).items()}
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # the file
+        self._names = threading.Lock()  # channel registration
         self._owner: int | None = None  # thread holding _lock inside a write
         self._pending_signal: int | None = None
         self._channels: dict[str, _Channel] = {}
         self._schema_ids: dict[str, int] = {}
-        self._span: tuple[int, int] | None = None  # log-time range of the open chunk; None while it is empty
-        self._opened = 0.0  # monotonic time of the open chunk's first message
-        self._times: tuple[int, int] | None = None  # log-time range of the file
+        self._singles: dict[str, Rows] = {}
+        self._recorders: list[Rows] = []
+        self._queue: collections.deque = collections.deque()
+        self.error: str | None = None
         self.closed = False
         self.path = Path(path)
         self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
-        self._writer.start(profile="ros2", library=LIBRARY)
+        self._file = McapFile(self._stream, compression, chunk_size, int(chunk_span * 1e9), profile="ros2",
+                              library=LIBRARY)
         for name, data in (metadata or {}).items():
-            self._writer.add_metadata(name, {str(k): str(v) for k, v in data.items()})
+            self._file.add_metadata(name, {str(k): str(v) for k, v in data.items()})
         self._stream.flush()
-        self._written = self._stream.tell()
+        self._stop = threading.Event()
+        self._writer = None
+        if background:
+            self._writer = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+            self._writer.start()
 
     # -- context manager
     def __enter__(self):
@@ -134,99 +177,132 @@ class McapLogger:
         return [qos_dict(p) for p in (q if isinstance(q, (list, tuple)) else [q])]
 
     def channel(self, topic: str, msg_type: type) -> _Channel:
-        """The channel of ``topic`` (registered now if new, with schema and offered QoS); ValueError on a type clash."""
+        """The channel of ``topic`` (registered now if new, with schema and offered QoS); ValueError on a type clash.
+
+        A new channel's Schema and Channel records go into the chunk of its first message."""
         topic = normalize_topic(topic)
         known = self._channels.get(topic)
         if known is not None:
             if known.cls is not msg_type:
                 raise ValueError(f"topic {topic} is recorded as {known.type_name}, got a {ros_type_name(msg_type)}")
             return known
-        type_name = ros_type_name(msg_type)
-        sid = self._schema_ids.get(type_name)
-        if sid is None:
-            sid = self._schema_ids[type_name] = self._writer.register_schema(
-                type_name, "ros2msg", message_definition(type_name).encode())
-        entries = self._qos_entries(topic)
-        record = dict(topic=topic, type_name=type_name, type_hash=type_hash(type_name), qos=entries)
-        cid = self._writer.register_channel(topic, "cdr", sid, {
-            "offered_qos_profiles": qos_yaml(entries), "topic_type_hash": record["type_hash"]})
-        self._channels[topic] = ch = _Channel(**record, cid=cid, cls=msg_type)
-        self._chunk_written_by_writer()
+        with self._names, self._locked():
+            if topic in self._channels:
+                return self._channels[topic]
+            type_name = ros_type_name(msg_type)
+            sid = self._schema_ids.get(type_name)
+            if sid is None:
+                sid = self._schema_ids[type_name] = len(self._schema_ids) + 1
+                self._file.add_schema(sid, type_name, "ros2msg", message_definition(type_name).encode())
+            entries = self._qos_entries(topic)
+            record = dict(topic=topic, type_name=type_name, type_hash=type_hash(type_name), qos=entries)
+            cid = len(self._channels) + 1
+            self._file.add_channel(cid, topic, "cdr", sid, {
+                "offered_qos_profiles": qos_yaml(entries), "topic_type_hash": record["type_hash"]})
+            self._channels[topic] = ch = _Channel(**record, cid=cid, cls=msg_type)
+        self._deliver_pending_signal()
         return ch
+
+    def rows(self, topics_types) -> Rows:
+        """A :class:`Rows` recorder of [(topic, message class)]: one call records a row of them (filtered topics
+        are left out).  Channels are registered now, in this order."""
+        listed = [(normalize_topic(t), cls) for t, cls in topics_types]
+        picked = tuple(j for j, (t, _) in enumerate(listed) if self.wants(t))
+        channels = tuple(self.channel(t, cls) for t, cls in (listed[j] for j in picked))
+        return Rows(self, channels, None if len(picked) == len(listed) else picked)
 
     @property
     def message_count(self) -> int:
-        """Messages written so far."""
+        """Messages written so far (queued ones not included)."""
         return sum(ch.count for ch in self._channels.values())
+
+    @property
+    def dropped_rows(self) -> int:
+        """Rows dropped because the queue was full."""
+        return sum(r.dropped for r in self._recorders)
+
+    @property
+    def dropped(self) -> int:
+        """Messages dropped because the queue was full."""
+        return sum(r.dropped * len(r.channels) for r in self._recorders)
+
+    @property
+    def queued(self) -> int:
+        """Rows waiting for the writer thread."""
+        return len(self._queue)
 
     def wants(self, topic: str) -> bool:
         """True if ``topic`` is recorded (no topic filter, or it is in the filter)."""
         return self.topics is None or normalize_topic(topic) in self.topics
 
-    # -- chunks
-    def _chunk_written_by_writer(self) -> bool:
-        """True (and the open chunk is empty) if the Writer has just finished a chunk by its size bound."""
-        if self._stream.tell() == self._written:
-            return False
-        self._stream.flush()
-        self._written, self._span = self._stream.tell(), None
-        return True
-
-    def _finish_chunk(self) -> None:
-        self._writer.flush()
-        self._written, self._span = self._stream.tell(), None
-
-    def _before(self, log_time: int) -> None:
-        """Called with the log time of every message to come (once per row of equal times): widen the
-        file's time range, and finish the open chunk before a message that would make it span
-        ``chunk_span`` of log time."""
-        t = self._times
-        self._times = (log_time, log_time) if t is None else (min(t[0], log_time), max(t[1], log_time))
-        span = self._span
-        if span is not None and max(log_time, span[1]) - min(log_time, span[0]) >= self.chunk_span_ns:
-            self._finish_chunk()
-
-    def _add(self, ch: _Channel, log_time: int, publish_time: int, data: bytes) -> None:
-        self._writer.add_message(ch.cid, log_time, data, publish_time, ch.sequence)
-        ch.sequence = (ch.sequence + 1) & 0xFFFFFFFF
-        ch.count += 1
-        if self._stream.tell() != self._written:  # the Writer finished the chunk by its size bound
-            self._chunk_written_by_writer()
-            return
-        span = self._span
-        if span is None:
-            self._span, self._opened = (log_time, log_time), time.monotonic()
-        elif not span[0] <= log_time <= span[1]:
-            self._span = (min(span[0], log_time), max(span[1], log_time))
-        if self.flush_interval is not None and time.monotonic() - self._opened >= self.flush_interval:
-            self._finish_chunk()
-
     # -- writing
     def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
-        """Record ``msg`` on ``topic``; returns False if the topic is filtered out.
+        """Record ``msg`` on ``topic``; returns False if the topic is filtered out (or the row dropped).
 
-        ``log_time_ns`` is the message's sim-time stamp (ns >= 0); ``publish_time_ns`` defaults to it.
+        ``log_time_ns`` is the message's sim-time stamp (ns >= 0); ``publish_time_ns`` defaults to it.  In the
+        background the message is serialised by the writer thread: do not change it afterwards.
         """
-        if not self.wants(topic):
-            return False
-        return self._append(topic, type(msg), serialize(msg), log_time_ns, publish_time_ns)
+        return self._single(topic, type(msg), msg, log_time_ns, publish_time_ns)
 
     def write_serialized(self, topic: str, msg_type: type, data: bytes, log_time_ns: int,
                          publish_time_ns: int | None = None) -> bool:
         """Record already-serialized CDR ``data`` of type ``msg_type`` (e.g. taken from a raw subscription)."""
+        return self._single(topic, msg_type, bytes(data), log_time_ns, publish_time_ns)
+
+    def _single(self, topic, msg_type, payload, log_time_ns, publish_time_ns) -> bool:
         if not self.wants(topic):
             return False
-        return self._append(topic, msg_type, bytes(data), log_time_ns, publish_time_ns)
-
-    def _append(self, topic, msg_type, data, log_time_ns, publish_time_ns) -> bool:
         log_time = _check_time("log_time_ns", log_time_ns)
         publish_time = log_time if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
-        with self._locked():
+        rows = self._singles.get(topic)
+        if rows is None or rows.channels[0].cls is not msg_type:
             ch = self.channel(topic, msg_type)
-            self._before(log_time)
-            self._add(ch, log_time, publish_time, data)
-        self._deliver_pending_signal()
+            rows = self._singles[topic] = Rows(self, (ch,), None)
+        return self._put(rows, log_time, publish_time, (payload,))
+
+    def _put(self, rows: Rows, log_time: int, publish_time: int, payloads) -> bool:
+        if self.closed:
+            raise ValueError(f"MCAP file {self.path} is closed")
+        if self._writer is None:
+            with self._locked():
+                self._write_rows([(rows, log_time, publish_time, payloads)])
+            self._deliver_pending_signal()
+            return True
+        if self.error is not None:
+            raise OSError(self.error)
+        if len(self._queue) >= self.max_queue:
+            rows.dropped += 1
+            return False
+        self._queue.append((rows, log_time, publish_time, payloads))
         return True
+
+    def _write_rows(self, items) -> None:
+        """Write queued rows (the file lock held): runs of rows of one recorder with equal payload sizes in one go."""
+        start, n = 0, len(items)
+        while start < n:
+            rows = items[start][0]
+            data = [p if isinstance(p, bytes) else serialize(p) for p in items[start][3]]
+            sizes = [len(p) for p in data]
+            group = [data]
+            end = start + 1
+            while end < n and items[end][0] is rows:
+                more = items[end][3]
+                if not all(isinstance(p, bytes) for p in more) or [len(p) for p in more] != sizes:
+                    break
+                group.append(more)
+                end += 1
+            flat = np.frombuffer(b"".join(chain.from_iterable(group)), dtype=np.uint8).reshape(len(group), -1)
+            bounds = np.concatenate(([0], np.cumsum(sizes)))
+            times = np.array([it[1:3] for it in items[start:end]], dtype=np.uint64)
+            self._add(rows.channels, times[:, 0], times[:, 1],
+                      [flat[:, bounds[j]:bounds[j + 1]] for j in range(len(sizes))])
+            start = end
+
+    def _add(self, channels, log_times, publish_times, payloads) -> None:
+        self._file.add_rows(tuple(ch.cid for ch in channels), log_times, publish_times, payloads,
+                            self.flush_interval)
+        for ch in channels:
+            ch.count += len(log_times)
 
     @contextmanager
     def _locked(self):
@@ -244,8 +320,8 @@ class McapLogger:
         """Record many samples at once: ``columns`` = [(topic, msg class, payloads (n, L) uint8 CDR)], one
         row per entry of ``log_times`` (ns, non-decreasing); row k's messages are written in column order.
 
-        The same records, sequence numbers and chunks as ``write_serialized`` row by row, topic by topic.
-        Returns the number of messages written.
+        The same records, sequence numbers and chunks as ``write_serialized`` row by row, topic by topic,
+        written before this returns (after anything queued).  Returns the number of messages written.
         """
         log_times = np.asarray(log_times, dtype=np.int64)
         pub = log_times if publish_times is None else np.asarray(publish_times, dtype=np.int64)
@@ -260,53 +336,86 @@ class McapLogger:
                 raise ValueError(f"payloads of {topic} must be a ({n}, L) uint8 array, got {p.dtype} {p.shape}")
         if not selected or n == 0:
             return 0
-        payloads = [[row.tobytes() for row in p] for _, _, p in selected]
-        times = list(zip(log_times.tolist(), pub.tolist(), strict=True))
+        channels = [self.channel(topic, cls) for topic, cls, _ in selected]
         with self._locked():
-            self._before(times[0][0])
-            chans = []
-            for (topic, cls, _), data in zip(selected, payloads, strict=True):  # row 0 registers new channels
-                chans.append(self.channel(topic, cls))  # just before their first message, as write() does
-                self._add(chans[-1], *times[0], data[0])
-            before, add = self._before, self._add
-            for k in range(1, n):
-                t, tp = times[k]
-                before(t)  # all messages of a row share its log time
-                for ch, data in zip(chans, payloads, strict=True):
-                    add(ch, t, tp, data[k])
+            self._drain()
+            self._add(channels, log_times.astype(np.uint64), pub.astype(np.uint64), [p for _, _, p in selected])
         self._deliver_pending_signal()
         return n * len(selected)
 
+    # -- the writer thread
+    def _drain(self) -> None:
+        """Everything queued to the file, then the sequence numbers of the rows dropped meanwhile (the lock held)."""
+        queue = self._queue
+        items = [queue.popleft() for _ in range(len(queue))]
+        if items:
+            self._write_rows(items)
+        for rows in self._recorders:  # rows dropped while the queue was full come after everything it held
+            gap = rows.dropped - rows.skipped
+            if gap:
+                rows.skipped += gap
+                for ch in rows.channels:
+                    self._file.skip(ch.cid, gap)
+
+    def _run(self) -> None:
+        while True:
+            stopping = self._stop.wait(WRITER_PERIOD)
+            try:
+                with self._lock:
+                    if self.closed:
+                        return
+                    self._drain()
+                    self._poll_locked(self.flush_interval and self.flush_interval - 2 * WRITER_PERIOD)
+                    self._stream.flush()
+            except Exception as exc:  # noqa: BLE001 - reported to the caller's next write, and kept in .error
+                self.error = f"{type(exc).__name__}: {exc}"
+                return
+            if stopping:
+                return
+
+    def _poll_locked(self, age: float | None) -> None:
+        opened = self._file.chunk_open_since
+        if opened is not None and age is not None and time.monotonic() - opened >= age:
+            self._file.finish_chunk()
+
     def flush(self) -> None:
-        """Write the open chunk now (e.g. from a timer while no messages arrive)."""
+        """Write what is queued and the open chunk now (e.g. from a timer while no messages arrive)."""
         with self._lock:
             if not self.closed:
-                self._finish_chunk()
+                self._drain()
+                self._file.finish_chunk()
+                self._stream.flush()
 
     def poll(self) -> None:
-        """Write the open chunk if it is older than ``flush_interval``; call it from a timer."""
+        """Write the open chunk if it is older than ``flush_interval``; call it from a timer (the writer thread
+        of a background logger does it itself)."""
         with self._lock:
-            if not self.closed and self._span is not None and self.flush_interval is not None \
-                    and time.monotonic() - self._opened >= self.flush_interval:
-                self._finish_chunk()
+            if not self.closed:
+                self._poll_locked(self.flush_interval)
+                self._stream.flush()
 
     def close(self) -> None:
-        """Finish the file: last chunk, rosbag2 metadata, summary, footer.  Idempotent."""
+        """Finish the file: what is queued, the last chunk, rosbag2 metadata, summary, footer.  Idempotent."""
+        if self._writer is not None and self._writer is not threading.current_thread():
+            self._stop.set()
+            self._writer.join()
         with self._lock:
             if self.closed:
                 return
             self.closed = True
-            self._writer.flush()
-            start, end = self._times or (0, 0)
-            yaml = bag_metadata_yaml(self.path.name, list(self._channels.values()), start, end)
-            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml})
-            self._writer.finish()
-            self._stream.flush()
             try:
-                os.fsync(self._stream.fileno())
-            except OSError:
-                pass
-            self._stream.close()
+                self._drain()
+            finally:
+                start, end = self._file.time_range or (0, 0)
+                yaml = bag_metadata_yaml(self.path.name, list(self._channels.values()), start, end)
+                self._file.add_metadata("rosbag2", {"serialized_metadata": yaml})
+                self._file.finish()
+                self._stream.flush()
+                try:
+                    os.fsync(self._stream.fileno())
+                except OSError:
+                    pass
+                self._stream.close()
 
     # -- signals
     def _on_signal(self, signum: int) -> bool:

@@ -60,9 +60,12 @@ separate domains.
 
 Recording (``log.mcap_path``): every output and applied input under its
 resolved name (``/sc1/attitude`` in namespace ``/sc1``), /clock and
-/diagnostics, or only the names in ``log.topics``.  An executor timer (every
-0.25 s) closes a chunk open longer than the logger's flush interval (0.5 s of
-wall time), so a paused plant's data reaches the disk too.  Log time is sim
+/diagnostics, or only the names in ``log.topics``.  The stepping thread only
+queues each sample's bytes (one row: /clock and the telemetry); the logger's
+writer thread builds the records, chunks and file writes, and closes a chunk
+within the flush interval (0.5 s of wall time), so a paused plant's data
+reaches the disk too.  A full queue drops rows, counted in /diagnostics
+(``mcap_dropped_messages``): the plant never waits for the disk.  Log time is sim
 time plus an offset that grows at each ``~/reset`` by the sim time reached
 plus one step, so it keeps increasing across resets; header stamps (and
 publish_time) restart at 0.
@@ -108,8 +111,6 @@ from .wire import MessageWire, SampleWire, clock_bytes
 NODE_NAME = "plant"
 SHAPE_POINTS = 33
 """Stations of the deflected shape sent to the Rerun mirror."""
-MCAP_POLL_PERIOD = 0.25
-"""Wall seconds between checks that close an MCAP chunk open longer than its flush interval."""
 USAGE = """\
 usage: plant [--help] [--ros-args --params-file FILE [-p NAME:=VALUE ...] [-r __ns:=/NS]]
 
@@ -153,6 +154,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._mcap = self._rerun = None
         self._shape_sampler = None
         self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
+        self._rows: tuple | None = None  # ((wire, /clock on), the MCAP recorder of a sample's row)
         self._prepared: tuple | None = None  # (outputs, their bytes, wire) of the sample computed ahead
         self._names = {name: self.resolve_topic_name(name)
                        for name in (*engine.outputs, *engine.inputs, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
@@ -205,8 +207,6 @@ class PlantNode(ros_params.GatedParameters, Node):
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_sunlight", partial(self._srv_bool, "sunlight"))
         self.create_service(SetBool, "~/run", partial(self._srv_bool, "run"))
-        if self._mcap is not None:
-            self.create_timer(MCAP_POLL_PERIOD, self._poll_mcap)
 
     def _recorded_topics(self, values: dict) -> list[str] | None:
         """Resolved names of ``log.topics`` (None: all); ValueError naming any topic the plant does not have."""
@@ -237,7 +237,7 @@ class PlantNode(ros_params.GatedParameters, Node):
 
             try:
                 self._mcap = McapLogger(values["log.mcap_path"], compression=values["log.compression"],
-                                        topics=topics, qos=self._topic_qos(values))
+                                        topics=topics, qos=self._topic_qos(values), background=True)
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
@@ -301,21 +301,19 @@ class PlantNode(ros_params.GatedParameters, Node):
             stamp = round(self._rt.t * 1e9) if stamp is None else stamp
             self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
 
-    def _log_serialized(self, topic: str, msg_type: type, data: bytes, stamp: int) -> None:
-        """Record CDR ``data`` as published on the resolved name of ``topic``."""
-        mcap = self._mcap
-        if mcap is not None:
-            self._sink("mcap", mcap.write_serialized, self._names[topic], msg_type, data, self._log_time(stamp), stamp)
+    def _record(self, wire, clock: bytes | None, data: dict, stamp: int) -> None:
+        """Queue one sample's row for the MCAP writer: /clock (when published), then every topic, as published."""
+        key = (wire, clock is not None)
+        if self._rows is None or self._rows[0] != key:
+            names = [(self._names[M.CLOCK_TOPIC], Clock)] if clock is not None else []
+            names += [(self._names[name], wire.types[name]) for name in data]
+            self._rows = (key, self._mcap.rows(names))
+        payloads = [clock, *data.values()] if clock is not None else list(data.values())
+        self._sink("mcap", self._rows[1], self._log_time(stamp), stamp, payloads)
 
     def _log_input(self, item) -> None:
         if item.tag is not None:
             self._log(item.topic, item.tag)
-
-    def _poll_mcap(self) -> None:
-        """Executor timer: let the open chunk reach the disk while the loop is idle (paused, held)."""
-        mcap = self._mcap
-        if mcap is not None:
-            self._sink("mcap", mcap.poll)
 
     def _sample_wire(self, values: dict, out: dict) -> SampleWire | MessageWire:
         """The telemetry skeletons for these frame ids and outputs (found again when either changes)."""
@@ -352,22 +350,17 @@ class PlantNode(ros_params.GatedParameters, Node):
         first = data.get("imu")
         if first is not None:
             send["imu"](first)  # the controller's input leaves first
+        clock = None
         if clock_enabled(values):
-            self._publish_clock(stamp)
+            clock = clock_bytes(stamp)
+            self._send_clock(clock)
         for name, payload in data.items():
             if name != "imu":
                 send[name](payload)
         if self._mcap is not None:
-            types = wire.types
-            for name, payload in data.items():
-                self._log_serialized(name, types[name], payload, stamp)
+            self._record(wire, clock, data, stamp)
         if self._rerun is not None:
             self._mirror(t, out)
-
-    def _publish_clock(self, stamp: int) -> None:
-        data = clock_bytes(stamp)
-        self._send_clock(data)
-        self._log_serialized(M.CLOCK_TOPIC, Clock, data, stamp)
 
     def _mirror(self, t: float, out: dict) -> None:
         p = self._rt.plant.plant
@@ -439,6 +432,14 @@ class PlantNode(ros_params.GatedParameters, Node):
         return {"rerun_sent_rows": mirror.sent_rows, "rerun_dropped_rows": mirror.dropped,
                 "rerun_error": mirror.error or ""}
 
+    def _mcap_values(self) -> dict:
+        """What the MCAP logger wrote, holds and dropped (empty without one)."""
+        mcap = self._mcap
+        if mcap is None:
+            return {}
+        return {"mcap_written_messages": mcap.message_count, "mcap_queued_rows": mcap.queued,
+                "mcap_dropped_messages": mcap.dropped, "mcap_error": mcap.error or ""}
+
     def _status(self, part: str) -> DiagnosticStatus:
         return DiagnosticStatus(name=f"{self.get_name()}: {part}", hardware_id=self.get_fully_qualified_name())
 
@@ -464,7 +465,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=rt.pacer.resyncs,
             resync_skipped_s=f"{rt.pacer.skipped:.6g}", samples_total=s.samples, loop_errors=s.loop_errors,
             last_loop_error=s.last_loop_error, sink_errors=self._sink_errors,
-            **self._rerun_values(),
+            **self._rerun_values(), **self._mcap_values(),
         )
         return timing
 
