@@ -56,8 +56,9 @@ def settings(quick: bool) -> dict:
 # --- 1. the node ----------------------------------------------------------------------------------------------------
 
 
-def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict) -> dict[str, float]:
-    """A fast-mode plant node (rerun.mode = mode) over cfg windows: median real-time factor, CPU per sim s.
+def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict, extra: tuple[str, ...] = ()) -> dict[str, float]:
+    """A fast-mode plant node (rerun.mode = mode, plus the ``-p`` settings ``extra``) over cfg windows: median
+    real-time factor, CPU per sim s, and the last window's diagnostics values (``last``).
 
     The real-time factor is the node's own (/diagnostics); the CPU is the
     node process's user + system time (all threads, Rerun's included) per
@@ -73,6 +74,9 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict) -> dict[str, float]:
             "-p", "node.diagnostics_period:=1.0", "-p", f"rerun.mode:={mode!r}"]  # quoted: YAML reads off as false
     if mode == "save":
         args += ["-p", f"rerun.path:={str(tmp / 'bench.rrd')!r}"]
+    for setting in extra:
+        args += ["-p", setting]
+    last: dict[str, str] = {}
     windows: list[tuple[float, float, float]] = []  # (achieved real-time factor, sim time, process CPU s)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
@@ -85,6 +89,7 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict) -> dict[str, float]:
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             if "achieved_real_time_factor" in values and values.get("state") == "running":
+                last.update(values)
                 cpu = ps.cpu_times()
                 windows.append((float(values["achieved_real_time_factor"]), float(values["sim_time_s"]),
                                 cpu.user + cpu.system))
@@ -113,9 +118,9 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict) -> dict[str, float]:
         rclpy.try_shutdown(context=ctx)
     if len(windows) <= n:
         raise RuntimeError(f"only {len(windows)} diagnostics windows from plant_node (rerun.mode = {mode})")
-    first, last = windows[cfg["warmup"]], windows[n]
+    first, final = windows[cfg["warmup"]], windows[n]
     return {"rtf": statistics.median(w[0] for w in windows[cfg["warmup"] + 1:n + 1]),
-            "cpu_per_sim_s": (last[2] - first[2]) / (last[1] - first[1])}
+            "cpu_per_sim_s": (final[2] - first[2]) / (final[1] - first[1]), "last": last}
 
 
 def node_rates(cfg: dict) -> dict[str, list[dict]]:

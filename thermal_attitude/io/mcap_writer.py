@@ -54,8 +54,8 @@ DEFAULT_FLUSH_INTERVAL = 0.5  # s of wall time a chunk may stay open
 WRITER_PERIOD = 0.05
 """s of wall time between the background writer thread's passes over its queue; it finishes a chunk open
 longer than ``flush_interval - 2 WRITER_PERIOD``, so that a row reaches the disk within ``flush_interval``."""
-MAX_QUEUE_ROWS = 65536
-"""Most rows a background logger holds for its writer thread (about 4 s of the plant in fast mode, 100 MB)."""
+MAX_QUEUE_ROWS = 16384
+"""Most rows a background logger holds for its writer thread (about 1 s of the plant in fast mode, 25 MB)."""
 
 
 def normalize_topic(topic: str) -> str:
@@ -179,14 +179,17 @@ class McapLogger:
     def channel(self, topic: str, msg_type: type) -> _Channel:
         """The channel of ``topic`` (registered now if new, with schema and offered QoS); ValueError on a type clash.
 
-        A new channel's Schema and Channel records go into the chunk of its first message."""
+        A new channel's Schema and Channel records go into the chunk of its first message.  Registration takes
+        a lock of its own, never the file's: a writer thread blocked on a slow disk does not hold it up."""
         topic = normalize_topic(topic)
         known = self._channels.get(topic)
         if known is not None:
             if known.cls is not msg_type:
                 raise ValueError(f"topic {topic} is recorded as {known.type_name}, got a {ros_type_name(msg_type)}")
             return known
-        with self._names, self._locked():
+        with self._names:
+            if self.closed:
+                raise ValueError(f"MCAP file {self.path} is closed")
             if topic in self._channels:
                 return self._channels[topic]
             type_name = ros_type_name(msg_type)
@@ -200,7 +203,6 @@ class McapLogger:
             self._file.add_channel(cid, topic, "cdr", sid, {
                 "offered_qos_profiles": qos_yaml(entries), "topic_type_hash": record["type_hash"]})
             self._channels[topic] = ch = _Channel(**record, cid=cid, cls=msg_type)
-        self._deliver_pending_signal()
         return ch
 
     def rows(self, topics_types) -> Rows:
@@ -214,17 +216,17 @@ class McapLogger:
     @property
     def message_count(self) -> int:
         """Messages written so far (queued ones not included)."""
-        return sum(ch.count for ch in self._channels.values())
+        return sum(ch.count for ch in list(self._channels.values()))
 
     @property
     def dropped_rows(self) -> int:
         """Rows dropped because the queue was full."""
-        return sum(r.dropped for r in self._recorders)
+        return sum(r.dropped for r in list(self._recorders))
 
     @property
     def dropped(self) -> int:
         """Messages dropped because the queue was full."""
-        return sum(r.dropped * len(r.channels) for r in self._recorders)
+        return sum(r.dropped * len(r.channels) for r in list(self._recorders))
 
     @property
     def queued(self) -> int:
