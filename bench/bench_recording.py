@@ -140,12 +140,15 @@ def run(quick: bool = False) -> dict:
     load_end = os.getloadavg()
     rtf = {arm: statistics.median(r["rtf"] for r in runs) for arm, runs in nodes.items()}
     reps = "; ".join(f"{arm} " + ", ".join(f"x{r['rtf']:.0f}" for r in runs) for arm, runs in nodes.items())
+    cpu = {arm: min(r["cpu_per_sim_s"] for r in runs) * 1e3 for arm, runs in nodes.items()}
+    cpus = ", ".join(f"{arm} {ms:.2f}" for arm, ms in cpu.items())
     dropped = {arm: [int(r["last"].get("mcap_dropped_messages", 0)) for r in nodes[arm]] for arm in ("mcap", "both")}
     load = f"load average {load_start[0]:.1f} at the start, {load_end[0]:.1f} at the end (2 logical CPUs shared)"
     results = []
     for arm, what in (("mcap", "log.mcap_path (zstd)"), ("rerun", "rerun.mode save"), ("both", "both")):
         ratio = rtf[arm] / rtf["off"]
-        note = f"median of {cfg['rounds']} alternating runs per arm: {reps}; {load}"
+        note = (f"median of {cfg['rounds']} alternating runs per arm: {reps}; plant process CPU per sim s (ms, best "
+                f"run): {cpus}; {load}")
         if arm in dropped:
             note += f"; MCAP messages dropped per run {dropped[arm]}"
         results.append(row(f"plant fast mode, 100 Hz telemetry: real-time factor with {what}", rtf[arm], "x",

@@ -1,17 +1,17 @@
 """An MCAP file written a block of rows at a time: the records of many messages built by numpy at once.
 
-:class:`McapFile` writes the layout :class:`mcap.writer.Writer` writes (the same records in the same order:
-magic, Header, Metadata, chunks holding each Schema and Channel just before its first message, a Message Index
-per channel after each chunk, DataEnd, the summary with Schemas, Channels, Statistics, Chunk and Metadata
-Indexes, Summary Offsets, Footer, magic), and frames every record except Message and Message Index with
-``mcap.records`` and ``mcap.data_stream.RecordBuilder``.  What it does differently is the hot path:
-``add_rows`` takes ``n`` rows of ``m`` messages (one per channel, the payloads an ``(n, L_j)`` byte
-array per channel) and builds their ``n m`` Message records with one structured numpy array, their Message
-Index entries with a few array operations, and finishes chunks at the same bounds as ``Writer`` would
-(a chunk is finished by the message that takes it past ``chunk_size`` bytes; also before a row that would make
-it span ``chunk_span_ns`` of log time).  ``Writer.add_message`` costs about 10 µs per message in Python
-(bench/bench_recording.py); this costs about half a microsecond per message, and zstd, lz4, crc32 and the
-file write release the GIL.
+:class:`McapFile` writes what :class:`mcap.writer.Writer` writes, byte for byte (the same records in the same
+order: magic, Header, Metadata, chunks holding each Schema and Channel just before its first message, a Message
+Index per channel after each chunk, DataEnd, the summary with Schemas, Channels, Statistics, Chunk and Metadata
+Indexes, Summary Offsets, Footer, magic; test/test_recording_offpath.py).  Every record but Message, Message
+Index and Chunk (whose data it does not copy twice) is framed by ``mcap.records`` and
+``mcap.data_stream.RecordBuilder``.  What it does differently is the hot path: ``add_rows`` takes ``n`` rows of
+``m`` messages (one per channel, the payloads an ``(n, L_j)`` byte array per channel) and builds their ``n m``
+Message records with one structured numpy array and their Message Index entries with a few array operations,
+finishing chunks where ``Writer`` would (after the message that takes a chunk past ``chunk_size`` bytes, which
+may be inside a row), and also before a row that would make a chunk span ``chunk_span_ns`` of log time.
+``Writer.add_message`` costs about 10 us per message in Python; this, about a seventh of that
+(bench/bench_recording.py), and zstd, lz4, crc32 and the file write release the GIL.
 
 Offsets are counted, not asked of the stream, so the file may be a pipe.  Not thread safe: the caller
 (:class:`~thermal_attitude.io.mcap_writer.McapLogger`) serialises the calls.
@@ -28,7 +28,6 @@ from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel,
-    Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
@@ -45,6 +44,7 @@ _HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), 
 """A Message record without its data (31 bytes, packed)."""
 _ENTRY = np.dtype([("log", "<u8"), ("offset", "<u8")])
 _INDEX_HEAD = struct.Struct("<BQHI")
+_CHUNK_HEAD = struct.Struct("<BQQQQII")
 
 
 def _compressor(compression: str):
@@ -76,16 +76,17 @@ class _Layout:
 
 
 class McapFile:
-    """Write an MCAP file to ``stream`` (see the module docstring); ``compression`` is zstd, lz4 or none."""
+    """Write an MCAP file to ``stream`` (see the module docstring); ``compression`` is zstd, lz4 or none;
+    ``chunk_span_ns`` None: chunks bounded by size only."""
 
-    def __init__(self, stream, compression: str, chunk_size: int, chunk_span_ns: int, *, profile: str,
+    def __init__(self, stream, compression: str, chunk_size: int, chunk_span_ns: int | None, *, profile: str,
                  library: str):
         self._stream, self.chunk_size, self.chunk_span_ns = stream, chunk_size, chunk_span_ns
         self.compression = "" if compression == "none" else compression
         self._compress = _compressor(compression)
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
-        self._pending: dict[int, list] = {}  # channel id -> its records (and its schema's) for its first message's chunk
+        self._pending: dict[int, list] = {}  # channel id -> its records (and its schema's), for its first chunk
         self._claimed: set[int] = set()  # schema ids whose record is written, or pending with a channel
         self._counts: dict[int, int] = {}  # channel id -> messages
         self._sequence: dict[int, int] = {}  # channel id -> next sequence number
@@ -194,7 +195,9 @@ class McapFile:
         while k < n:
             lo, hi = self._span if self._chunk_messages else (int(log_times[k]),) * 2
             rest = log_times[k:]
-            if ordered and rest[0] >= lo:  # the open chunk spans less than chunk_span: the first row at lo + span
+            if self.chunk_span_ns is None:  # no log-time bound
+                rows_in = n - k
+            elif ordered and rest[0] >= lo:  # the open chunk spans less than chunk_span: the first row at lo + span
                 rows_in = int(np.searchsorted(rest, lo + self.chunk_span_ns, side="left"))
             else:
                 width = np.maximum(np.maximum.accumulate(rest), hi) - np.minimum(np.minimum.accumulate(rest), lo)
@@ -255,9 +258,12 @@ class McapFile:
         offsets = np.concatenate([p[2] for p in self._index_parts])
         lo, hi = self._span
         compressed = data if self._compress is None else self._compress(data)
-        chunk = Chunk(compression=self.compression, data=compressed, message_start_time=lo, message_end_time=hi,
-                      uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))
-        start = self._write_records([chunk])
+        name = self.compression.encode()
+        start = self._pos  # the Chunk record (mcap.records.Chunk's layout), its data not copied again
+        length = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
+        head = _CHUNK_HEAD.pack(Opcode.CHUNK, length, lo, hi, len(data), zlib.crc32(data), len(name))
+        self._write(head + name + struct.pack("<Q", len(compressed)))
+        self._write(compressed)
         index_start = self._pos
         by_channel = np.argsort(cids, kind="stable")
         entries = np.empty(len(cids), _ENTRY)

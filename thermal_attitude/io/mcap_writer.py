@@ -82,9 +82,9 @@ class _Channel(TopicRecord):
 class Rows:
     """A fixed list of topics recorded together, one message each per row (:meth:`McapLogger.rows`).
 
-    ``rows(log_time_ns, publish_time_ns, payloads)`` records one row: ``payloads`` are the CDR bytes (or
-    messages, serialised on the writer's side) of the topics in the order given, the filtered-out ones
-    included; returns False if the row was dropped (a full queue: see :class:`McapLogger`).
+    ``rows(log_time_ns, publish_time_ns, payloads)`` records one row: ``payloads`` are the CDR bytes of the
+    topics in the order given, the filtered-out ones included; returns False if the row was dropped (a full
+    queue: see :class:`McapLogger`).
     """
 
     def __init__(self, logger: McapLogger, channels: tuple, picked: tuple[int, ...] | None):
@@ -104,7 +104,7 @@ class McapLogger:
     """Write ROS 2 messages to a rosbag2-compatible MCAP file.
 
     ``McapLogger(path, compression='zstd', chunk_size=1 MiB, topics=None)``; keyword options
-    ``chunk_span`` (s of log time per chunk), ``flush_interval`` (s of wall time; None: never, for
+    ``chunk_span`` (s of log time per chunk; None: no bound), ``flush_interval`` (s of wall time; None: never, for
     deterministic chunking), ``qos`` (topic -> rclpy QoSProfile or list of them), ``metadata``
     (name -> {key: value}, extra MCAP Metadata records), ``background`` and ``max_queue``.  Channels are
     created on the first write of a topic, with that message's type.  ``topics`` limits recording to
@@ -121,15 +121,15 @@ class McapLogger:
     """
 
     def __init__(self, path, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE, topics=None, *,
-                 chunk_span: float = DEFAULT_CHUNK_SPAN, flush_interval: float | None = DEFAULT_FLUSH_INTERVAL,
+                 chunk_span: float | None = DEFAULT_CHUNK_SPAN, flush_interval: float | None = DEFAULT_FLUSH_INTERVAL,
                  qos: dict | None = None, metadata: dict[str, dict[str, str]] | None = None,
                  background: bool = False, max_queue: int = MAX_QUEUE_ROWS):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         if not (isinstance(chunk_size, int) and chunk_size > 0):
             raise ValueError(f"chunk_size must be a positive int (bytes), got {chunk_size!r}")
-        if not chunk_span > 0:
-            raise ValueError(f"chunk_span must be > 0 s, got {chunk_span!r}")
+        if chunk_span is not None and not chunk_span > 0:
+            raise ValueError(f"chunk_span must be > 0 s or None, got {chunk_span!r}")
         if flush_interval is not None and not flush_interval > 0:
             raise ValueError(f"flush_interval must be > 0 s or None, got {flush_interval!r}")
         if isinstance(max_queue, bool) or not isinstance(max_queue, int) or max_queue < 1:
@@ -151,7 +151,8 @@ class McapLogger:
         self.closed = False
         self.path = Path(path)
         self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._file = McapFile(self._stream, compression, chunk_size, int(chunk_span * 1e9), profile="ros2",
+        span = None if chunk_span is None else int(chunk_span * 1e9)
+        self._file = McapFile(self._stream, compression, chunk_size, span, profile="ros2",
                               library=LIBRARY)
         for name, data in (metadata or {}).items():
             self._file.add_metadata(name, {str(k): str(v) for k, v in data.items()})
@@ -241,10 +242,11 @@ class McapLogger:
     def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
         """Record ``msg`` on ``topic``; returns False if the topic is filtered out (or the row dropped).
 
-        ``log_time_ns`` is the message's sim-time stamp (ns >= 0); ``publish_time_ns`` defaults to it.  In the
-        background the message is serialised by the writer thread: do not change it afterwards.
+        ``log_time_ns`` is the message's sim-time stamp (ns >= 0); ``publish_time_ns`` defaults to it.
         """
-        return self._single(topic, type(msg), msg, log_time_ns, publish_time_ns)
+        if not self.wants(topic):
+            return False
+        return self._single(topic, type(msg), serialize(msg), log_time_ns, publish_time_ns)
 
     def write_serialized(self, topic: str, msg_type: type, data: bytes, log_time_ns: int,
                          publish_time_ns: int | None = None) -> bool:
@@ -282,20 +284,16 @@ class McapLogger:
         """Write queued rows (the file lock held): runs of rows of one recorder with equal payload sizes in one go."""
         start, n = 0, len(items)
         while start < n:
-            rows = items[start][0]
-            data = [p if isinstance(p, bytes) else serialize(p) for p in items[start][3]]
-            sizes = [len(p) for p in data]
-            group = [data]
+            rows, _, _, data = items[start]
+            sizes = tuple(map(len, data))
             end = start + 1
-            while end < n and items[end][0] is rows:
-                more = items[end][3]
-                if not all(isinstance(p, bytes) for p in more) or [len(p) for p in more] != sizes:
-                    break
-                group.append(more)
+            while end < n and items[end][0] is rows and tuple(map(len, items[end][3])) == sizes:
                 end += 1
-            flat = np.frombuffer(b"".join(chain.from_iterable(group)), dtype=np.uint8).reshape(len(group), -1)
+            run = items[start:end]
+            flat = np.frombuffer(b"".join(chain.from_iterable(it[3] for it in run)), dtype=np.uint8)
+            flat = flat.reshape(len(run), -1)
             bounds = np.concatenate(([0], np.cumsum(sizes)))
-            times = np.array([it[1:3] for it in items[start:end]], dtype=np.uint64)
+            times = np.array([it[1:3] for it in run], dtype=np.uint64)
             self._add(rows.channels, times[:, 0], times[:, 1],
                       [flat[:, bounds[j]:bounds[j + 1]] for j in range(len(sizes))])
             start = end

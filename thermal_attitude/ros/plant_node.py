@@ -237,7 +237,8 @@ class PlantNode(ros_params.GatedParameters, Node):
 
             try:
                 self._mcap = McapLogger(values["log.mcap_path"], compression=values["log.compression"],
-                                        topics=topics, qos=self._topic_qos(values), background=True)
+                                        topics=topics, qos=self._topic_qos(values), background=True,
+                                        chunk_span=None)
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
