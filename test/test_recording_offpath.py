@@ -208,14 +208,15 @@ def test_plant_at_real_time_signalled_keeps_its_recording(probe, tmp_path, sig):
     assert counts <= {len(clock), len(clock) - 1}  # a row of /clock and telemetry, cut at most once by a chunk
 
 
-def _diagnostics(probe):
+def _diagnostics(probe, key: str):
+    """The newest /diagnostics timing values that carry ``key`` (None before one arrives)."""
     box = probe.record("/diagnostics", DiagnosticArray, qos(M.COMMAND))
 
     def timing():
         for array in reversed(box):
             for status in array.status:
                 values = {kv.key: kv.value for kv in status.values}
-                if "mcap_dropped_messages" in values:
+                if key in values:
                     return values
         return None
 
@@ -231,7 +232,7 @@ def test_a_disk_that_stops_taking_data_never_stalls_the_plant(probe, tmp_path):
     plant = start_node("plant_node", *params(
         node__real_time_factor=0.0, node__publish_rate=100.0, sim__dt=0.01, node__stop_time=stop,
         node__diagnostics_period=0.5, log__mcap_path=str(fifo)), params_file=CONFIG / "boom.yaml")
-    timing = _diagnostics(probe)
+    timing = _diagnostics(probe, "mcap_dropped_messages")
     probe.wait_recording(plant)
     held = wait_until(lambda: (v := timing()) and v["state"] == "held at stop_time" and v, 180,
                       "the plant at stop_time with the disk stuck", plant)
@@ -258,3 +259,32 @@ def test_a_disk_that_stops_taking_data_never_stalls_the_plant(probe, tmp_path):
     missing = samples - len(theta)  # rows of /clock and the telemetry: a gap in the sequence numbers
     assert 0 < missing, "rows were dropped while the disk was stuck"
     assert missing * (len(M.OUTPUT_TOPICS) + 1) <= int(held["mcap_dropped_messages"])
+
+
+@pytest.mark.ros
+def test_a_stalled_viewer_never_stalls_the_plant(probe, tmp_path):
+    """The mirror streams to a viewer that is stopped (SIGSTOP): the plant runs to stop_time in fast mode all the
+    same, and /diagnostics reports the mirror's rows (sent or dropped, never blocking the plant)."""
+    from thermal_attitude.viz import servers
+
+    port = servers.free_port("127.0.0.1")
+    viewer = procs.spawn([servers.rerun_executable(), "--bind", "127.0.0.1", "--port", str(port), "--headless",
+                          "--expect-data-soon"], procs.ros_env())
+    servers.wait_listening("127.0.0.1", port, 60.0, viewer)
+    os.killpg(viewer.pid, signal.SIGSTOP)
+    try:
+        stop = 200.0
+        plant = start_node("plant_node", *params(
+            node__real_time_factor=0.0, node__publish_rate=100.0, sim__dt=0.01, node__stop_time=stop,
+            node__diagnostics_period=0.5, rerun__mode="connect", rerun__url=servers.grpc_url("127.0.0.1", port)),
+            params_file=CONFIG / "boom.yaml")
+        timing = _diagnostics(probe, "rerun_sent_rows")
+        probe.wait_recording(plant)
+        values = wait_until(lambda: (v := timing()) and v["state"] == "held at stop_time" and v, 180,
+                            "the plant at stop_time with the viewer stopped", plant)
+        assert float(values["sim_time_s"]) == pytest.approx(stop)
+        assert int(values["rerun_sent_rows"]) + int(values["rerun_dropped_rows"]) <= round(stop * 100) + 1
+    finally:
+        os.killpg(viewer.pid, signal.SIGCONT)
+    assert procs.stop(plant, grace=30) == 0, procs.output(plant)
+    procs.stop(viewer)
