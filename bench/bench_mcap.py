@@ -4,13 +4,13 @@ Scenario: the boom sunrise, 600 s at dt = 0.01 s, all ten telemetry topics
 (600 010 messages).  Measured in the same run, best of N:
 
 * ours, while simulating: ``simulate`` + ``log_simulation`` (vectorized CDR
-  rows, then ``mcap.writer.Writer`` with our chunk bounds, zstd), messages per
-  second of the whole;
+  rows, then :class:`~thermal_attitude.io.mcap_file.McapFile`, which writes
+  what ``mcap.writer.Writer`` writes, with our chunk bounds, zstd), messages
+  per second of the whole;
 * baseline: ``mcap.writer.Writer`` (zstd, 1 MiB chunks, the library's
   defaults) fed the *same, already serialized* payloads one ``add_message`` at
-  a time -- the raw writer with no simulation and no serialization.  Both
-  write through the same Writer, so the ratio (< 1) is what the simulation,
-  the CDR rows and the chunk bounds add;
+  a time -- the raw writer with no simulation and no serialization (a ratio
+  > 1: the whole batch path is faster than the raw writer alone);
 * for reference, the per-message path the plant node uses (``to_messages`` +
   ``McapLogger.write``) and the naive one (``to_messages`` +
   ``rclpy.serialization.serialize_message`` + raw writer).

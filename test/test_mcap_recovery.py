@@ -90,7 +90,7 @@ import sys, time
 from geometry_msgs.msg import WrenchStamped
 from std_msgs.msg import Float64
 from thermal_attitude.io.mcap_writer import McapLogger
-log = McapLogger(sys.argv[1])  # default bounds: 1 MiB, 0.5 s of log time, 0.5 s of wall time
+log = McapLogger(sys.argv[1], background=sys.argv[2] == "1")  # default bounds: 1 MiB, 0.5 s of log time and of wall
 t0 = time.monotonic()
 for k in range(10**6):  # 100 Hz in real time, three topics, like a live plant
     delay = t0 + 0.01 * k - time.monotonic()
@@ -107,9 +107,12 @@ for k in range(10**6):  # 100 Hz in real time, three topics, like a live plant
 """
 
 
-def test_sigkill_loses_at_most_the_open_chunk(tmp_path):
+@pytest.mark.parametrize("background", ["0", "1"])
+def test_sigkill_loses_at_most_the_open_chunk(tmp_path, background):
+    """Written in the caller's thread, or queued for the writer thread (printed once queued)."""
     path = tmp_path / "killed.mcap"
-    proc = procs.spawn([procs.PYTHON, "-c", KILLED_WRITER, str(path)], procs.ros_env(), stdout=subprocess.PIPE)
+    proc = procs.spawn([procs.PYTHON, "-c", KILLED_WRITER, str(path), background], procs.ros_env(),
+                       stdout=subprocess.PIPE)
     lines = []
     deadline = time.monotonic() + 25
     while len(lines) < 300 and time.monotonic() < deadline:  # >= 3 s of data
@@ -144,7 +147,7 @@ SIGNALLED_WRITER = """
 import sys, time
 from std_msgs.msg import Float64
 from thermal_attitude.io.mcap_writer import McapLogger, install_signal_close
-log = McapLogger(sys.argv[1])
+log = McapLogger(sys.argv[1], background=sys.argv[2] == "1")
 install_signal_close(log)
 for k in range(10**7):
     log.write("theta", Float64(data=float(k)), 1_000_000 * k)
@@ -154,10 +157,12 @@ for k in range(10**7):
 """
 
 
+@pytest.mark.parametrize("background", ["0", "1"])
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, None)])
-def test_sigint_and_sigterm_close_the_file_complete(tmp_path, sig, status):
+def test_sigint_and_sigterm_close_the_file_complete(tmp_path, sig, status, background):
     path = tmp_path / "signalled.mcap"
-    proc = procs.spawn([procs.PYTHON, "-c", SIGNALLED_WRITER, str(path)], procs.ros_env(), stdout=subprocess.PIPE)
+    proc = procs.spawn([procs.PYTHON, "-c", SIGNALLED_WRITER, str(path), background], procs.ros_env(),
+                       stdout=subprocess.PIPE)
     lines = [proc.stdout.readline() for _ in range(20)]
     assert lines[-1], procs.output(proc)
     proc.send_signal(sig)

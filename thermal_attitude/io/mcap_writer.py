@@ -66,6 +66,8 @@ def normalize_topic(topic: str) -> str:
 
 
 def _check_time(name: str, value) -> int:
+    if type(value) is int and 0 <= value < 2**64:  # the common case, first: this runs twice per recorded row
+        return value
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < 2**64:
         raise ValueError(f"{name} must be an integer number of ns in [0, 2^64), got {value!r}")
     return int(value)

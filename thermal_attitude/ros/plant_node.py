@@ -154,7 +154,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._mcap = self._rerun = None
         self._shape_sampler = None
         self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
-        self._rows: tuple | None = None  # ((wire, /clock on), the MCAP recorder of a sample's row)
+        self._rows: tuple | None = None  # (wire, /clock on, the MCAP recorder of a sample's row)
         self._prepared: tuple | None = None  # (outputs, their bytes, wire) of the sample computed ahead
         self._names = {name: self.resolve_topic_name(name)
                        for name in (*engine.outputs, *engine.inputs, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
@@ -236,6 +236,8 @@ class PlantNode(ros_params.GatedParameters, Node):
             from ..io.mcap_writer import McapLogger
 
             try:
+                # queued for a writer thread; chunks bounded by 1 MiB and 0.5 s of wall time (a log-time bound
+                # would give chunks of a few ms in fast mode)
                 self._mcap = McapLogger(values["log.mcap_path"], compression=values["log.compression"],
                                         topics=topics, qos=self._topic_qos(values), background=True,
                                         chunk_span=None)
@@ -304,13 +306,13 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _record(self, wire, clock: bytes | None, data: dict, stamp: int) -> None:
         """Queue one sample's row for the MCAP writer: /clock (when published), then every topic, as published."""
-        key = (wire, clock is not None)
-        if self._rows is None or self._rows[0] != key:
+        rows = self._rows
+        if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
             names = [(self._names[M.CLOCK_TOPIC], Clock)] if clock is not None else []
             names += [(self._names[name], wire.types[name]) for name in data]
-            self._rows = (key, self._mcap.rows(names))
+            rows = self._rows = (wire, clock is not None, self._mcap.rows(names))
         payloads = [clock, *data.values()] if clock is not None else list(data.values())
-        self._sink("mcap", self._rows[1], self._log_time(stamp), stamp, payloads)
+        self._sink("mcap", rows[2], self._log_t0 + stamp, stamp, payloads)
 
     def _log_input(self, item) -> None:
         if item.tag is not None:
