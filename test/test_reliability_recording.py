@@ -2,8 +2,8 @@
 
 * ``log.topics`` in namespace /sc3: only the named topics are recorded, under
   their resolved names (/sc3/imu, /clock, /sc3/sun_flux).  While the plant
-  is paused, an input it applied reaches the disk through the executor's poll
-  timer (no other write closes the chunk), read while the plant still runs.
+  is paused, an input it applied reaches the disk through the logger's writer
+  thread (no other write closes the chunk), read while the plant still runs.
 * ``~/reset``: header stamps restart at 0; MCAP log times keep increasing (the
   offset grows by the sim time reached plus one step).
 * Start-up values out of range for ``node.torque_timeout``,
