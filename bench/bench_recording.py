@@ -38,9 +38,9 @@ from timing import best_of, row  # noqa: E402
 from thermal_attitude.io.mcap_file import McapFile  # noqa: E402
 from thermal_attitude.io.telemetry import flux_since, stamps_ns, telemetry_rows  # noqa: E402
 from thermal_attitude.model import params as P  # noqa: E402
-from thermal_attitude.model.presets import BOOM  # noqa: E402
-from thermal_attitude.model.simulate import simulate  # noqa: E402
-from thermal_attitude.ros import messages as M  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM  # noqa: E402
+from thermal_attitude.model.planar.simulate import simulate  # noqa: E402
+from thermal_attitude.topics import planar as M  # noqa: E402
 
 CONFIG = HERE.parent / "config" / "boom.yaml"
 ARMS = ("off", "mcap", "rerun", "both")

@@ -36,7 +36,7 @@ from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import LIBRARY, McapLogger
 from thermal_attitude.io.ros_types import message_definition, ros_type_name, type_hash
 from thermal_attitude.io.rosbag2 import default_qos, qos_yaml
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 
 pytest_plugins = ["ros_util"]

@@ -107,7 +107,7 @@ class SpacecraftModel:
         appendages : sequence of AppendageGeometry
             The placed appendages, in output order.
         thermals : sequence
-            One thermal model per appendage (:mod:`thermal_attitude.model.thermal`).
+            One thermal model per appendage (:mod:`thermal_attitude.model.thermal.lag`).
 
         Returns
         -------
