@@ -274,11 +274,13 @@ def test_open_chunk_reaches_the_disk_once_the_flush_interval_has_passed(tmp_path
     flush_interval stays open, one open for flush_interval is written with the next message or by poll()."""
     from types import SimpleNamespace
 
-    from thermal_attitude.io import mcap_writer
+    from thermal_attitude.io import mcap_file, mcap_writer
     from thermal_attitude.io.mcap_reader import McapReader
 
     now = [1000.0]
-    monkeypatch.setattr(mcap_writer, "time", SimpleNamespace(monotonic=lambda: now[0]))
+    clock = SimpleNamespace(monotonic=lambda: now[0])
+    for module in (mcap_writer, mcap_file):  # the logger's rule and the file's chunk age read one clock
+        monkeypatch.setattr(module, "time", clock)
     path = tmp_path / "wall.mcap"
     log = McapLogger(path, chunk_span=1e6, flush_interval=0.25)  # binary fractions: exact clock sums
     try:
