@@ -56,8 +56,10 @@ def _save_from(url: str, path) -> object:
                        procs.ros_env())
 
 
-STILL_BEING_WRITTEN = ("exceeds file size", "file too small to be an RRD", "does not exist in the chunk store")
-"""What reading an .rrd says while the saver is in the middle of a frame, or has written no data yet."""
+STILL_BEING_WRITTEN = ("exceeds file size", "file too small to be an RRD", "does not exist in the chunk store",
+                       "No recording store found")
+"""What reading an .rrd says while the saver is in the middle of a frame, or has written no data yet (a file
+with the blueprint store only has no recording store)."""
 
 
 def _saved(path, entity: str, n: int):

@@ -64,7 +64,15 @@ class PointMassReference:
             th = thermal_model(config.appendage_params(p, name))
             phi_all, phi = modes.phi(x_all), modes.phi(x)
             mass_qq = np.einsum("i,ni,mi->nm", m_all, phi_all, phi_all)
-            c_n = 2.0 * p[g + "zeta"] * modes.omega * rhoA
+            assert not p[g + "zeta_modes"], "the reference takes one ζ per appendage"
+            two_zeta_omega = 2.0 * p[g + "zeta"] * modes.omega
+            g_all = x_all**2 / (2 * EI)  # the quasistatic shape, tip point included
+            if p[g + "damping"] == "modal":  # 2ζ_n ω_n on each mode, acting on the whole body-frame velocity
+                C = np.diag(two_zeta_omega * np.diag(mass_qq))
+                d = two_zeta_omega * np.einsum("i,ni,i->n", m_all, phi_all, g_all)
+            else:  # Eq 7 read literally: c = 2ζω_n ρA on the beam only, the diagonal of Eq 19's C
+                C = np.diag(two_zeta_omega * rhoA * np.einsum("i,ni,ni->n", w, phi, phi))
+                d = two_zeta_omega * rhoA * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI))
             kind = p[g + "kind"]
             bs = [n] if kind == "panel" else [n, np.cross(a, n)]
             self.apps.append(dict(kind=kind, axis=a, dirs=list(range(len(self.dirs), len(self.dirs) + len(bs))),
@@ -75,9 +83,7 @@ class PointMassReference:
                     sl=slice(nq, nq + modes.N), b=b, D=np.einsum("i,ni,ij->jn", m_all, phi_all, arm),
                     G=np.einsum("i,i,ij->j", m_all, x_all**2 / (2 * EI), arm), M=mass_qq,
                     K=np.diag(modes.omega**2 * np.diag(mass_qq)),
-                    C=np.diag(c_n * np.einsum("i,ni,ni->n", w, phi, phi)),
-                    p=np.einsum("i,ni,i->n", m_all, phi_all, x_all**2 / (2 * EI)),
-                    d=c_n * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI)),
+                    C=C, p=np.einsum("i,ni,i->n", m_all, phi_all, g_all), d=d,
                     tau=th.tau, c_M=th.c_M, tip=modes.phi([L])[:, 0], L=L, EI=EI))
                 nq += modes.N
         self.nq, self.nd, self.J = nq, len(self.dirs), J
@@ -222,10 +228,13 @@ def test_tumbling_two_wing_sun_fixed_in_body():
 
 
 @pytest.mark.slow
-def test_tumbling_wings_and_boom_sun_fixed_in_body():
-    """20 s of tumbling of two wings and the magnetometer boom (two directions, tip mass), sun fixed in B."""
+@pytest.mark.parametrize("damping", ["modal", "distributed"])
+def test_tumbling_wings_and_boom_sun_fixed_in_body(damping):
+    """20 s of tumbling of two wings and the magnetometer boom (two directions, tip mass), sun fixed in B; the tip
+    mass makes the two damping readings differ (the boom's first mode is damped at 0.11ζ under distributed)."""
     p = tumbling_params("body", [0.48, 0.6, 0.64], path="config/wings_and_boom.yaml",
                         modes={"wing_pos": 2, "wing_neg": 2, "mag_boom": 2})
+    p = config.validate({f"appendages.{name}.damping": damping for name in p["appendages.names"]}, base=p)
     T = 20.0
     ref = PointMassReference(p)
     y0 = ref.initial()

@@ -364,19 +364,18 @@ class PlantNode(ros_params.GatedParameters, Node):
         else:
             wire = self._sample_wire(values, out)
             data = wire.encode(out, stamp)
+        clock = clock_bytes(stamp) if clock_enabled(values) else None
+        if self._mcap is not None:  # queued before any send: a sample received is a sample recorded, even when a
+            self._record(wire, clock, data, stamp)  # signal shuts the context down between two sends
         send = self._send
         first = data.get("imu")
         if first is not None:
             send["imu"](first)  # the controller's input leaves first
-        clock = None
-        if clock_enabled(values):
-            clock = clock_bytes(stamp)
+        if clock is not None:
             self._send_clock(clock)
         for name, payload in data.items():
             if name != "imu":
                 send[name](payload)
-        if self._mcap is not None:
-            self._record(wire, clock, data, stamp)
         if self._rerun is not None:
             self._mirror(t, out)
 
