@@ -292,14 +292,15 @@ def test_open_chunk_reaches_the_disk_once_the_flush_interval_has_passed(tmp_path
         now[0] += 0.125
         log.write("theta", Float64(data=2.0), 1)  # the chunk is flush_interval old: written with this message
         assert McapReader(path).message_count == 2
-        log.write("theta", Float64(data=3.0), 2)
+        log.write("theta", Float64(data=3.0), 2)  # opens the next chunk
         now[0] += 0.125
+        log.write("theta", Float64(data=4.0), 3)  # the chunk's age runs from its opening, not its newest message
         log.poll()  # too young: stays open
         assert McapReader(path).message_count == 2
         now[0] += 0.125
-        log.poll()  # no new message: a timer's poll() writes it
+        log.poll()  # flush_interval after it opened, 0.125 s after its newest message: a timer's poll() writes it
         reader = McapReader(path)
-        assert reader.recovered and [m.log_time for m in reader.messages()] == [0, 1, 2]
+        assert reader.recovered and [m.log_time for m in reader.messages()] == [0, 1, 2, 3]
     finally:
         log.close()
 
