@@ -27,11 +27,15 @@ OMEGA0 = [0.01, 0.02, 0.005]
 
 
 def tumbling_params(frame: str, direction, path="config/two_wing.yaml", modes=None) -> dict:
-    """A preset tumbling at ω0, with few modes per appendage (the reference's cost grows with the top frequency)."""
+    """A preset tumbling at ω0, with few modes per appendage (the reference's cost grows with the top frequency).
+
+    The reference heats each appendage by the sun and the attitude only: slope feedback off.
+    """
     _, p = config.load_yaml(path)
     modes = modes or {name: 3 for name in p["appendages.names"]}
     values = {"initial.omega": OMEGA0, "sun.frame": frame, "sun.direction": direction,
-              **{f"appendages.{name}.N_modes": n for name, n in modes.items()}}
+              **{f"appendages.{name}.N_modes": n for name, n in modes.items()},
+              **{f"appendages.{name}.thermal.slope_feedback": False for name in p["appendages.names"]}}
     return config.validate(values, base=p)
 
 

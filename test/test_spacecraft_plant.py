@@ -88,7 +88,7 @@ def independent_outputs(plant: SpacecraftPlant) -> dict:
     """The output columns from the plant's state (z, q, w) by the equations of motion, written out here.
 
     V = 𝕄⁻¹(P + 𝔾Ṁ_T) with Ṁ_T = (c_M/τ)(ΔT_target − ΔT); V̇ = 𝕄⁻¹(Ṗ + 𝔾M̈_T) with Ḣ = u − ω × H,
-    Ṗ_q = −C q̇ − K q + 𝔻 Ṁ_T and M̈_T = −Ṁ_T/τ; T = J_sc ω̇ + ω × J_sc ω − u; H_N rotated by scipy's Rotation;
+    Ṗ_q = −C q̇ − K q + 𝔻 Ṁ_T + Q_e (the slope feedback's modal load, docs/flutter.md) and M̈_T = −Ṁ_T/τ; T = J_sc ω̇ + ω × J_sc ω − u; H_N rotated by scipy's Rotation;
     per appendage the tip Σ_d b_d (Σ_n φ_n(L) q_n − c_M ΔT_d L²/(2EI)), h = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d and
     the incident flux from the sun in B (panel |n·s_B|, boom |s_⊥|).
     """
@@ -97,11 +97,12 @@ def independent_outputs(plant: SpacecraftPlant) -> dict:
     m, (z, quat, w) = plant.model, plant.state()
     lay = m.layout
     nv, nd = lay.n_v, lay.n_dir
-    H, X, dT, target, u = z[:3], z[lay.q], z[lay.dT], w[:nd], w[nd:]
+    H, X, dT, target, u = z[:3], z[lay.q], z[lay.dT], w[:nd], w[nd : nd + 3]
     MT_dot = m.c_M / m.tau * (target - dT)
     V = np.linalg.solve(m.M, z[:nv] + m.G @ MT_dot)
     omega = V[:3]
     P_dot = -m.C @ V - m.K[:, 3:] @ X + m.D_damp @ MT_dot
+    P_dot[3:] += m.slope.load @ z[lay.e]
     P_dot[:3] = u - np.cross(omega, H)
     omega_dot = np.linalg.solve(m.M, P_dot + m.G @ (-MT_dot / m.tau))[:3]
     rot = Rotation.from_quat([*quat[1:], quat[0]])  # scalar last

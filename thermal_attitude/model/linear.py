@@ -283,16 +283,18 @@ def _target_jacobians(model, s_B: np.ndarray, S: float) -> tuple[np.ndarray, np.
 
 
 def _spacecraft_names(model) -> tuple[tuple[str, ...], tuple[str, ...], list[str]]:
-    """State names and units of (z, φ) = (H, P_q, q, ΔT, φ), and the ΔT names (the engine's columns)."""
-    modes, dT_names = [], []
-    for geo in model.appendages:
+    """State names and units of (z, φ) = (H, P_q, q, ΔT, e, φ), and the ΔT names (the engine's columns)."""
+    modes, dT_names, slope = [], [], []
+    for i, geo in enumerate(model.appendages):
         for suffix in ([""] if geo.n_dir == 1 else ["1", "2"]):
             modes += [(geo.name, suffix, n) for n in range(1, geo.app.N + 1)]
             dT_names.append(f"{geo.name}.dT" + (f"_{suffix}" if suffix else ""))
+            if model.slope.enabled[i]:
+                slope += [f"{geo.name}.e{suffix}_{n}" for n in range(1, geo.app.N + 1)] + [f"{geo.name}.e{suffix}_qs"]
     states = ("H_x", "H_y", "H_z", *(f"{a}.Pq{s}_{n}" for a, s, n in modes), *(f"{a}.q{s}_{n}" for a, s, n in modes),
-              *dT_names, "phi_x", "phi_y", "phi_z")
+              *dT_names, *slope, "phi_x", "phi_y", "phi_z")
     units = (*("N m s",) * 3, *("kg m/s",) * len(modes), *("m",) * len(modes), *("K",) * len(dT_names),
-             *("rad",) * 3)
+             *("K",) * len(slope), *("rad",) * 3)
     return states, units, dT_names
 
 
@@ -303,6 +305,11 @@ def linearize_spacecraft(params: dict, S_op: float | None = None, dt: float | No
     small-angle rotation vector φ (q = q₀ ⊗ (1, φ/2), φ̇ = ω) is the whole first-order dynamics, plus one term:
     with the sun fixed in N, s_B = C(q)ᵀ s_N ≈ s_B0 + s_B0 × φ changes the thermal targets with the attitude
     (zero when the sun is fixed in B).  The flux input S is the flux at normal incidence, ν S0.
+
+    Slope feedback (:mod:`thermal_attitude.model.spacecraft.slope`) enters with its gain at the operating point
+    (the configured sun direction, flux S_OP), and the operating point is the static equilibrium it bends the
+    appendages to.  The change of that gain with the attitude and the flux, times the static slope, is not
+    included: its effect on the targets is of the static slope's order against the incidence's own.
 
     Parameters
     ----------
@@ -332,11 +339,12 @@ def linearize_spacecraft(params: dict, S_op: float | None = None, dt: float | No
     C0 = dcm(np.asarray(params["initial.quaternion"], dtype=float))
     s = np.asarray(params["sun.direction"], dtype=float)
     s_B = s if params["sun.frame"] == "body" else C0.T @ s
+    model = model.with_slope_gain(model.slope.gains(s_B, 1.0, S_op))
     dS, ds = _target_jacobians(model, s_B, S_op)
-    A_f, B_f = model.linear_flow()  # on (z, φ), inputs w = (ΔT_target, u)
+    A_f, B_f = model.linear_flow()  # on (z, φ), inputs w = (ΔT_target, u, δe_target = 0: the gain is in A_f)
     couple = ds @ _skew(s_B) if params["sun.frame"] == "inertial" else np.zeros((nd, 3))  # ∂ΔT_target/∂φ
-    to_w = np.zeros((nd + 3, n + 3 + 4))  # (x, S, u) → w
-    to_w[:nd, n : n + 3], to_w[:nd, n + 3], to_w[nd:, n + 4 :] = couple, dS, np.eye(3)
+    to_w = np.zeros((model.n_input, n + 3 + 4))  # (x, S, u) → w
+    to_w[:nd, n : n + 3], to_w[:nd, n + 3], to_w[nd : nd + 3, n + 4 :] = couple, dS, np.eye(3)
     A = A_f + B_f @ to_w[:, : n + 3]
     B = B_f @ to_w[:, n + 3 :]
     # outputs as Y_x (x) + Y_w (w), then w through to_w
@@ -350,30 +358,32 @@ def linearize_spacecraft(params: dict, S_op: float | None = None, dt: float | No
         units.append(unit)
 
     for k, ax in enumerate("xyz"):
-        add(f"phi_{ax}", "rad", np.zeros(n), np.zeros(nd + 3), np.eye(3)[k])
+        add(f"phi_{ax}", "rad", np.zeros(n), np.zeros(model.n_input), np.eye(3)[k])
     V_z, V_w = maps["V"]
     Vd_z, Vd_w = maps["V_dot"]
     for k, ax in enumerate("xyz"):
         add(f"w{ax}", "rad/s", V_z[k], V_w[k])
-    T_z, T_w = model.J_sc @ Vd_z[:3], model.J_sc @ Vd_w[:3] - np.eye(nd + 3)[nd:]
+    T_z, T_w = model.J_sc @ Vd_z[:3], model.J_sc @ Vd_w[:3] - np.eye(model.n_input)[nd : nd + 3]
     for k, ax in enumerate("xyz"):
         add(f"T{ax}", "N m", T_z[k], T_w[k])
     for k, ax in enumerate("xyz"):
-        add(f"H{ax}", "N m s", np.concatenate((C0[k], np.zeros(n - 3))), np.zeros(nd + 3))
+        add(f"H{ax}", "N m s", np.concatenate((C0[k], np.zeros(n - 3))), np.zeros(model.n_input))
     _, _, dT_names = _spacecraft_names(model)
     for i, geo in enumerate(model.appendages):
         tip = model.deflection_map(i, [geo.app.L])[0]
         for k, ax in enumerate("xyz"):
-            add(f"{geo.name}.tip_{ax}", "m", tip[k], np.zeros(nd + 3))
+            add(f"{geo.name}.tip_{ax}", "m", tip[k], np.zeros(model.n_input))
         for d in range(lay.dirs[i].start, lay.dirs[i].stop):
-            add(dT_names[d], "K", np.eye(n)[lay.dT.start + d], np.zeros(nd + 3))
+            add(dT_names[d], "K", np.eye(n)[lay.dT.start + d], np.zeros(model.n_input))
     Y_x, Y_w = np.array(rows_x), np.array(rows_w)
     C = Y_x + Y_w @ to_w[:, : n + 3]
     D = Y_w @ to_w[:, n + 3 :]
     target_op, _ = model.table.targets(s_B, 1.0, S_op)
     x_op = np.zeros(n + 3)
     x_op[lay.dT] = target_op
-    w_op = np.concatenate((target_op, np.zeros(3)))
+    w_op = np.concatenate((target_op, np.zeros(3 + lay.n_e)))
+    if lay.n_e:
+        x_op = _slope_equilibrium(A, B_f @ w_op, x_op, lay)
     Ad, Bd = _zero_order_hold(A, B, dt)
     states, state_units, _ = _spacecraft_names(model)
     f_fixed = np.unique(np.concatenate([geo.modes.omega for geo in model.appendages])) / (2.0 * math.pi)
@@ -383,6 +393,15 @@ def linearize_spacecraft(params: dict, S_op: float | None = None, dt: float | No
         output_units=tuple(units), x_op=x_op, u_op=np.array([S_op, 0.0, 0.0, 0.0]), y_op=Y_x @ x_op + Y_w @ w_op,
         dT_target_slope=dS, inertia=model.J_sc.copy(), f_system=model.system_frequencies, f_fixed_base=f_fixed,
     )
+
+
+def _slope_equilibrium(A: np.ndarray, forcing: np.ndarray, x_op: np.ndarray, lay) -> np.ndarray:
+    """x_op with the static q and slope lag states e of the equilibrium at rest (A x + forcing = 0 in their rows)."""
+    unknown = np.r_[np.arange(lay.q.start, lay.q.stop), np.arange(lay.e.start, lay.e.stop)]
+    rows = np.r_[np.arange(3, lay.n_v), np.arange(lay.e.start, lay.e.stop)]
+    x = x_op.copy()
+    x[unknown] = np.linalg.solve(A[np.ix_(rows, unknown)], -(A[rows] @ x_op + forcing[rows]))
+    return x
 
 
 def _zero_order_hold(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -61,6 +61,8 @@ APPENDAGE_SCHEMA: dict[str, P.Param] = {
     "normal": P.Param([0.0, 1.0, 0.0], "", "unit bending direction n in B, perpendicular to axis (heated face +n)"),
     **{k.split(".", 1)[1]: P.SCHEMA[k] for k in _FLAT_KEYS},
     **{k: v for k, v in P.SCHEMA.items() if k.startswith("thermal.") and k != "thermal.S0"},
+    "thermal.slope_feedback": P.Param(True, "", "heating follows the appendage's own slope (thermal flutter, "
+                                      "docs/flutter.md); false: the heating depends on the sun and the attitude only"),
 }
 """The keys of one ``appendages.<name>`` group (relative names)."""
 

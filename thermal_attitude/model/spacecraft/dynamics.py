@@ -32,7 +32,7 @@ z = (H, P_q, q, ΔT) and the held inputs are w = (ΔT_target, u).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -41,11 +41,15 @@ from scipy.linalg import expm
 from .geometry import AppendageGeometry
 from .incidence import ThermalTable
 from .kernel import output_rows
+from .slope import SlopeFeedback
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Index ranges of z = (H, P_q, q, ΔT) and of the directions and modes of each appendage."""
+    """Index ranges of z = (H, P_q, q, ΔT, e) and of the directions and modes of each appendage.
+
+    e are the slope-feedback lag states (:mod:`.slope`), none when no appendage has slope feedback.
+    """
 
     n_q: int
     n_dir: int
@@ -53,6 +57,7 @@ class Layout:
     """Modal indices (into q) of each direction."""
     dirs: tuple[slice, ...]
     """Direction indices of each appendage."""
+    n_e: int = 0
 
     @property
     def n_v(self) -> int:
@@ -62,7 +67,7 @@ class Layout:
     @property
     def n_state(self) -> int:
         """Length of z."""
-        return 3 + 2 * self.n_q + self.n_dir
+        return 3 + 2 * self.n_q + self.n_dir + self.n_e
 
     @property
     def q(self) -> slice:
@@ -72,7 +77,12 @@ class Layout:
     @property
     def dT(self) -> slice:
         """Slice of ΔT in z."""
-        return slice(self.n_v + self.n_q, self.n_state)
+        return slice(self.n_v + self.n_q, self.n_v + self.n_q + self.n_dir)
+
+    @property
+    def e(self) -> slice:
+        """Slice of the slope-feedback lag states in z."""
+        return slice(self.n_state - self.n_e, self.n_state)
 
 
 @dataclass(frozen=True)
@@ -95,9 +105,10 @@ class SpacecraftModel:
     tau: np.ndarray
     c_M: np.ndarray
     table: ThermalTable
+    slope: SlopeFeedback
 
     @classmethod
-    def build(cls, J_hub: np.ndarray, appendages, thermals) -> SpacecraftModel:
+    def build(cls, J_hub: np.ndarray, appendages, thermals, slope_feedback=None) -> SpacecraftModel:
         """Assemble 𝕄, C, K, 𝔾, 𝔻 for a hub inertia (3×3, kg m²) and appendages with their thermal models.
 
         Parameters
@@ -108,6 +119,9 @@ class SpacecraftModel:
             The placed appendages, in output order.
         thermals : sequence
             One thermal model per appendage (:mod:`thermal_attitude.model.thermal`).
+        slope_feedback : sequence of bool, optional
+            Slope feedback (:mod:`.slope`) per appendage; default none.  Its reference gain is zero until
+            :meth:`with_slope_gain`.
 
         Returns
         -------
@@ -125,6 +139,9 @@ class SpacecraftModel:
                 c_M.append(th.c_M)
             n_dir += geo.n_dir
         lay = Layout(n_q, n_dir, tuple(mode_slices), tuple(dir_slices))
+        enabled = [False] * len(appendages) if slope_feedback is None else list(slope_feedback)
+        slope = SlopeFeedback.build(appendages, thermals, lay, np.array(c_M), enabled)
+        lay = Layout(n_q, n_dir, lay.modes, lay.dirs, slope.n_e)
         nv = lay.n_v
         J_sc = np.array(J_hub, dtype=float)
         M, C, K = np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv))
@@ -141,7 +158,11 @@ class SpacecraftModel:
                 d += 1
         M[:3, :3] = J_sc
         return cls(np.array(J_hub, dtype=float), appendages, thermals, lay, J_sc, M, C, K, G, D_damp,
-                   np.array(tau), np.array(c_M), ThermalTable.build(appendages, thermals))
+                   np.array(tau), np.array(c_M), ThermalTable.build(appendages, thermals), slope)
+
+    def with_slope_gain(self, G_ref: np.ndarray) -> SpacecraftModel:
+        """The same model with the slope feedback's reference gain G_ref (K, 2, 2) in its linear sub-flow."""
+        return replace(self, slope=self.slope.with_reference(G_ref))
 
     @cached_property
     def M_inv(self) -> np.ndarray:
@@ -160,8 +181,8 @@ class SpacecraftModel:
 
     @property
     def n_input(self) -> int:
-        """Length of w = (ΔT_target, u)."""
-        return self.layout.n_dir + 3
+        """Length of w = (ΔT_target, u, δe_target): δe_target the slope lag targets beyond the reference gain."""
+        return self.layout.n_dir + 3 + self.layout.n_e
 
     def index(self, name: str) -> int:
         """Position of the appendage called ``name``."""
@@ -198,7 +219,7 @@ class SpacecraftModel:
         A[:nv, q] = -self.K[:, 3:]
         A[:nv, dT] = -self.C @ V_dT - self.D_damp @ kap
         B[:nv, :nd] = -self.C @ V_tg + self.D_damp @ kap
-        B[:3, nd:] = np.eye(3)
+        B[:3, nd : nd + 3] = np.eye(3)
         # q̇ = V_q, φ̇ = ω
         for rows, vrows in ((q, slice(3, nv)), (slice(n, n + 3), slice(0, 3))):
             A[rows, :nv] = V_P[vrows]
@@ -206,6 +227,12 @@ class SpacecraftModel:
             B[rows, :nd] = V_tg[vrows]
         A[dT, dT] = -np.diag(1.0 / self.tau)
         B[dT, :nd] = np.diag(1.0 / self.tau)
+        if lay.n_e:  # slope feedback (.slope): the modal loads of e, and τ ė = G_ref y(z) + δe_target − e
+            e, inv_tau = lay.e, 1.0 / self.slope.tau
+            A[3:nv, e] += self.slope.load
+            A[e, :n] += inv_tau[:, None] * self.slope.target_map(self.slope.G_ref, n)
+            A[e, e] -= np.diag(inv_tau)
+            B[e, nd + 3 :] = np.diag(inv_tau)
         return A, B
 
     def discretise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -295,7 +322,7 @@ class SpacecraftModel:
     def _output_terms(self) -> tuple:
         lay = self.layout
         app_dirs = np.array([d.start for d in lay.dirs] + [lay.n_dir], dtype=np.int64)
-        return self.sample_map, self.M_inv_HH, np.ascontiguousarray(self.J_sc), lay.dT.start, app_dirs
+        return self.sample_map, self.M_inv_HH, np.ascontiguousarray(self.J_sc), lay.dT.start, lay.n_dir, app_dirs
 
     def sample(self, Z: np.ndarray, Q: np.ndarray, W: np.ndarray, S: np.ndarray, out: np.ndarray | None = None
                ) -> np.ndarray:

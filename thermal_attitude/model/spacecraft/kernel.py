@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from .incidence import incidence
+from .slope import deviation_targets
 
 FASTMATH = {"reassoc", "contract"}
 """LLVM flags of the step's matrix-vector products: reassociated (vectorised) sums and fused multiply-adds."""
@@ -102,14 +103,23 @@ def _sun_body(q, s, body_frame, out):
 
 
 @njit(cache=True)
-def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S, s_B):
-    """w = (ΔT_target, u) and S per appendage for step k (inputs of length 1 are held for every k).
+def _inputs(k, z, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, slope, targets, mask, w, S, s_B):
+    """w = (ΔT_target, u, δe_target) and S per appendage for step k (inputs of length 1 are held for every k).
 
     The directions where ``mask`` is True take row k of ``targets`` (the finite-difference appendages,
-    :mod:`.thermal_fd`) instead of the incidence's target; ``targets`` with no rows: none.
+    :mod:`.thermal_fd`) instead of the incidence's target; ``targets`` with no rows: none.  δe_target is the
+    slope feedback beyond its reference gain (:func:`.slope.deviation_targets`), from z at the step's start.
     """
     _sun_body(q, sun[k if sun.shape[0] > 1 else 0], body_frame, s_B)
-    incidence(s_B, nu[k if nu.shape[0] > 1 else 0], S0, itab, ftab, dirs, w[:n_dir], S)
+    nu_k = nu[k if nu.shape[0] > 1 else 0]
+    incidence(s_B, nu_k, S0, itab, ftab, dirs, w[:n_dir], S)
+    if w.shape[0] > n_dir + 3:  # in the dark the step without feedback (advance) and no deviation
+        (enabled, e0, per_dir, nd_app, src, scale, G_ref, s_itab, s_ftab, s_dirs, G) = slope
+        if nu_k > 0.0:
+            deviation_targets(z, s_B, nu_k, S0, enabled, e0, per_dir, nd_app, src, scale, G_ref, s_itab, s_ftab,
+                              s_dirs, G, w[n_dir + 3 :])
+        else:
+            w[n_dir + 3 :] = 0.0
     if targets.shape[0] > 0:
         row = min(k, targets.shape[0] - 1)
         for d in range(n_dir):
@@ -120,8 +130,8 @@ def _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, 
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, nu, sun, u, targets,
-            mask, Z, Q, W, S):
+def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, slope, nu, sun, u,
+            targets, mask, Z, Q, W, S):
     """Advance (z, q) in place by n_steps; record the samples 0, every, 2 every, … into rows 0, 1, … of Z, Q, W, S.
 
     Parameters
@@ -130,16 +140,18 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
     every : steps between recorded samples (n_steps a multiple of it when recording).
     dt, S0, body_frame : step (s), full-sun flux (W/m²), whether the sun vector is in B rather than N.
     n_q, n_dir : numbers of modal coordinates and of bending directions.
-    F : (n+3, n+m) the linear sub-flow's step [[Φ, Γ], [Φ_φ, Γ_φ]] on (z, w), m = n_dir + 3 inputs.
+    F : (1 or 2, n+3, n+m) the linear sub-flow's step [[Φ, Γ], [Φ_φ, Γ_φ]] on (z, w), m inputs; F[1] (when
+        given) is the step without slope feedback, taken in the dark (ν = 0), F[0] the one at its reference gain.
     R : (3, 3 + n_q + n_dir) the rotation terms [A_ωH | A_ωP | A_ωT κ].
     itab, ftab, dirs : the :class:`.ThermalTable` arrays.
+    slope : the :meth:`.slope.SlopeFeedback.kernel_arrays` and a (K, 2, 2) scratch gain (no slope states: unused).
     nu, sun, u : illumination (k,), sun vector (k, 3), torque (k, 3) per step; k = 1 holds one value.
     targets, mask : held targets (n_steps+1, n_dir) of the FD directions where mask (n_dir,) is True; no rows: none.
     Z, Q, W, S : (n_steps/every + 1, ·) records of z, q, the held w and the incident S; zero rows to record
         nothing.  The step's arithmetic is the same whether or not it records.
     """
     n = z.shape[0]
-    m = n_dir + 3
+    m = F.shape[2] - n
     w = np.empty(m)
     S_k = np.empty(itab.shape[0])
     c = np.empty(3)
@@ -147,7 +159,7 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
     s_B = np.empty(3)
     record = Z.shape[0] > 0
     for k in range(n_steps):
-        _inputs(k, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S_k, s_B)
+        _inputs(k, z, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, slope, targets, mask, w, S_k, s_B)
         if record and k % every == 0:
             j = k // every
             Z[j] = z
@@ -156,19 +168,21 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
             S[j] = S_k
         _rate_offset(z, w, n_q, n_dir, R, c)
         rotate_momentum(z, 0.5 * dt, c, R)
+        Fk = F[1] if F.shape[0] > 1 and nu[k if nu.shape[0] > 1 else 0] <= 0.0 else F[0]
         for i in range(n + 3):
             s = 0.0
             for j in range(n):
-                s += F[i, j] * z[j]
+                s += Fk[i, j] * z[j]
             for j in range(m):
-                s += F[i, n + j] * w[j]
+                s += Fk[i, n + j] * w[j]
             z_new[i] = s
         z[:] = z_new[:n]
         _quat_step(q, z_new[n:])
         _rate_offset(z, w, n_q, n_dir, R, c)
         rotate_momentum(z, 0.5 * dt, c, R)
     if record:
-        _inputs(n_steps, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, targets, mask, w, S_k, s_B)
+        _inputs(n_steps, z, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, slope, targets, mask, w, S_k,
+                s_B)
         j = n_steps // every
         Z[j] = z
         Q[j] = q
@@ -177,16 +191,15 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
 
 
 @njit(cache=True)
-def output_rows(Z, Q, W, S, Y_lin, Minv_HH, J_sc, dT0, app_dirs, out):
+def output_rows(Z, Q, W, S, Y_lin, Minv_HH, J_sc, dT0, n_dir, app_dirs, out):
     """The output columns after ``t`` (:func:`.batch.columns`, in order) of each recorded sample: out[c, k].
 
-    Y_lin (r, n + m) maps (z, w) to ω (rows 0–2), the linear part of ω̇ (3–5), then per appendage its tip
+    Y_lin (r, n + m) maps (z, w) (n_dir bending directions: u = w[n_dir : n_dir + 3]) to ω (rows 0–2), the linear part of ω̇ (3–5), then per appendage its tip
     deflection and its angular momentum h (6 rows each) (:attr:`.SpacecraftModel.sample_map`).  Added here:
     ω̇ = Y_lin[3:6] (z, w) − 𝕄⁻¹_ωH (ω × H), T = J_sc ω̇ + ω × J_sc ω − u and H_N = C(q) H (H = z[:3]); the
     ΔT of appendage a are z[dT0 + d] for d in app_dirs[a] … app_dirs[a+1] − 1.
     """
     n, m, r = Z.shape[1], W.shape[1], Y_lin.shape[0]
-    n_dir = m - 3
     y = np.empty(r)
     for k in range(Z.shape[0]):
         for i in range(r):
