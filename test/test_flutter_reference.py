@@ -6,7 +6,6 @@ Conventions: θ0 is the angle from the appendage's root→tip axis a to the dire
 
 import numpy as np
 import pytest
-
 from flutter_reference import FlutterFE, cubic_roots, cubic_stable, envelope_rate, tube_constants
 
 BOOM = dict(L=7.5, rhoA=0.087, EI=84.0, m_tip=1.5)

@@ -88,7 +88,8 @@ def independent_outputs(plant: SpacecraftPlant) -> dict:
     """The output columns from the plant's state (z, q, w) by the equations of motion, written out here.
 
     V = 𝕄⁻¹(P + 𝔾Ṁ_T) with Ṁ_T = (c_M/τ)(ΔT_target − ΔT); V̇ = 𝕄⁻¹(Ṗ + 𝔾M̈_T) with Ḣ = u − ω × H,
-    Ṗ_q = −C q̇ − K q + 𝔻 Ṁ_T + Q_e (the slope feedback's modal load, docs/flutter.md) and M̈_T = −Ṁ_T/τ; T = J_sc ω̇ + ω × J_sc ω − u; H_N rotated by scipy's Rotation;
+    Ṗ_q = −C q̇ − K q + 𝔻 Ṁ_T + Q_e (the slope feedback's modal load, docs/flutter.md) and M̈_T = −Ṁ_T/τ;
+    T = J_sc ω̇ + ω × J_sc ω − u; H_N rotated by scipy's Rotation;
     per appendage the tip Σ_d b_d (Σ_n φ_n(L) q_n − c_M ΔT_d L²/(2EI)), h = J_k ω + Σ D_n q̇_n − Σ G_d Ṁ_T,d and
     the incident flux from the sun in B (panel |n·s_B|, boom |s_⊥|).
     """

@@ -194,8 +194,9 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
 def output_rows(Z, Q, W, S, Y_lin, Minv_HH, J_sc, dT0, n_dir, app_dirs, out):
     """The output columns after ``t`` (:func:`.batch.columns`, in order) of each recorded sample: out[c, k].
 
-    Y_lin (r, n + m) maps (z, w) (n_dir bending directions: u = w[n_dir : n_dir + 3]) to ω (rows 0–2), the linear part of ω̇ (3–5), then per appendage its tip
-    deflection and its angular momentum h (6 rows each) (:attr:`.SpacecraftModel.sample_map`).  Added here:
+    Y_lin (r, n + m) maps (z, w) (n_dir bending directions: u = w[n_dir : n_dir + 3]) to ω (rows 0–2), the
+    linear part of ω̇ (3–5), then per appendage its tip deflection and its angular momentum h (6 rows each)
+    (:attr:`.SpacecraftModel.sample_map`).  Added here:
     ω̇ = Y_lin[3:6] (z, w) − 𝕄⁻¹_ωH (ω × H), T = J_sc ω̇ + ω × J_sc ω − u and H_N = C(q) H (H = z[:3]); the
     ΔT of appendage a are z[dT0 + d] for d in app_dirs[a] … app_dirs[a+1] − 1.
     """
