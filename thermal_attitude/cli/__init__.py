@@ -22,6 +22,7 @@ SUBCOMMANDS = {
     "sweep": "thermal_attitude.cli.sweep",
     "linearize": "thermal_attitude.cli.linearize",
     "bode": "thermal_attitude.cli.bode",
+    "stability": "thermal_attitude.cli.stability",
 }
 
 

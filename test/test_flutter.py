@@ -1,0 +1,180 @@
+"""Thermal flutter in the 3-axis engine and ``thermal-attitude stability`` (docs/flutter.md).
+
+Conventions: θ0 is the angle from the appendage's root→tip axis a to the direction towards the sun s (cos θ0 = s·a),
+measured towards the first bending direction b_1 (s = cos θ0 a + sin θ0 b_1, fixed in B).  θ0 = 135°: the tip
+points 45° away from the sun; θ0 = 45°: 45° towards it.  Every check uses ζ = 0 (or states the damping reading).
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from cli_util import run_here, run_process
+from flutter_reference import FlutterFE, cubic_roots, envelope_rate, tube_constants
+
+from thermal_attitude.model.linear import linearize_spacecraft
+from thermal_attitude.model.spacecraft import SpacecraftPlant, config, simulate
+from thermal_attitude.model.spacecraft.stepper import Stepper, build_model
+from thermal_attitude.studies import stability
+
+STIFF = [1e9, 0.0, 0.0, 0.0, 1e9, 0.0, 0.0, 0.0, 1e9]
+TUBE = dict(R_tube=0.00953, h_wall=0.000203, rho=8026.0, c=502.0, k=16.6, absorptivity=0.3, alpha_cte=1.69e-5,
+            EI=84.0)
+
+
+def boom(theta0, **values):
+    """The paper's boom on the boom_3axis hub with the sun fixed in B at θ0, ζ = 0 unless given."""
+    _, p = config.load_yaml("config/boom_3axis.yaml")
+    th = math.radians(theta0)
+    base = {"sun.direction": [math.cos(th), math.sin(th), 0.0], "appendages.boom.zeta": 0.0}
+    return config.validate({**base, **values}, base=p)
+
+
+def first_mode(res, direction=1):
+    return next(m for m in res["modes"] if m["direction"] == direction and m["verdict"] != "divergence")
+
+
+def tip_oscillation(p, duration, dt=0.05):
+    """t and the b_1 tip deflection about the linear export's equilibrium, from a sunrise at t = 0."""
+    out = simulate(p, duration=duration, dt=dt)
+    lin = linearize_spacecraft(p)
+    return out["t"], out["boom.tip_y"] - lin.y_op[lin.outputs.index("boom.tip_y")], out
+
+
+@pytest.mark.parametrize("theta0", [135.0, 45.0])
+def test_time_domain_envelope_follows_the_reported_growth_rate(theta0):
+    """Stiff hub, ζ = 0: after a sunrise the tip oscillates about the export's equilibrium and its envelope grows
+    (away from the sun) or decays (towards it) at the real part that ``stability`` reports, to 2%."""
+    p = boom(theta0, **{"hub.J_hub": STIFF})
+    rate = first_mode(stability.analyse(p))["growth_rate"]
+    t, y, _ = tip_oscillation(p, 3000.0)
+    late = t > 300.0  # the uniform lag has settled (τ = 22 s)
+    measured = envelope_rate(t[late], y[late])
+    assert measured == pytest.approx(rate, rel=0.02)
+    assert (rate > 0) == (theta0 > 90.0) and abs(rate) > 3e-4
+
+
+def test_slope_feedback_false_is_todays_model():
+    """slope_feedback: false adds no states and gives no growth: the undamped mode neither grows nor decays."""
+    p = boom(135.0, **{"hub.J_hub": STIFF, "appendages.boom.thermal.slope_feedback": False})
+    assert build_model(p).layout.n_e == 0
+    t, y, _ = tip_oscillation(p, 3000.0)
+    assert abs(envelope_rate(t[t > 300.0], y[t > 300.0])) < 3e-6
+
+
+@pytest.mark.parametrize("J_hub", [STIFF, None])
+def test_independent_fe_model_agrees_with_the_growth_rate(J_hub):
+    """The FE beam of test/flutter_reference.py (40 Hermite elements, δT lagged at every Gauss point, the hub
+    turning about B3 with J_zz) against the engine's analysis, ζ = 0: the growth rate of the first mode bending in
+    the sun's plane to 2% (measured ~1e-6), for the stiff hub and the boom_3axis hub."""
+    p = boom(135.0, **({"hub.J_hub": J_hub} if J_hub else {}))
+    res = first_mode(stability.analyse(p))
+    c_M, dTdS, tau = tube_constants(**TUBE)
+    fe = FlutterFE.build(I_hub=np.reshape(p["hub.J_hub"], (3, 3))[2, 2], R_sc=1.0, L=7.5, rhoA=0.087, EI=84.0,
+                         m_tip=1.5, c_M=c_M, tau=tau, kappa=math.cos(math.radians(135.0)) * dTdS * 1367.0)
+    lam = fe.oscillatory()[0]
+    assert res["growth_rate"] == pytest.approx(lam.real, rel=0.02)
+    assert res["f_hz"] == pytest.approx(abs(lam) / (2 * math.pi), rel=1e-6)
+
+
+@pytest.mark.parametrize("theta0", [135.0, 45.0])
+def test_work_of_the_thermal_load_per_cycle_has_the_verdicts_sign(theta0):
+    """The slope feedback's modal load Q = (load) e does work ∫ q̇·Q dt on the modes; over whole late cycles it
+    is positive when ``stability`` says flutter and negative when it says stable."""
+    p = boom(theta0, **{"hub.J_hub": STIFF})
+    verdict = first_mode(stability.analyse(p))["verdict"]
+    model = build_model(p)
+    dt, K = 0.05, 40000
+    st = Stepper(model, dt, p["sun.S0"], True)
+    z, q = model.initial_state(), np.array([1.0, 0, 0, 0])
+    rec = (np.empty((K + 1, model.n_state)), np.empty((K + 1, 4)), np.empty((K + 1, model.n_input)),
+           np.empty((K + 1, 1)))
+    st.advance(z, q, K, np.ones(1), np.array([p["sun.direction"]]), np.zeros((1, 3)), rec)
+    Z, W = rec[0], rec[2]
+    V, _ = model.velocities(Z, W)
+    power = np.einsum("ki,ki->k", V[:, 3:], Z[:, model.layout.e] @ model.slope.load.T)
+    period = 1.0 / first_mode(stability.analyse(p))["f_hz"]
+    t = np.arange(K + 1) * dt
+    cycles = (t >= t[-1] - 10 * period)
+    work = np.trapezoid(power[cycles], t[cycles])
+    assert (work > 0) == (verdict == "flutter")
+    assert verdict == ("flutter" if theta0 > 90 else "stable")
+
+
+def test_one_mode_limit_is_the_single_mode_cubic():
+    """N_modes = 1 on a stiff hub: the engine's structural eigenvalues are the roots of
+    τs³ + (1 + 2ζωτ)s² + (2ζω + ω²τ)s + ω²(1 − g) = 0 with g = c_M κ φ'(L)²/(2ω²) from the FE reference's
+    mass-normalised first mode, and ζ_cr is the Routh–Hurwitz root of 2ζ(1 + 2ζB + B²) + Bg = 0."""
+    c_M, dTdS, tau = tube_constants(**TUBE)
+    for theta0 in (135.0, 60.0, 170.0):
+        p = boom(theta0, **{"hub.J_hub": [1e12, 0, 0, 0, 1e12, 0, 0, 0, 1e12], "appendages.boom.N_modes": 1})
+        fe = FlutterFE.build(I_hub=1e12, R_sc=1.0, L=7.5, rhoA=0.087, EI=84.0, m_tip=1.5, c_M=c_M, tau=tau,
+                             kappa=math.cos(math.radians(theta0)) * dTdS * 1367.0, n_el=60)
+        omega, g = fe.single_mode_gain(0)
+        root = next(r for r in cubic_roots(omega, 0.0, tau, g) if r.imag > 0)
+        res = stability.analyse(p)
+        for d in (1, 2):  # a tube has the same gain in both bending directions
+            m = first_mode(res, d)
+            assert m["growth_rate"] == pytest.approx(root.real, rel=1e-4)
+            assert m["f_hz"] * 2 * math.pi == pytest.approx(abs(root), rel=1e-6)
+        B = omega * tau
+        zeta_cr = max(0.0, (-(1 + B**2) + math.sqrt((1 + B**2) ** 2 - 4 * B * B * g)) / (4 * B))
+        assert first_mode(res)["zeta_cr"] == pytest.approx(zeta_cr, rel=1e-3, abs=1e-12)
+
+
+def test_live_plant_steps_the_slope_feedback_like_the_batch_run():
+    """The live plant at θ0 = 135° after a sunrise set through its input matches simulate (same step, same
+    inputs), and differs from the plant without feedback."""
+    p = boom(135.0, **{"sun.mode": "dark"})
+    plant = SpacecraftPlant(p, dt=0.05)
+    plant.set_illumination(1.0)
+    plant.step(4000)
+    live = plant.outputs()
+    batch = simulate(p, duration=200.0, dt=0.05, illumination=lambda t: np.ones_like(t))
+    assert live["boom.tip_y"] == pytest.approx(batch["boom.tip_y"][-1], rel=1e-12)
+    off = SpacecraftPlant(config.validate({"appendages.boom.thermal.slope_feedback": False}, base=p), dt=0.05)
+    off.set_illumination(1.0)
+    off.step(4000)
+    assert abs(off.outputs()["boom.tip_y"] - live["boom.tip_y"]) > 1e-4 * abs(live["boom.tip_y"])
+
+
+def test_stability_cli_json_and_map(tmp_path):
+    cfg = tmp_path / "boom.yaml"
+    cfg.write_text(open("config/boom_3axis.yaml").read())
+    out = run_here("stability", cfg, "--set", "sun.direction=[-0.7071067811865476,0.7071067811865476,0.0]",
+                   "--json", tmp_path / "s.json", "--sun-angle", "0:180:5", "--plot", tmp_path / "m.png")
+    assert out.returncode == 0, out.stderr
+    res = json.loads((tmp_path / "s.json").read_text())
+    assert res["flutter"] is True and res["growth_rate_max"] > 0
+    assert all(len(e) == 2 for e in res["eigenvalues"])
+    m = first_mode(res)
+    assert m["verdict"] == "flutter" and m["zeta_modal"] < m["zeta_cr"]
+    assert 5e-4 < m["zeta_cr"] < 9e-4  # the paper's boom at 135°: ~7e-4 (docs/flutter.md)
+    rows = res["map"]["rows"]
+    assert [r["verdict"] for r in rows] == ["stable", "stable", "stable", "flutter", "flutter"]
+    assert (tmp_path / "m.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--sun-angle", "nan:90:5"], "finite"),
+    (["--sun-angle", "0:inf:5"], "finite"),
+    (["--sun-angle", "90:0:5"], "A <= B"),
+    (["--sun-angle", "0:400:5"], "A <= B"),
+    (["--sun-angle", "0:90:0"], "N must be"),
+    (["--sun-angle", "0:90"], "A:B:N"),
+    (["--sun-angle", "0:90:x"], "integer N"),
+    (["--plot", "m.png"], "--sun-angle"),
+    (["--set", "appendages.boom.kind=panel", "--set", "appendages.boom.thermal.model=honeycomb_panel",
+      "--set", "sun.direction=[0.0,0.0,1.0]"], "no appendage is heated"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, message, tmp_path):
+    out = run_here("stability", "config/boom_3axis.yaml", *[a.replace("m.png", str(tmp_path / "m.png")) for a in args])
+    assert out.returncode == 2
+    assert message in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bad_input_in_a_real_process():
+    out = run_process("stability", "config/boom.yaml")
+    assert out.returncode == 2 and "3-axis" in out.stderr
+    assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
