@@ -216,3 +216,27 @@ def test_fd_thermal_model_takes_the_slope_feedback_too(theta0):
     rate = envelope_rate(t[late][period_samples:-period_samples], (y - trend)[late][period_samples:-period_samples])
     lag = first_mode(stability.analyse(boom(theta0, **{"hub.J_hub": STIFF})))["growth_rate"]
     assert rate == pytest.approx(lag, rel=0.01)
+
+
+@pytest.mark.parametrize("kind, model", [("boom", "boom_tube"), ("boom", "honeycomb_panel"),
+                                         ("panel", "honeycomb_panel"), ("panel", "generic")])
+def test_slope_gain_is_the_incidence_law_differentiated_along_the_tilt(kind, model):
+    """G_jl = ∂ΔT_target,j/∂ε with the section tilted by a slope ε along b_l: the incidence law (ThermalTable, the
+    engine's targets) seen from the tilted frame, s' = s − ε((s·a) b_l − (s·b_l) a), by central differences."""
+    _, p = config.load_yaml("config/boom_3axis.yaml")
+    p = config.validate({"appendages.boom.kind": kind, "appendages.boom.thermal.model": model}, base=p)
+    m = build_model(p)
+    geo = m.appendages[0]
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        s = rng.normal(size=3)
+        s /= np.linalg.norm(s)
+        nu = rng.uniform(0.3, 1.0)
+        G = m.slope.gains(s, nu, 1367.0)[0]
+        for l_, b in enumerate(geo.directions):
+            eps = 1e-6
+            tilt = (s @ geo.axis) * b - (s @ b) * geo.axis
+            fd = (m.table.targets(s - eps * tilt, nu, 1367.0)[0] - m.table.targets(s + eps * tilt, nu, 1367.0)[0])
+            fd /= 2 * eps
+            scale = np.abs(G).max()
+            assert G[: geo.n_dir, l_] == pytest.approx(fd, abs=1e-6 * scale), (kind, model, l_)
