@@ -240,3 +240,33 @@ def test_slope_gain_is_the_incidence_law_differentiated_along_the_tilt(kind, mod
             fd /= 2 * eps
             scale = np.abs(G).max()
             assert G[: geo.n_dir, l_] == pytest.approx(fd, abs=1e-6 * scale), (kind, model, l_)
+
+
+def _switched_sun_gap(dt):
+    """Tip gap between a plant whose sun moves from 135° to 45° at t = 100 s (its gain then differs from the
+    reference one: the held deviation, averaged over each step) and a plant configured at 45° (exact step) started
+    from the same state, over 400 s, relative to the tip's size."""
+    a = SpacecraftPlant(boom(135.0, **{"hub.J_hub": STIFF, "sun.mode": "dark"}), dt=dt)
+    a.set_illumination(1.0)
+    a.step(int(round(100 / dt)))
+    b = SpacecraftPlant(boom(45.0, **{"hub.J_hub": STIFF, "sun.mode": "dark"}), dt=dt)
+    b.set_illumination(1.0)
+    b.z, b.q, b.k = a.z.copy(), a.q.copy(), a.k
+    th = math.radians(45.0)
+    a.set_sun_vector([math.cos(th), math.sin(th), 0.0])
+    gap, size = 0.0, 0.0
+    for _ in range(400):
+        a.step(int(round(1 / dt)))
+        b.step(int(round(1 / dt)))
+        ya, yb = a.outputs()["boom.tip_y"], b.outputs()["boom.tip_y"]
+        gap, size = max(gap, abs(ya - yb)), max(size, abs(yb))
+    return gap / size
+
+
+def test_a_gain_away_from_the_reference_is_second_order_in_dt():
+    """The kernel's slope feedback beyond the reference gain (a sun moved in B, an inertial sun as the attitude
+    changes, a penumbra) against the exact step at that gain: 3e-6 of the tip at dt = 0.05 s, 4× less at half the
+    step (a held start value alone gives 3e-4, halving)."""
+    coarse, fine = _switched_sun_gap(0.05), _switched_sun_gap(0.025)
+    assert coarse < 1e-5
+    assert coarse / fine == pytest.approx(4.0, rel=0.15)

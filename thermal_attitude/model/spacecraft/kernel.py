@@ -130,6 +130,45 @@ def _inputs(k, z, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, slope,
 
 
 @njit(cache=True, fastmath=FASTMATH)
+def _trapezoid_deviation(z, w, F, n, n_dir, slope, y_end):
+    """δe_target ← ½(δe_target(z_k) + δe_target(z_pred)): the slope feedback beyond its reference gain averaged
+    over the step (second order), z_pred the step's end predicted with the start value held.
+
+    Only the slope sources (q and ΔT̄, rows ``src`` of F) are predicted; nothing is done when the deviation is zero
+    (the reference gain, or no slope states).
+    """
+    m = w.shape[0]
+    if m == n_dir + 3:
+        return
+    (enabled, e0, per_dir, nd_app, src, scale, G_ref, s_itab, s_ftab, s_dirs, G) = slope
+    zero = True
+    for r in range(n_dir + 3, m):
+        if w[r] != 0.0:
+            zero = False
+    if zero:
+        return
+    for c in range(src.shape[0]):
+        i = src[c]
+        acc = 0.0
+        for j in range(n):
+            acc += F[i, j] * z[j]
+        for j in range(m):
+            acc += F[i, n + j] * w[j]
+        y_end[c] = scale[c] * acc
+    base = n_dir + 3
+    for a in range(enabled.shape[0]):
+        if not enabled[a]:
+            continue
+        for j in range(nd_app[a]):
+            for k in range(per_dir[a]):
+                acc = 0.0
+                for l_ in range(nd_app[a]):
+                    acc += (G[a, j, l_] - G_ref[a, j, l_]) * y_end[e0[a] + l_ * per_dir[a] + k]
+                r = base + e0[a] + j * per_dir[a] + k
+                w[r] = 0.5 * (w[r] + acc)
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ftab, dirs, slope, nu, sun, u,
             targets, mask, Z, Q, W, S):
     """Advance (z, q) in place by n_steps; record the samples 0, every, 2 every, … into rows 0, 1, … of Z, Q, W, S.
@@ -158,6 +197,7 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
     z_new = np.empty(n + 3)
     s_B = np.empty(3)
     record = Z.shape[0] > 0
+    y_end = np.empty(m - n_dir - 3)
     for k in range(n_steps):
         _inputs(k, z, q, nu, sun, u, body_frame, S0, n_dir, itab, ftab, dirs, slope, targets, mask, w, S_k, s_B)
         if record and k % every == 0:
@@ -169,6 +209,7 @@ def advance(z, q, n_steps, every, dt, S0, body_frame, n_q, n_dir, F, R, itab, ft
         _rate_offset(z, w, n_q, n_dir, R, c)
         rotate_momentum(z, 0.5 * dt, c, R)
         Fk = F[1] if F.shape[0] > 1 and nu[k if nu.shape[0] > 1 else 0] <= 0.0 else F[0]
+        _trapezoid_deviation(z, w, Fk, n, n_dir, slope, y_end)
         for i in range(n + 3):
             s = 0.0
             for j in range(n):

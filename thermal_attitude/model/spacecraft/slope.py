@@ -27,9 +27,10 @@ which couples the modes through W (its symmetric part is φ_n'(L)φ_k'(L)/2).  �
 own (no quasistatic part), so the hub equation and H are unchanged.
 
 The feedback is linear in the state: the linear sub-flow includes it at a reference gain G_ref (the config's
-attitude and sun direction in full sun), exactly; the kernel adds (G_k − G_ref) y(z_k) to the lag targets,
-with G_k at the sun and attitude held over step k (zero-order hold, as the flux targets), so the step is exact
-whenever the gain is the reference one (a sun fixed in B at full sun) and zero when it is zero.
+attitude and sun direction in full sun), exactly, and in the dark the step without it is taken.  Otherwise the
+kernel adds (G_k − G_ref) y to the lag targets, with G_k at the sun and attitude held over step k (zero-order
+hold, as the flux targets) and y averaged over the step (its start and its predicted end: second order in dt).
+So the step is exact whenever the gain is the reference one (a sun fixed in B, in full sun) or zero.
 
 With a finite-difference thermal model the uniform part stays the FD solution and δT lags with the section's
 lag model (its τ and dΔT_ss/dS), a first-order reading of the FD response to the slope-dependent flux.
