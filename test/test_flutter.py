@@ -167,6 +167,8 @@ def test_stability_cli_json_and_map(tmp_path):
     (["--sun-angle", "0:90"], "A:B:N"),
     (["--sun-angle", "0:90:x"], "integer N"),
     (["--plot", "m.png"], "--sun-angle"),
+    (["--sun-angle", "0:90:3", "--appendage", "nope"], "no appendage named"),
+    (["--json", "s.txt"], "must end in .json"),
     (["--set", "appendages.boom.kind=panel", "--set", "appendages.boom.thermal.model=honeycomb_panel",
       "--set", "sun.direction=[0.0,0.0,1.0]"], "no appendage is heated"),
 ])

@@ -72,6 +72,8 @@ def run(args) -> int:
     p = P.load_config(args.config, args.set)
     if not spacecraft.is_spacecraft(p):
         raise ValueError(f"{args.config}: stability needs a 3-axis config (an appendage list)")
+    if args.appendage is not None and args.appendage not in p["appendages.names"]:
+        raise ValueError(f"--appendage: no appendage named {args.appendage!r}; have {list(p['appendages.names'])}")
     res = S.analyse(p)
     _print_modes(res)
     if angles is not None:
