@@ -69,7 +69,7 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     from rosgraph_msgs.msg import Clock
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     config = SPACECRAFT_CONFIG if arm == "plant-3axis" else H.CONFIG
@@ -114,8 +114,8 @@ SPACECRAFT_CONFIG = REPO / "config" / "two_wing.yaml"
 def telemetry_topics(config: Path) -> dict:
     """Telemetry topic → message class of the plant a parameter file selects."""
     from thermal_attitude.model import spacecraft
-    from thermal_attitude.ros import messages as M
-    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.topics import planar as M
+    from thermal_attitude.topics import spacecraft as SM
 
     if config == SPACECRAFT_CONFIG:
         return SM.output_topics(spacecraft.load_yaml(config)[1]["appendages.names"])
@@ -183,7 +183,7 @@ def realtime_arm(arm: str, domain: int, seconds: float) -> dict:
     from sensor_msgs.msg import Imu
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     with H.Children(domain) as children:
@@ -272,7 +272,7 @@ def lockstep_arm(arm: str, domain: int, seconds: float) -> dict:
     from geometry_msgs.msg import WrenchStamped
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     leader, responder = arm.split("+")

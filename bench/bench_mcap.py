@@ -40,9 +40,9 @@ from timing import best_of, row  # noqa: E402
 from thermal_attitude.io.mcap_writer import McapLogger, log_simulation  # noqa: E402
 from thermal_attitude.io.telemetry import flux_since, stamps_ns, telemetry_rows  # noqa: E402
 from thermal_attitude.model import params as P  # noqa: E402
-from thermal_attitude.model.presets import BOOM  # noqa: E402
-from thermal_attitude.model.simulate import simulate  # noqa: E402
-from thermal_attitude.ros import messages as M  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM  # noqa: E402
+from thermal_attitude.model.planar.simulate import simulate  # noqa: E402
+from thermal_attitude.topics import planar as M  # noqa: E402
 
 GOAL = 250_000.0  # messages/s
 

@@ -28,9 +28,9 @@ sys.path.insert(0, str(HERE.parent))
 from timing import row  # noqa: E402
 
 from thermal_attitude.model import params as schema  # noqa: E402
-from thermal_attitude.model.plant import Plant  # noqa: E402
-from thermal_attitude.model.presets import BOOM, coupled_model, thermal_model  # noqa: E402
-from thermal_attitude.model.propagate import ExactPropagator  # noqa: E402
+from thermal_attitude.model.planar.plant import Plant  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM, coupled_model, thermal_model  # noqa: E402
+from thermal_attitude.model.planar.propagate import ExactPropagator  # noqa: E402
 
 N_MODES = (1, 2, 5, 10, 20, 50)
 REFERENCE_N = 5

@@ -128,8 +128,8 @@ def fast_mode(rate: float, seconds: float, rtf: float = 0.0) -> list[dict]:
     from rosgraph_msgs.msg import Clock
 
     from thermal_attitude.model import params as P
-    from thermal_attitude.model.simulate import simulate
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.model.planar.simulate import simulate
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     env = dict(os.environ, PYTHONPATH=str(REPO), ROS_DOMAIN_ID=str(90 + int(rate) % 7),

@@ -1,6 +1,6 @@
 """Batch propagation of the 600 s boom sunrise scenario against its peers.
 
-Ours: :func:`thermal_attitude.model.simulate.simulate` on the boom preset,
+Ours: :func:`thermal_attitude.model.planar.simulate.simulate` on the boom preset,
 600 s at dt = 10 ms, every state output (100 Hz), end to end (model, modes,
 expm, propagation, outputs); and :meth:`ExactPropagator.run` alone for the
 propagated-states-per-second figure.  Peers, all in the same run:
@@ -39,9 +39,9 @@ from basilisk_peer import measured_frequency  # noqa: E402
 from timing import best_of, row, speedup  # noqa: E402
 
 from thermal_attitude.model import params as schema  # noqa: E402
-from thermal_attitude.model.presets import BOOM, coupled_model, thermal_model  # noqa: E402
-from thermal_attitude.model.propagate import ExactPropagator  # noqa: E402
-from thermal_attitude.model.simulate import simulate  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM, coupled_model, thermal_model  # noqa: E402
+from thermal_attitude.model.planar.propagate import ExactPropagator  # noqa: E402
+from thermal_attitude.model.planar.simulate import simulate  # noqa: E402
 
 DT = 0.01
 """Physics step and output interval (100 Hz), s."""

@@ -38,8 +38,8 @@ sys.path.insert(0, str(HERE.parent))
 from timing import row  # noqa: E402
 
 from thermal_attitude.model import params as P  # noqa: E402
-from thermal_attitude.model.plant import Plant  # noqa: E402
-from thermal_attitude.model.presets import BOOM  # noqa: E402
+from thermal_attitude.model.planar.plant import Plant  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM  # noqa: E402
 from thermal_attitude.viz import drawing as D  # noqa: E402
 from thermal_attitude.viz import mirror as mir  # noqa: E402
 

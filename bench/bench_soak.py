@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from thermal_attitude.model import params as P  # noqa: E402
 from thermal_attitude.model.flux import OrbitSun  # noqa: E402
-from thermal_attitude.model.plant import Plant  # noqa: E402
-from thermal_attitude.model.presets import BOOM  # noqa: E402
+from thermal_attitude.model.planar.plant import Plant  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM  # noqa: E402
 
 
 def _rss_mb() -> float:

@@ -38,7 +38,7 @@ DT = 0.01
 def plants():
     """(3-axis plant, planar plant), both at dt = 10 ms, the 3-axis one tumbling in full sun."""
     from thermal_attitude.model.params import load_yaml
-    from thermal_attitude.model.plant import Plant
+    from thermal_attitude.model.planar.plant import Plant
     from thermal_attitude.model.spacecraft import SpacecraftPlant, config
 
     _, p = config.load_yaml(str(HERE.parent / "config/wings_and_boom.yaml"))

@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from timing import best_of, row  # noqa: E402
 
-from thermal_attitude.model.presets import BOOM  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM  # noqa: E402
 from thermal_attitude.studies import sweep as S  # noqa: E402
 
 MC = {

@@ -1,6 +1,6 @@
 """Batch runs with the finite-difference thermal models against the lag models, in the same run.
 
-Ours: :func:`thermal_attitude.model.simulate.simulate` on the boom preset with
+Ours: :func:`thermal_attitude.model.planar.simulate.simulate` on the boom preset with
 ``thermal.model: boom_tube_fd`` (sunrise at t = 0, 600 s at dt = 10 ms, every output at 100 Hz, end to
 end: modes, expm, the FD solve of ΔT(t), the first-order-hold propagation, outputs).  Baseline: the same
 call on the boom preset as shipped (the first-order lag, ``boom_tube``).  The two are timed alternately,
@@ -23,8 +23,8 @@ sys.path.insert(0, str(HERE.parent))
 from timing import row  # noqa: E402
 
 from thermal_attitude.model import params as schema  # noqa: E402
-from thermal_attitude.model.presets import BOOM, SOLAR_PANEL  # noqa: E402
-from thermal_attitude.model.simulate import simulate  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM, SOLAR_PANEL  # noqa: E402
+from thermal_attitude.model.planar.simulate import simulate  # noqa: E402
 
 DT, DURATION = 0.01, 600.0
 

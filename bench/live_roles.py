@@ -55,7 +55,7 @@ def _wait_matched(entities, stop: threading.Event) -> bool:
 def _rest_outputs() -> dict:
     """Outputs of the boom plant at rest, the content every bare sample carries."""
     from thermal_attitude.model import params as P
-    from thermal_attitude.model.plant import Plant
+    from thermal_attitude.model.planar.plant import Plant
 
     _, values = P.load_yaml(CONFIG)
     out = Plant(values).outputs()
@@ -67,7 +67,7 @@ def role_bare_fast(node, stop: threading.Event) -> None:
     """Construct and publish the ten telemetry messages plus /clock per sample, as fast as possible."""
     from rosgraph_msgs.msg import Clock
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     pubs = {name: node.create_publisher(M.TOPICS[name][0], name, qos(M.TELEMETRY)) for name in M.OUTPUT_TOPICS}
@@ -91,7 +91,7 @@ def role_bare_rt(node, stop: threading.Event) -> None:
     """Publish ``imu`` on absolute deadlines at RATE (stamp n / RATE), the real-time floor."""
     from sensor_msgs.msg import Imu
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     pub = node.create_publisher(Imu, "imu", qos(M.TELEMETRY))
@@ -119,7 +119,7 @@ def role_pinger(node, stop: threading.Event) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     pub = node.create_publisher(Imu, "imu", qos(M.TELEMETRY, "reliable", 5))
@@ -158,7 +158,7 @@ def role_echo(node, stop: threading.Event) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu
 
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
 
     pub = node.create_publisher(WrenchStamped, "control_torque", qos(M.COMMAND))

@@ -19,8 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from thermal_attitude.model import params as P  # noqa: E402
-from thermal_attitude.model.plant import Plant  # noqa: E402
-from thermal_attitude.model.presets import BOOM  # noqa: E402
+from thermal_attitude.model.planar.plant import Plant  # noqa: E402
+from thermal_attitude.model.planar.presets import BOOM  # noqa: E402
 
 SCALE = 5.0
 HUB_SCALE = 20.0

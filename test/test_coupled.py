@@ -9,9 +9,9 @@ from numpy.testing import assert_allclose
 from scipy.integrate import quad
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.coupled import boley_parameter, composite_inertia, dynamic_amplification
-from thermal_attitude.model.presets import PRESETS, coupled_model, thermal_model
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.coupled import boley_parameter, composite_inertia, dynamic_amplification
+from thermal_attitude.model.planar.presets import PRESETS, coupled_model, thermal_model
+from thermal_attitude.model.planar.simulate import simulate
 
 NAMES = ["boom", "solar_panel"]
 
@@ -141,7 +141,7 @@ def test_outputs_consistent_with_definitions(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_angular_momentum_output_is_eq5(name):
     """H = ∂T/∂θ̇ (Eq 5) rebuilt from the deflection rate v̇ = v̇_qs + Σ q̇_n φ_n by quadrature."""
-    from thermal_attitude.model.plant import Plant
+    from thermal_attitude.model.planar.plant import Plant
 
     p = params(name)
     plant = Plant(p, dt=0.01)

@@ -13,8 +13,8 @@ import procs
 from thermal_attitude.cli import demo
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import BOOM, SOLAR_PANEL, thermal_model
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.viz.record import read_series
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from thermal_attitude.cli import SUBCOMMANDS, demo
 from thermal_attitude.model import params as P
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -39,10 +39,10 @@ def test_every_subcommand_is_in_the_readme():
 
 
 def test_the_readme_topic_table_is_the_plant_topic_table():
-    from thermal_attitude.ros import messages as M
+    from thermal_attitude.topics import planar as M
 
     rows = dict(re.findall(r"^\| `([^`]+)` \| ([a-z_]+/[A-Za-z0-9]+) \|", README.read_text(), re.M))
-    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.topics import spacecraft as SM
 
     table = {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, (cls, _) in M.TOPICS.items()}
     table |= {name: f"{cls.__module__.split('.')[0]}/{cls.__name__}" for name, cls in SM.INPUT_TYPES.items()}

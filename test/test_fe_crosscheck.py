@@ -13,8 +13,8 @@ from fe_reference import FEReference
 from numpy.testing import assert_allclose
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import PRESETS, thermal_model
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import PRESETS, thermal_model
+from thermal_attitude.model.planar.simulate import simulate
 
 S0 = 1367.0
 T_END, DT = 200.0, 0.05

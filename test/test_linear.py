@@ -15,8 +15,8 @@ from scipy.optimize import brentq
 from thermal_attitude.model import params as P
 from thermal_attitude.model.beam import frequency_function
 from thermal_attitude.model.linear import dT_steady_slope, linearize, to_scipy
-from thermal_attitude.model.presets import PRESETS, thermal_model
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import PRESETS, thermal_model
+from thermal_attitude.model.planar.simulate import simulate
 
 NAMES = ["boom", "solar_panel"]
 
@@ -96,7 +96,7 @@ def test_boom_slope_is_eq23():
 
 def quadratic_eigenvalues(lin_params):
     """Roots of det(M s² + C s + K) = 0 from the companion pencil of Eq 20 (not from the export)."""
-    from thermal_attitude.model.presets import coupled_model
+    from thermal_attitude.model.planar.presets import coupled_model
 
     m = coupled_model(lin_params)
     n = m.n_dof

@@ -16,7 +16,7 @@ from thermal_attitude.cli import main
 from thermal_attitude.cli.bode import disturbance_psd
 from thermal_attitude.model import params as P
 from thermal_attitude.model.linear import linearize
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.simulate import simulate
 
 BOOM = str(REPO_ROOT / "config" / "boom.yaml")
 PANEL = str(REPO_ROOT / "config" / "solar_panel.yaml")

@@ -13,7 +13,7 @@ from scipy import signal
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
 from thermal_attitude.model.linear import linearize, to_control
-from thermal_attitude.model.presets import PRESETS
+from thermal_attitude.model.planar.presets import PRESETS
 
 
 def load_example():

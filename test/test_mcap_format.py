@@ -33,9 +33,9 @@ from thermal_attitude.io.mcap_writer import McapLogger, log_simulation
 from thermal_attitude.io.ros_types import fields, message_definition, nested_class, share_prefixes, type_hash
 from thermal_attitude.io.telemetry import flux_since, stamps_ns, telemetry_rows
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.presets import BOOM
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.topics import planar as M
 
 SHARE = Path(sys.prefix) / "share"
 
@@ -356,10 +356,10 @@ import sys
 from rclpy.serialization import serialize_message
 from geometry_msgs.msg import WrenchStamped
 from thermal_attitude.model import params as P
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.io.mcap_writer import McapLogger
-from thermal_attitude.model.presets import SOLAR_PANEL
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import SOLAR_PANEL
+from thermal_attitude.model.planar.simulate import simulate
 for n in range(int(sys.argv[2])):  # churn the heap differently in each run
     w = WrenchStamped(); w.header.frame_id = "x" * n; serialize_message(w)
 p = P.validate(SOLAR_PANEL)
@@ -467,4 +467,4 @@ def test_default_qos_metadata_is_the_nodes_qos_without_rclpy():
              "print(sorted(loaded))")
     done = subprocess.run([procs.PYTHON, "-c", probe], capture_output=True, text=True, timeout=60, env=procs.ros_env())
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "['thermal_attitude.ros', 'thermal_attitude.ros.messages']"  # no rclpy, no node
+    assert done.stdout.strip() == "['thermal_attitude.ros', 'thermal_attitude.topics.planar']"  # no rclpy, no node

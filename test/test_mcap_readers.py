@@ -21,9 +21,9 @@ from mcap_ros2.decoder import DecoderFactory
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import log_simulation
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.presets import BOOM
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.topics import planar as M
 
 DURATION, DT = 30.0, 0.02
 RERUN = Path(shutil.which("rerun") or Path(__import__("sys").executable).with_name("rerun"))

@@ -25,8 +25,8 @@ import procs
 from thermal_attitude.io.mcap_reader import McapReader, McapReadError
 from thermal_attitude.io.mcap_writer import McapLogger, install_signal_close, log_simulation
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import SOLAR_PANEL
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import SOLAR_PANEL
+from thermal_attitude.model.planar.simulate import simulate
 
 CLI = [procs.PYTHON, "-m", "thermal_attitude.cli"]
 REPLAY = [procs.PYTHON, "-m", "thermal_attitude.ros.replay"]

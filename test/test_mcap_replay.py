@@ -29,9 +29,9 @@ import procs
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import log_simulation, serialize
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import SOLAR_PANEL
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.presets import SOLAR_PANEL
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 
 pytestmark = pytest.mark.ros

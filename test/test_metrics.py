@@ -9,8 +9,8 @@ import pytest
 
 from thermal_attitude.cli import demo
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM, SOLAR_PANEL
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import BOOM, SOLAR_PANEL
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.studies import metrics as M
 from thermal_attitude.studies import paper, sweep
 

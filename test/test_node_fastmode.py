@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_srvs.srv import SetBool
 
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 
 pytestmark = pytest.mark.ros

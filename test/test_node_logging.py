@@ -21,8 +21,8 @@ from std_srvs.srv import SetBool
 
 import procs
 from thermal_attitude.model import params as P
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import record as rv
 

@@ -1,4 +1,4 @@
-"""The topic table and conversions of thermal_attitude.ros.messages, and the PD law, without DDS."""
+"""The topic table and conversions of thermal_attitude.topics.planar, and the PD law, without DDS."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from std_msgs.msg import Bool, Float64
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import BOOM
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import BOOM
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.pd_controller import SCHEMA as PD_SCHEMA
 from thermal_attitude.ros.pd_controller import pd_torque
 
@@ -131,7 +131,7 @@ def test_quaternion_pd_law_against_the_axis_angle_of_the_error_rotation():
 def test_3_axis_inputs_are_checked():
     from geometry_msgs.msg import Vector3Stamped
 
-    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.topics import spacecraft as SM
 
     values = {"node.max_torque": 10.0, "node.reference_frame_id": "inertial", "sun.frame": "inertial",
               "node.max_flux": 2e4}
@@ -156,7 +156,7 @@ def test_3_axis_inputs_are_checked():
 
 def test_3_axis_messages_carry_the_outputs():
     from thermal_attitude.model import spacecraft
-    from thermal_attitude.ros import spacecraft_messages as SM
+    from thermal_attitude.topics import spacecraft as SM
     from thermal_attitude.runtime.spacecraft import SpacecraftRuntimePlant
 
     _, values = spacecraft.load_yaml(REPO_ROOT / "config" / "wings_and_boom.yaml")

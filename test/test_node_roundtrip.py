@@ -34,9 +34,9 @@ from std_srvs.srv import SetBool
 import procs
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import FluxSchedule
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros import pd_controller, sun_source
 from thermal_attitude.ros.qos import qos
 

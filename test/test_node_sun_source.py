@@ -21,7 +21,7 @@ from std_msgs.msg import Bool, Float64
 
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import AU, R_SUN
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros import sun_source
 from thermal_attitude.ros.qos import qos
 

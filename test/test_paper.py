@@ -27,7 +27,7 @@ from scipy.optimize import brentq
 
 from thermal_attitude.cli import main
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import PRESETS, thermal_model
+from thermal_attitude.model.planar.presets import PRESETS, thermal_model
 from thermal_attitude.studies import metrics, paper, thermal_fd_study
 
 # The paper's values, transcribed here independently of paper.py (Applications section).

@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.coupled import Appendage, CoupledModel, Hub
-from thermal_attitude.model.presets import PRESETS, coupled_model
+from thermal_attitude.model.planar.coupled import Appendage, CoupledModel, Hub
+from thermal_attitude.model.planar.presets import PRESETS, coupled_model
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 

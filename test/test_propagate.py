@@ -9,10 +9,10 @@ from scipy.integrate import solve_ivp
 
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import FluxSchedule
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import PRESETS, coupled_model, thermal_model
-from thermal_attitude.model.propagate import CentralDifference
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import PRESETS, coupled_model, thermal_model
+from thermal_attitude.model.planar.propagate import CentralDifference
+from thermal_attitude.model.planar.simulate import simulate
 
 NAMES = ["boom", "solar_panel"]
 S0 = 1367.0

@@ -35,8 +35,8 @@ import procs
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import serialize
 from thermal_attitude.model import params as P
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 from thermal_attitude.viz import servers as rv
 
@@ -216,7 +216,7 @@ def test_stall_of_5_s_is_caught_up_or_resynced_and_reported(probe, max_lag):
 SUBSCRIBER = """
 import rclpy
 from sensor_msgs.msg import Imu
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 
 rclpy.init()

@@ -22,7 +22,7 @@ from std_srvs.srv import SetBool, Trigger
 
 import procs
 from thermal_attitude.io.mcap_reader import McapReader, McapReadError
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
 
 pytestmark = pytest.mark.ros

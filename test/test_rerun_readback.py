@@ -17,9 +17,9 @@ import pytest
 from rerun.chunk import RrdReader
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import BOOM, coupled_model, flux_history
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import drawing as D
 from thermal_attitude.viz import mirror as mir

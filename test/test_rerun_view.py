@@ -19,9 +19,9 @@ from rerun.chunk import RrdReader
 import procs
 from thermal_attitude.io.mcap_writer import McapLogger
 from thermal_attitude.model import params as P
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import BOOM, coupled_model, flux_history
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import BOOM, coupled_model, flux_history
+from thermal_attitude.topics import planar as M
 from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import drawing as D
 from thermal_attitude.viz import record as R

@@ -14,7 +14,7 @@ from runtime_util import run_until
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.runtime.inbox import checked_stamp
 from thermal_attitude.runtime.planar import build_plant, publish_every
 from thermal_attitude.runtime.runner import Request, Runtime

@@ -1,7 +1,7 @@
 """Random input streams against the plant runtime, without DDS (hypothesis).
 
 Random mixes of good and bad messages of all four inputs (real message
-objects, read by :func:`thermal_attitude.ros.messages.read_input` as the node
+objects, read by :func:`thermal_attitude.topics.planar.read_input` as the node
 reads them), ``~/reset`` requests and random runs of steps go to a
 :class:`~thermal_attitude.runtime.runner.Runtime` stepping the boom preset.
 The state after every run of steps is bit-identical to a second runtime that
@@ -22,7 +22,7 @@ from std_msgs.msg import Bool, Float64
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
-from thermal_attitude.ros import messages as M
+from thermal_attitude.topics import planar as M
 from thermal_attitude.runtime.planar import build_plant, publish_every
 from thermal_attitude.runtime.runner import Request, Runtime
 

@@ -19,7 +19,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from thermal_attitude.model.beam import CantileverModes
-from thermal_attitude.model.presets import thermal_model
+from thermal_attitude.model.planar.presets import thermal_model
 from thermal_attitude.model.spacecraft import config, simulate
 from thermal_attitude.model.spacecraft.incidence import dcm
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, thermal_model
+from thermal_attitude.model.planar.presets import BOOM, SOLAR_PANEL, thermal_model
 from thermal_attitude.model.spacecraft import SpacecraftPlant, build_model, config, simulate
 
 S60, C60 = math.sin(math.radians(60.0)), math.cos(math.radians(60.0))
@@ -122,7 +122,7 @@ def test_symmetric_wings_cancel(direction):
 def test_compiled_panel_equations_match_the_planar_root_finder():
     """Newton's method on Eq 26–27 (the stepping kernel's) against the planar model's brentq, 0 to 2 S0."""
     from thermal_attitude.model.spacecraft.incidence import dT_honeycomb
-    from thermal_attitude.model.thermal import SIGMA_SB
+    from thermal_attitude.model.thermal.lag import SIGMA_SB
 
     th = planar_thermal("panel")
     for S in np.concatenate(([0.0, 1e-6], np.geomspace(1e-3, 2734.0, 40))):

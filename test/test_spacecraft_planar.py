@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import SOLAR_PANEL
-from thermal_attitude.model.simulate import simulate as simulate_planar
+from thermal_attitude.model.planar.presets import SOLAR_PANEL
+from thermal_attitude.model.planar.simulate import simulate as simulate_planar
 from thermal_attitude.model.spacecraft import config, simulate
 
 TOL = 1e-9

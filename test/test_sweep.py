@@ -24,8 +24,8 @@ from scipy.linalg import eigh
 import procs
 from thermal_attitude import cli
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import BOOM, SOLAR_PANEL, coupled_model, thermal_model
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.presets import BOOM, SOLAR_PANEL, coupled_model, thermal_model
+from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.studies import metrics
 from thermal_attitude.studies import sweep as S
 

@@ -9,9 +9,9 @@ from scipy.integrate import quad
 from scipy.optimize import fsolve
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import PRESETS, thermal_model
-from thermal_attitude.model.simulate import simulate
-from thermal_attitude.model.thermal import SIGMA_SB, GenericThermal
+from thermal_attitude.model.planar.presets import PRESETS, thermal_model
+from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.model.thermal.lag import SIGMA_SB, GenericThermal
 
 S0 = 1367.0
 SIGMA = 5.670374419e-8  # CODATA 2018

@@ -9,9 +9,9 @@ from scipy.integrate import quad, solve_ivp
 from scipy.optimize import fsolve
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import PRESETS, fd_start, thermal_model
-from thermal_attitude.model.thermal_fd_boom import BoomTubeFD
-from thermal_attitude.model.thermal_fd_panel import HoneycombPanelFD
+from thermal_attitude.model.planar.presets import PRESETS, fd_start, thermal_model
+from thermal_attitude.model.thermal.fd_boom import BoomTubeFD
+from thermal_attitude.model.thermal.fd_panel import HoneycombPanelFD
 
 S0 = 1367.0
 SIGMA = 5.670374419e-8

@@ -8,12 +8,12 @@ from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.coupled import SCALAR_OUTPUTS, CoupledModel
+from thermal_attitude.model.planar.coupled import SCALAR_OUTPUTS, CoupledModel
 from thermal_attitude.model.flux import FluxSchedule
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import PRESETS, coupled_model, thermal_model
-from thermal_attitude.model.propagate import ExactPropagator
-from thermal_attitude.model.simulate import lag_target, simulate
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import PRESETS, coupled_model, thermal_model
+from thermal_attitude.model.planar.propagate import ExactPropagator
+from thermal_attitude.model.planar.simulate import lag_target, simulate
 from thermal_attitude.studies import sweep
 
 S0 = 1367.0

@@ -8,8 +8,8 @@ from numpy.testing import assert_allclose
 from scipy.optimize import fsolve
 
 from thermal_attitude.model import params as P
-from thermal_attitude.model.presets import PRESETS
-from thermal_attitude.model.simulate import simulate as simulate_planar
+from thermal_attitude.model.planar.presets import PRESETS
+from thermal_attitude.model.planar.simulate import simulate as simulate_planar
 from thermal_attitude.model.spacecraft import SpacecraftPlant, config, simulate
 
 S0 = 1367.0

@@ -7,8 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
-from thermal_attitude.model.presets import thermal_model
-from thermal_attitude.model.thermal_fd_panel import HoneycombPanelFD
+from thermal_attitude.model.planar.presets import thermal_model
+from thermal_attitude.model.thermal.fd_panel import HoneycombPanelFD
 from thermal_attitude.studies import thermal_fd_study as study
 
 S0 = 1367.0

@@ -12,8 +12,8 @@ from rosgraph_msgs.msg import Clock
 from procs import REPO_ROOT
 from thermal_attitude.io.cdr import serialize
 from thermal_attitude.model import params as P
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.ros import messages as M
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.plant_node import _derived
 from thermal_attitude.ros.wire import MessageWire, SampleWire, clock_bytes
 

@@ -10,7 +10,7 @@ Run from the repository root (needs the optional ``control`` package):
    first coupled frequency f_system (the loop's resonance), discretised by
    Tustin with prewarping at the notch, sampled at ``sim.dt``.
 3. The check: the loop is closed on the simulator itself, by stepping the
-   :class:`~thermal_attitude.model.plant.Plant` (the model the ROS node and the
+   :class:`~thermal_attitude.model.planar.plant.Plant` (the model the ROS node and the
    batch runner step) with the flux history of a sunrise and of one orbit with
    eclipses, and the pointing error θ is reported, with and without the notch.
 """
@@ -28,9 +28,9 @@ import numpy as np
 from thermal_attitude.model import params as P
 from thermal_attitude.model.flux import OrbitSun
 from thermal_attitude.model.linear import linearize, to_control
-from thermal_attitude.model.plant import Plant
-from thermal_attitude.model.presets import flux_history
-from thermal_attitude.model.simulate import simulate
+from thermal_attitude.model.planar.plant import Plant
+from thermal_attitude.model.planar.presets import flux_history
+from thermal_attitude.model.planar.simulate import simulate
 
 
 @dataclass(frozen=True)

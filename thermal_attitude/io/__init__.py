@@ -11,6 +11,6 @@ Owns: the MCAP files the plant and batch runs write, and reading them back.
 * ``mcap_reader``: the recovering reader (mcap's SeekingReader and StreamReader);
 * ``info``: the ``info`` subcommand.
 
-May import: ``thermal_attitude.model``, ``thermal_attitude.ros.messages`` (the topic table; message classes
+May import: ``thermal_attitude.model``, ``thermal_attitude.topics.planar`` (the topic table; message classes
 only) and ROS message packages; never rclpy, the nodes, Rerun or the CLI.
 """

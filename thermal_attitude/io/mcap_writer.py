@@ -366,7 +366,7 @@ def install_signal_close(logger: McapLogger, signals=(signal.SIGINT, signal.SIGT
 def log_simulation(out: dict, path, params: dict, topics=None, compression: str = "zstd", *,
                    chunk_size: int = DEFAULT_CHUNK_SIZE, chunk_span: float = DEFAULT_CHUNK_SPAN,
                    block: int = 4096) -> dict:
-    """Write a batch run (:func:`~thermal_attitude.model.simulate.simulate` output) as the plant's telemetry.
+    """Write a batch run (:func:`~thermal_attitude.model.planar.simulate.simulate` output) as the plant's telemetry.
 
     One message per telemetry topic per sample of ``out``, stamped with the sample's sim time (log and
     publish time alike), in the order the node publishes them; frames from ``node.frame_id`` and

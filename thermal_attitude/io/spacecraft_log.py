@@ -1,7 +1,7 @@
 """A 3-axis batch run (:func:`thermal_attitude.model.spacecraft.simulate`) recorded as the node's telemetry.
 
 The topics and the message mapping are the 3-axis node's own
-(:mod:`thermal_attitude.ros.spacecraft_messages`); the file layout is that of
+(:mod:`thermal_attitude.topics.spacecraft`); the file layout is that of
 :func:`~thermal_attitude.io.mcap_writer.log_simulation` (rosbag2-compatible MCAP).
 """
 
@@ -16,7 +16,7 @@ from .telemetry import encoded_rows, sample_row
 
 def telemetry_fields(names, booms=()) -> dict[str, dict[str, str]]:
     """Per telemetry topic, message field → batch column: the fields of
-    :func:`thermal_attitude.ros.spacecraft_messages.to_messages` that vary from sample to sample.
+    :func:`thermal_attitude.topics.spacecraft.to_messages` that vary from sample to sample.
 
     ``booms``: the appendages with two bending directions (``.dT_1``, ``.dT_2``); the others have ``.dT``.
     """

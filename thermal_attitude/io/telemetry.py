@@ -17,7 +17,7 @@ def _quaternion_columns(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def telemetry_columns(out: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
     """Per telemetry topic, the message fields that vary from sample to sample and their values.
 
-    This is :func:`thermal_attitude.ros.messages.to_messages` for whole arrays; every other field (frames,
+    This is :func:`thermal_attitude.topics.planar.to_messages` for whole arrays; every other field (frames,
     covariances, constants) is taken from ``to_messages`` itself, and :func:`telemetry_rows` checks
     the result against ``to_messages`` on sample rows.
     """

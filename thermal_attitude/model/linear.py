@@ -50,7 +50,7 @@ INPUTS = ("S", "u")
 INPUT_UNITS = ("W/m^2", "N m")
 OUTPUT_UNITS = {"theta": "rad", "theta_dot": "rad/s", "theta_qs": "rad", "T_TID": "N m", "tip": "m", "dT": "K",
                 "M_T": "N m", "H": "N m s"}
-"""Units of :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS`."""
+"""Units of :data:`~thermal_attitude.model.planar.coupled.SCALAR_OUTPUTS`."""
 FORMATS = (".npz", ".mat", ".json")
 """File formats :func:`save` writes, by suffix."""
 

@@ -446,7 +446,7 @@ def config_text(preset: str) -> str:
     Parameters
     ----------
     preset : str
-        A name of :data:`~thermal_attitude.model.presets.PRESETS`.
+        A name of :data:`~thermal_attitude.model.planar.presets.PRESETS`.
 
     Returns
     -------

@@ -7,11 +7,11 @@ time is exactly ``k dt``.
 
 With a finite-difference thermal model the plant steps it with the physics:
 at every thermal boundary it takes one implicit thermal step with the flux
-held, m physics steps long (:func:`~thermal_attitude.model.presets.fd_start`)
+held, m physics steps long (:func:`~thermal_attitude.model.planar.presets.fd_start`)
 or one when the flux has just changed, and drives the structure with ΔT linear
 over it through the first-order-hold propagator, exactly as
-:func:`~thermal_attitude.model.simulate.simulate` does for a whole history
-(:class:`~thermal_attitude.model.thermal_fd.ThermalSchedule`).  A flux set on
+:func:`~thermal_attitude.model.planar.simulate.simulate` does for a whole history
+(:class:`~thermal_attitude.model.thermal.fd.ThermalSchedule`).  A flux set on
 a boundary redoes the step that starts there; one set between boundaries ends
 the current step at that instant.
 """
@@ -189,7 +189,7 @@ class Plant:
         Returns
         -------
         dict[str, float]
-            The :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS` and ``t`` (s), ``S`` (W/m²),
+            The :data:`~thermal_attitude.model.planar.coupled.SCALAR_OUTPUTS` and ``t`` (s), ``S`` (W/m²),
             ``u`` (N m).
         """
         y = self.model.output_map @ np.concatenate((self.z, self._w))

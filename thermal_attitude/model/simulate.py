@@ -2,15 +2,15 @@
 
 :func:`simulate` is the batch path of the same model the node steps; it holds
 the flux at S(t_k) and the torque at u(t_k) over step k, exactly as
-:class:`~thermal_attitude.model.plant.Plant` does when both are set before
+:class:`~thermal_attitude.model.planar.plant.Plant` does when both are set before
 the step.
 
 With a finite-difference thermal model (``honeycomb_panel_fd``,
 ``boom_tube_fd``) the coupling is one way: ΔT(t) is solved first for the
 whole flux history, in thermal steps of m physics steps while the flux holds
-(:func:`~thermal_attitude.model.presets.fd_start` gives m) and of one after it
+(:func:`~thermal_attitude.model.planar.presets.fd_start` gives m) and of one after it
 changed, a change between boundaries ending the step
-(:class:`~thermal_attitude.model.thermal_fd.ThermalSchedule`); then ΔT, linear
+(:class:`~thermal_attitude.model.thermal.fd.ThermalSchedule`); then ΔT, linear
 over each thermal step, drives the structure through the exact
 first-order-hold propagator.  The lag state of the coupled model is made
 to follow it exactly: over thermal step j the held target is
@@ -52,7 +52,7 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
     Returns
     -------
     dict[str, numpy.ndarray]
-        ``t``, ``S``, ``u``, the :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS` and the deflection
+        ``t``, ``S``, ``u``, the :data:`~thermal_attitude.model.planar.coupled.SCALAR_OUTPUTS` and the deflection
         at the :data:`SHAPE_FRACTIONS` stations (``v_0.25L`` …), each of length K + 1.
     """
     duration = params["sim.duration"] if duration is None else float(duration)
@@ -92,7 +92,7 @@ def simulate(params: dict, duration: float | None = None, dt: float | None = Non
 
 
 def ramp_output_column(model: CoupledModel) -> np.ndarray:
-    """Change of the :data:`~thermal_attitude.model.coupled.SCALAR_OUTPUTS` per unit slope of the held ΔT target.
+    """Change of the :data:`~thermal_attitude.model.planar.coupled.SCALAR_OUTPUTS` per unit slope of the held ΔT target.
 
     :attr:`CoupledModel.output_map` assumes a target held constant, M̈_T = −Ṁ_T/τ; a target rising at
     ẇ adds c_M ẇ/τ to M̈_T, which enters T_TID (Eq 10) through Ẍ = M⁻¹(G M̈_T + …) and nothing else.

@@ -2,7 +2,7 @@
 
 A parameter file with an appendage list (``appendages.names``) selects the
 3-axis engine (:mod:`thermal_attitude.model.spacecraft`); any other the
-planar one (:mod:`thermal_attitude.model.plant`, the paper's model).  The
+planar one (:mod:`thermal_attitude.model.planar.plant`, the paper's model).  The
 node is written against :class:`Engine` only.
 """
 

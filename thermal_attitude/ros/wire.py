@@ -3,7 +3,7 @@
 :class:`SampleWire` turns one sample of the plant's outputs into the CDR
 bytes of every telemetry message, the bytes that
 :func:`thermal_attitude.io.cdr.serialize` gives for the messages of
-:func:`~thermal_attitude.ros.messages.to_messages` (and that rclpy publishes
+:func:`~thermal_attitude.topics.planar.to_messages` (and that rclpy publishes
 with ``Publisher.publish(bytes)`` and the MCAP logger records as they are).
 
 The skeletons are found, not written down: the wire builds the messages of

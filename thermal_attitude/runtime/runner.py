@@ -18,7 +18,7 @@ applied).  Everything that changes the plant goes through it:
   first arrival, so the input timing below is unchanged.
 * **Inputs** (:meth:`Runtime.offer`, any thread): checked on arrival
   (:mod:`.inbox`) and applied at a step boundary, so an input acts over whole
-  steps exactly as in the batch :func:`~thermal_attitude.model.simulate.simulate`.
+  steps exactly as in the batch :func:`~thermal_attitude.model.planar.simulate.simulate`.
   Which boundary (the *input-timing semantics*):
 
   - paced (real time or a factor of it): the first boundary whose wall-clock

@@ -1,6 +1,6 @@
 """The one definition of the run metrics: every number ``make run``, ``sweep`` and ``paper`` report from a run.
 
-A run is the output of :func:`thermal_attitude.model.simulate.simulate`.  θ is the hub attitude and
+A run is the output of :func:`thermal_attitude.model.planar.simulate.simulate`.  θ is the hub attitude and
 θ_qs = g M_T(t)/I_sc its quasistatic part (Eq 15); the jitter is θ − θ_qs, the oscillation the appendage
 superimposes on the pointing error.  Three measurements are made on a run, each defined once here:
 
@@ -142,7 +142,7 @@ def run_metrics(params: dict, model: CoupledModel, thermal, out: dict[str, np.nd
     thermal
         Its thermal model (``c_M``, ``dT_steady``).
     out : dict of numpy.ndarray
-        The run, as :func:`thermal_attitude.model.simulate.simulate` returns it, on a uniform time grid.
+        The run, as :func:`thermal_attitude.model.planar.simulate.simulate` returns it, on a uniform time grid.
 
     Returns
     -------

@@ -5,7 +5,7 @@ The paper's two studies are grids of one parameter: Fig 6 varies I_hub from
 and Fig 11 varies the solar-panel length from 1 to 30 m.  Here any schema
 parameter can be varied on a cartesian grid (:func:`run_grid`) or drawn from a
 distribution (:func:`run_samples`, Monte Carlo).  Every point is one run of
-:func:`thermal_attitude.model.simulate.simulate` reduced to scalars by
+:func:`thermal_attitude.model.planar.simulate.simulate` reduced to scalars by
 :func:`thermal_attitude.studies.metrics.run_metrics`, the one definition of the metrics.
 
 Execution: the points go to a ``concurrent.futures.Executor`` in chunks.  By

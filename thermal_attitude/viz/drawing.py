@@ -131,7 +131,7 @@ def overlay_text(t_ns, theta, tip, T_TID) -> list[str]:
 
 
 def drawing_for(model=None, L=None, *, scale=DEFAULT_SCALE, theta_scale=DEFAULT_THETA_SCALE) -> Drawing:
-    """Drawing from a :class:`~thermal_attitude.model.coupled.CoupledModel` (R_sc, L), or from L alone."""
+    """Drawing from a :class:`~thermal_attitude.model.planar.coupled.CoupledModel` (R_sc, L), or from L alone."""
     for name, value in (("scale", scale), ("theta_scale", theta_scale)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")

@@ -35,7 +35,7 @@ def flux_scale(S) -> float:
 
 
 def simulation_batch(out: dict, model=None, *, shape_period: float = SHAPE_PERIOD) -> Batch:
-    """A :class:`Batch` from :func:`~thermal_attitude.model.simulate.simulate` output (or the same columns).
+    """A :class:`Batch` from :func:`~thermal_attitude.model.planar.simulate.simulate` output (or the same columns).
 
     The drawing frames are every ``shape_period`` s of sim time (0.1 s), their shape
     rebuilt from the reported stations v_0.25L, v_0.5L, v_0.75L and tip by

@@ -118,7 +118,7 @@ class SpacecraftModel:
         appendages : sequence of AppendageGeometry
             The placed appendages, in output order.
         thermals : sequence
-            One thermal model per appendage (:mod:`thermal_attitude.model.thermal`).
+            One thermal model per appendage (:mod:`thermal_attitude.model.thermal.lag`).
         slope_feedback : sequence of bool, optional
             Slope feedback (:mod:`.slope`) per appendage; default none.  Its reference gain is zero until
             :meth:`with_slope_gain`.

@@ -17,7 +17,7 @@ is that of the rigid appendage plus ∫ dm (r + x a) × b ẇ (Eq 5 generalised)
 For the paper's geometry (r = R_sc B1, a = B1, b = B2) D_n = b_n B3 and
 G = g B3, the coefficients of Eq 18 and of θ_qs (Eq 16).  The modal mass,
 stiffness and damping of a direction are the planar ones (Eq 19 with the
-damping reading of :mod:`thermal_attitude.model.coupled`).
+damping reading of :mod:`thermal_attitude.model.planar.coupled`).
 """
 
 from __future__ import annotations

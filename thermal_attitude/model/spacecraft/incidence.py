@@ -14,7 +14,7 @@ rotation of the scalar-first quaternion q of B relative to N (v_N = C v_B).
   it.  Its components along b_1, b_2 are the targets of the two directions,
   each of which lags with τ (τ dΔT_i/dt = ΔT_target,i − ΔT_i).
 
-ΔT_ss(S) is the appendage's thermal model (:mod:`thermal_attitude.model.thermal`):
+ΔT_ss(S) is the appendage's thermal model (:mod:`thermal_attitude.model.thermal.lag`):
 linear in S for the boom tube (Eq 23) and the generic model (Eq 1), and the
 root of Eq 26–27 for the honeycomb panel, solved here by Newton's method from
 above (the residual is increasing and convex in T_lower, so the iterates fall

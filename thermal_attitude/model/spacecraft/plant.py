@@ -1,6 +1,6 @@
 """The stateful 3-axis plant: one model, the compiled step, the held inputs.
 
-The same shape as the planar :class:`~thermal_attitude.model.plant.Plant`:
+The same shape as the planar :class:`~thermal_attitude.model.planar.plant.Plant`:
 ``reset()``, ``t``, ``dt``, ``k``, ``step(n)``, ``outputs()``, ``peek(n)``,
 ``samples_ahead(n, count)``, plus setters for the 3-axis inputs, each held from
 the next step on: the control torque u (B), the sun vector (in N, or in B when

@@ -1,7 +1,7 @@
 """Finite-difference thermal models in the 3-axis engine: each FD appendage heated by its incident flux.
 
 An appendage whose ``thermal.model`` is ``honeycomb_panel_fd`` or ``boom_tube_fd`` is stepped with the
-physics, as in the planar :class:`~thermal_attitude.model.plant.Plant`: at every thermal boundary (each
+physics, as in the planar :class:`~thermal_attitude.model.planar.plant.Plant`: at every thermal boundary (each
 m physics steps) the sun in B, s_B = C(q)ᵀ s, gives its incident flux, it takes one implicit thermal step
 with that flux held, and its ΔT per bending direction, linear over the next m physics steps, drives the
 engine's lag state.  The coupling stays one way.
