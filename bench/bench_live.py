@@ -69,8 +69,8 @@ def fast_arm(arm: str, domain: int, seconds: float) -> dict:
     from rosgraph_msgs.msg import Clock
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     config = SPACECRAFT_CONFIG if arm == "plant-3axis" else H.CONFIG
     with H.Children(domain) as children:
@@ -183,8 +183,8 @@ def realtime_arm(arm: str, domain: int, seconds: float) -> dict:
     from sensor_msgs.msg import Imu
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     with H.Children(domain) as children:
         listener = H.Listener(domain)
@@ -272,8 +272,8 @@ def lockstep_arm(arm: str, domain: int, seconds: float) -> dict:
     from geometry_msgs.msg import WrenchStamped
     from std_srvs.srv import SetBool
 
-    from thermal_attitude.topics import planar as M
     from thermal_attitude.ros.qos import qos
+    from thermal_attitude.topics import planar as M
 
     leader, responder = arm.split("+")
     with H.Children(domain) as children:

@@ -1,5 +1,5 @@
 # boom preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.
-# Regenerate with: python -m thermal_attitude.model.params config
+# Regenerate with: python -m thermal_attitude.model.loader config
 /**/plant:
   ros__parameters:
     hub:
@@ -11,6 +11,8 @@
       EI: 84.0
       m_tip: 1.5
       zeta: 0.001
+      zeta_modes: []
+      damping: modal
       N_modes: 5
     thermal:
       model: boom_tube

@@ -19,7 +19,7 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 def test_the_parameter_reference_is_the_generated_one():
     assert (ROOT / "docs" / "parameters.md").read_text() == P.parameters_markdown(), (
-        "docs/parameters.md is stale: run python -m thermal_attitude.model.params docs")
+        "docs/parameters.md is stale: run python -m thermal_attitude.model.loader docs")
 
 
 def test_the_readme_is_at_most_250_lines():

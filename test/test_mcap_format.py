@@ -467,4 +467,4 @@ def test_default_qos_metadata_is_the_nodes_qos_without_rclpy():
              "print(sorted(loaded))")
     done = subprocess.run([procs.PYTHON, "-c", probe], capture_output=True, text=True, timeout=60, env=procs.ros_env())
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "['thermal_attitude.ros', 'thermal_attitude.topics.planar']"  # no rclpy, no node
+    assert done.stdout.strip() == "[]"  # no rclpy, and no part of ros: io takes the topic tables from topics

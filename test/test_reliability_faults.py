@@ -36,8 +36,8 @@ from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import serialize
 from thermal_attitude.model import params as P
 from thermal_attitude.model.planar.simulate import simulate
-from thermal_attitude.topics import planar as M
 from thermal_attitude.ros.qos import qos
+from thermal_attitude.topics import planar as M
 from thermal_attitude.viz import servers as rv
 
 pytestmark = pytest.mark.ros

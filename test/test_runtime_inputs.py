@@ -22,9 +22,9 @@ from std_msgs.msg import Bool, Float64
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
-from thermal_attitude.topics import planar as M
 from thermal_attitude.runtime.planar import build_plant, publish_every
 from thermal_attitude.runtime.runner import Request, Runtime
+from thermal_attitude.topics import planar as M
 
 CONFIG = REPO_ROOT / "config"
 MAX_FLUX = P.SCHEMA["node.max_flux"].default

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..ros import messages as M
+from ..topics import planar as M
 from .cdr import encode_rows, serialize
 
 

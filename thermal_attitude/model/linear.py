@@ -40,10 +40,10 @@ from scipy import io as sio
 from scipy import signal
 from scipy.linalg import expm
 
-from .coupled import SCALAR_OUTPUTS, CoupledModel
-from .presets import coupled_model, thermal_model
-from .propagate import ExactPropagator
-from .thermal import SIGMA_SB, HoneycombPanelThermal
+from .planar.coupled import SCALAR_OUTPUTS, CoupledModel
+from .planar.presets import coupled_model, thermal_model
+from .planar.propagate import ExactPropagator
+from .thermal.lag import SIGMA_SB, HoneycombPanelThermal
 
 INPUTS = ("S", "u")
 """Input names: sun flux (deviation from S_OP) and control torque on the hub."""

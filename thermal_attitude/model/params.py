@@ -4,13 +4,17 @@ The node declares its ROS parameters from :data:`SCHEMA` (descriptions and
 ranges become ParameterDescriptors); the CLI reads the same YAML files.  Names
 are dotted (``appendage.EI``); YAML files nest them under
 ``<node_name>: ros__parameters:`` as ROS 2 expects.  No ROS import here.
+
+This is the planar schema and the machinery of every schema; the 3-axis schema
+(:mod:`thermal_attitude.model.spacecraft.config`) extends it, and the one config
+loader, :func:`thermal_attitude.model.loader.load_config`, stands above both.
+It imports nothing else of the model.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,7 +135,16 @@ SCHEMA: dict[str, Param] = {
     "appendage.rhoA": _p(0.087, "kg/m", "mass per unit length rho*A", 0.0, 1e5, True),
     "appendage.EI": _p(84.0, "N m^2", "bending stiffness", 0.0, 1e12, True),
     "appendage.m_tip": _p(1.5, "kg", "tip mass (no rotatory inertia)", 0.0, 1e6),
-    "appendage.zeta": _p(0.001, "", "modal damping ratio (c_damp = 2 zeta omega_n rhoA)", 0.0, 1.0),
+    "appendage.zeta": _p(0.001, "", "damping ratio of every fixed-base mode, read as appendage.damping says", 0.0,
+                         1.0),
+    "appendage.zeta_modes": _p([], "", "per-mode damping ratios zeta_1..zeta_N, each in [0, 1] (empty = zeta for "
+                               "every mode; otherwise exactly N_modes values)"),
+    "appendage.damping": _p("modal", "", "reading of zeta: 'modal' = C = diag(2 zeta_n omega_n) on the "
+                            "mass-normalised fixed-base modes, acting on the whole body-frame velocity (zeta_n is "
+                            "each mode's damping ratio, tip mass included); 'distributed' = Eq 7 and Eq 19 as "
+                            "printed, c_damp = 2 zeta omega_n rhoA on the beam only (with a tip mass, mode n rings "
+                            "down at zeta_n times the beam's share of its modal mass)",
+                            choices=("modal", "distributed")),
     "appendage.N_modes": _p(5, "", "number of fixed-base modes N", 1, 100),
     # thermal
     "thermal.model": _p("boom_tube", "", "thermal model", choices=("boom_tube", "honeycomb_panel", "generic",
@@ -162,7 +175,7 @@ SCHEMA: dict[str, Param] = {
     "thermal.fd_initial": _p("uniform", "", "FD: initial temperatures: uniform fd_T0, or the periodic state of"
                              " the sun.* orbit", choices=("uniform", "periodic_orbit")),
     "thermal.fd_T0": _p(200.0, "K", "FD: uniform initial temperature", 0.0, 1e4, True),
-    # sun-flux history (batch runs; the node takes flux from its topics)
+    # sun-flux history (batch runs and the live 3-axis plant until a flux input; the live planar plant ignores it)
     "sun.mode": _p("sunrise", "", "flux history", choices=("sunrise", "eclipses", "orbit", "dark")),
     "sun.sunrise_time": _p(0.0, "s", "sunrise mode: time of the step 0 -> S0", -1e9, 1e9),
     "sun.events": _p([0.0], "s", "eclipses mode: alternating sunrise/sunset ramp start times", None, None),
@@ -239,7 +252,19 @@ def validate(values: dict, base: dict | None = None, *, schema: dict[str, Param]
     out = {k: p.default for k, p in schema.items()} if base is None else dict(base)
     for name, value in values.items():
         out[name] = schema[name].check(name, value)
+    _check_zeta_modes(out)
     return out
+
+
+def _check_zeta_modes(out: dict) -> None:
+    """Each ``…zeta_modes`` is empty or N_modes ratios in [0, 1] (one line naming it otherwise)."""
+    for name, value in out.items():
+        if not name.endswith(".zeta_modes") or not value:
+            continue
+        n_modes = out[name[: -len("zeta_modes")] + "N_modes"]
+        if len(value) != n_modes or not all(0.0 <= z <= 1.0 for z in value):
+            raise ValueError(f"parameter {name!r}: got {value!r}; allowed: empty, or N_modes = {n_modes} damping "
+                             "ratios, each in [0, 1]")
 
 
 class _YamlLoader(yaml.SafeLoader):
@@ -348,34 +373,6 @@ def read_yaml(path: str | Path) -> tuple[str, dict]:
     return str(node_name), flatten(body["ros__parameters"])
 
 
-def load_config(path: str | Path, overrides: Iterable[str] = ()) -> dict:
-    """The parameter set of a ``node_name: ros__parameters:`` file with ``key=value`` overrides applied.
-
-    A file with an appendage list is a 3-axis spacecraft, checked against the 3-axis schema
-    (:mod:`thermal_attitude.model.spacecraft.config`, which imports no numba); any other file against
-    :data:`SCHEMA`.
-
-    Parameters
-    ----------
-    path : str or Path
-        The parameter file (:func:`load_yaml`, or the 3-axis ``load_yaml``).
-    overrides : iterable of str
-        ``key=value`` texts (:func:`parse_override`), applied in order on top of the file.
-
-    Returns
-    -------
-    dict
-        The complete, validated parameter set of the engine the file selects.  Every failure is a
-        ValueError with one clear line.
-    """
-    from .spacecraft import config as spacecraft
-
-    three_axis = spacecraft.is_spacecraft(read_yaml(path)[1])
-    load, check = (spacecraft.load_yaml, spacecraft.validate) if three_axis else (load_yaml, validate)
-    _, values = load(path)
-    return check(dict(parse_override(o) for o in overrides), base=values)
-
-
 def parse_override(text: str) -> tuple[str, object]:
     """One ``--set`` override.
 
@@ -440,38 +437,22 @@ def dump_yaml(values: dict, node_name: str = "/**/plant", header: str = "") -> s
     return comment + yaml.safe_dump({node_name: {"ros__parameters": nest(ordered)}}, sort_keys=False)
 
 
-def config_text(preset: str) -> str:
-    """The text of ``config/<preset>.yaml``: the preset completed with the schema defaults.
-
-    Parameters
-    ----------
-    preset : str
-        A name of :data:`~thermal_attitude.model.planar.presets.PRESETS`.
-
-    Returns
-    -------
-    str
-        The file's text.
-    """
-    from .presets import PRESETS
-
-    header = (f"{preset} preset of Johnston & Thornton (Table 1); every name is documented in docs/parameters.md.\n"
-              "Regenerate with: python -m thermal_attitude.model.params config")
-    return dump_yaml(validate(PRESETS[preset]), header=header)
-
-
 DOCS_INTRO = """\
 The plant's parameters, one row per entry of the schema (`SCHEMA` in `thermal_attitude/model/params.py`).
-This file is generated from it: `python -m thermal_attitude.model.params docs` rewrites it, and
+This file is generated from it: `python -m thermal_attitude.model.loader docs` rewrites it, and
 `test/test_docs.py` fails when it is stale.
 
 The YAML files use the ROS 2 layout `plant: ros__parameters:` with the groups nested (`hub:`, `appendage:`, …);
 the CLI reads the same files (`config/boom.yaml` and `config/solar_panel.yaml` are complete examples, regenerated
-with `python -m thermal_attitude.model.params config`). Every value outside its range, and every unknown name, is
+with `python -m thermal_attitude.model.loader config`). Every value outside its range, and every unknown name, is
 rejected with a one-line error naming the parameter and its range (at start-up: exit status 2; at run time: the
 whole set is rejected with the reason and the plant keeps running). Physics keys (`hub.*`, `appendage.*`,
 `thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt, the state goes back to rest and sim time
-carries on. `sun.*` and `sim.duration` are for batch runs. A namespaced plant needs a `/**/plant:` (or
+carries on (the 3-axis plant carries its state over instead, docs/ros_node.md). `sim.duration` is for batch
+runs. The `sun.*` history is the batch run's flux; the live 3-axis plant follows it too, from t = 0 and after
+every `~/reset`, until a `sun_flux` or `illumination` input or `~/set_sunlight` replaces it (a `sun_vector` input
+replaces `sun.direction` only; docs/spacecraft.md). The live planar plant takes its flux from its topics only and
+starts dark. A namespaced plant needs a `/**/plant:` (or
 `/ns/plant:`) key.
 """
 """The prose above the table of docs/parameters.md."""
@@ -505,32 +486,3 @@ def parameters_markdown() -> str:
                  param.description)
         rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "# Plant parameters\n\n" + DOCS_INTRO + "\n" + "\n".join(rows) + "\n"
-
-
-def main(argv=None) -> int:
-    """``python -m thermal_attitude.model.params config [DIR] | docs [PATH]``: write the generated files.
-
-    ``config`` writes DIR/boom.yaml and DIR/solar_panel.yaml (default DIR: config); ``docs`` writes the
-    parameter reference (default PATH: docs/parameters.md).
-    """
-    import argparse
-
-    from .presets import PRESETS
-
-    ap = argparse.ArgumentParser(prog="python -m thermal_attitude.model.params", description=main.__doc__)
-    sub = ap.add_subparsers(dest="what", required=True)
-    sub.add_parser("config", help="write the preset parameter files").add_argument(
-        "directory", type=Path, nargs="?", default=Path("config"))
-    sub.add_parser("docs", help="write the parameter reference").add_argument(
-        "path", type=Path, nargs="?", default=Path("docs/parameters.md"))
-    args = ap.parse_args(argv)
-    if args.what == "config":
-        for preset in PRESETS:
-            (args.directory / f"{preset}.yaml").write_text(config_text(preset))
-    else:
-        args.path.write_text(parameters_markdown())
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -35,9 +35,9 @@ import math
 
 import numpy as np
 
-from ..model.coupled import CoupledModel, appendage_inertia, dynamic_amplification
-from ..model.presets import coupled_model, thermal_model
-from ..model.simulate import simulate
+from ..model.planar.coupled import CoupledModel, appendage_inertia, dynamic_amplification
+from ..model.planar.presets import coupled_model, thermal_model
+from ..model.planar.simulate import simulate
 
 SETTLED_TAUS = 10.0
 """Crossings are counted, and θ averaged, from t = SETTLED_TAUS τ on (see the module docstring)."""

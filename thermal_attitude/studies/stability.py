@@ -101,7 +101,7 @@ def _owner(vec: np.ndarray, states: tuple[str, ...], names: list[str]) -> tuple[
 
 def heated(p: dict) -> list[str]:
     """The appendages whose thermal model responds to the sun (a non-zero steady ΔT per W/m²)."""
-    from ..model.presets import thermal_model
+    from ..model.planar.presets import thermal_model
 
     out = []
     for name in p["appendages.names"]:

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..thermal_fd import FDThermal
+from ..thermal.fd import FDThermal
 from .incidence import HONEYCOMB, PANEL, ThermalTable, _dT_steady
 
 

@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ..coupled import Appendage
-from ..presets import thermal_model
+from ..planar.coupled import Appendage
+from ..planar.presets import thermal_model
 from .config import appendage_params, hub_inertia
 from .dynamics import SpacecraftModel
 from .geometry import AppendageGeometry
@@ -29,9 +29,8 @@ def build_model(p: dict) -> SpacecraftModel:
     geos, thermals, feedback = [], [], []
     for name in p["appendages.names"]:
         a = appendage_params(p, name)
-        app = Appendage(L=a["appendage.L"], rhoA=a["appendage.rhoA"], EI=a["appendage.EI"],
-                        m_tip=a["appendage.m_tip"], zeta=a["appendage.zeta"], N=a["appendage.N_modes"])
-        geos.append(AppendageGeometry.place(name, a["kind"], app, a["root"], a["axis"], a["normal"]))
+        geos.append(AppendageGeometry.place(name, a["kind"], Appendage.from_params(a), a["root"], a["axis"],
+                                            a["normal"]))
         thermals.append(thermal_model(a))
         feedback.append(a["thermal.slope_feedback"])
     model = SpacecraftModel.build(hub_inertia(p), geos, thermals, feedback)

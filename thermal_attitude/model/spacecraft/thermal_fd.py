@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from ..presets import fd_start
-from ..thermal_fd import FDThermal
+from ..planar.presets import fd_start
+from ..thermal.fd import FDThermal
 from .config import appendage_params
 
 

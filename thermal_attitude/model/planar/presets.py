@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..flux import FluxSchedule, OrbitSun
+from ..thermal.fd import FDThermal
+from ..thermal.fd_boom import N_CELLS_DEFAULT, BoomTubeFD
+from ..thermal.fd_panel import N_CORE_DEFAULT, HoneycombPanelFD
+from ..thermal.lag import BoomTubeThermal, GenericThermal, HoneycombPanelThermal
 from .coupled import Appendage, CoupledModel, Hub
-from .flux import FluxSchedule, OrbitSun
-from .thermal import BoomTubeThermal, GenericThermal, HoneycombPanelThermal
-from .thermal_fd import FDThermal
-from .thermal_fd_boom import N_CELLS_DEFAULT, BoomTubeFD
-from .thermal_fd_panel import N_CORE_DEFAULT, HoneycombPanelFD
 
 BOOM = {
     "hub.I_hub": 1250.0,
@@ -25,6 +25,7 @@ BOOM = {
     "appendage.EI": 84.0,
     "appendage.m_tip": 1.5,
     "appendage.zeta": 0.001,
+    "appendage.damping": "modal",
     "appendage.N_modes": 5,
     "thermal.model": "boom_tube",
     "thermal.tau_model": "eq2",
@@ -47,6 +48,7 @@ SOLAR_PANEL = {
     "appendage.EI": 817.0,
     "appendage.m_tip": 0.0,
     "appendage.zeta": 0.001,
+    "appendage.damping": "modal",
     "appendage.N_modes": 5,
     "thermal.model": "honeycomb_panel",
     "thermal.alpha_cte": 2.3e-5,
@@ -155,11 +157,7 @@ def coupled_model(p: dict, thermal=None) -> CoupledModel:
     """
     thermal = thermal_model(p) if thermal is None else thermal
     hub = Hub(I_hub=p["hub.I_hub"], R_sc=p["hub.R_sc"])
-    app = Appendage(
-        L=p["appendage.L"], rhoA=p["appendage.rhoA"], EI=p["appendage.EI"], m_tip=p["appendage.m_tip"],
-        zeta=p["appendage.zeta"], N=p["appendage.N_modes"],
-    )
-    return CoupledModel.build(hub, app, thermal.tau, thermal.c_M)
+    return CoupledModel.build(hub, Appendage.from_params(p), thermal.tau, thermal.c_M)
 
 
 def flux_history(p: dict):
