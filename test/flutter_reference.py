@@ -64,10 +64,19 @@ class FlutterFE:
     kappa: float
     tau: float
     tip_slope_dof: int
+    m_tip: float = 0.0
 
     @classmethod
-    def build(cls, *, I_hub, R_sc, L, rhoA, EI, m_tip, c_M, tau, kappa, zeta=0.0, n_el=40):
-        """Assemble; ζ damps each fixed-base mode at its modal ratio (C = M_b Φ diag(2ζω) Φᵀ M_b)."""
+    def build(cls, *, I_hub, R_sc, L, rhoA, EI, m_tip, c_M, tau, kappa, zeta=0.0, damping="modal", n_el=40):
+        """Assemble, with ζ on the beam's fixed-base modes (mass-normalised shapes Φ of the clamped beam):
+
+        * ``modal``: each mode rings down at ratio ζ, C = M_b Φ diag(2ζω) Φᵀ M_b;
+        * ``distributed``: c = 2ζω_n ρA on the beam only (not the tip mass), the diagonal of Φᵀ C Φ kept:
+          C = M_b Φ diag(2ζω_n Φ_nᵀ M_beam Φ_n) Φᵀ M_b, so mode n rings down at ζ times the beam's share of its
+          modal mass.
+        """
+        if damping not in ("modal", "distributed"):
+            raise ValueError(f"damping must be modal or distributed, got {damping!r}")
         h = L / n_el
         nd = 1 + 2 * n_el
         M, K = np.zeros((nd, nd)), np.zeros((nd, nd))
@@ -92,15 +101,17 @@ class FlutterFE:
             F_T[d, g] = -c_M * h * (d2 * _W)[keep]
             S_g[g, d] = d1[keep].T
         tip = nd - 2
+        M_beam = M[1:, 1:].copy()
         M[tip, tip] += m_tip
         M[0, tip] += m_tip * (R_sc + L)
         M[tip, 0] += m_tip * (R_sc + L)
         M[0, 0] += m_tip * (R_sc + L) ** 2
         Mb, Kb = M[1:, 1:], K[1:, 1:]
         w2, Phi = eigh(Kb, Mb)
+        share = np.ones_like(w2) if damping == "modal" else np.einsum("in,ij,jn->n", Phi, M_beam, Phi)
         C = np.zeros_like(M)
-        C[1:, 1:] = Mb @ Phi @ np.diag(2.0 * zeta * np.sqrt(w2)) @ Phi.T @ Mb
-        return cls(M, K, C, F_T, S_g, float(kappa), float(tau), nd - 1)
+        C[1:, 1:] = Mb @ Phi @ np.diag(2.0 * zeta * np.sqrt(w2) * share) @ Phi.T @ Mb
+        return cls(M, K, C, F_T, S_g, float(kappa), float(tau), nd - 1, float(m_tip))
 
     @property
     def n_dof(self) -> int:
@@ -110,6 +121,11 @@ class FlutterFE:
         """(ω (rad/s), mass-normalised shapes (n_dof − 1, n)) of the clamped beam."""
         w2, Phi = eigh(self.K[1:, 1:], self.M[1:, 1:])
         return np.sqrt(w2), Phi
+
+    def beam_share(self) -> np.ndarray:
+        """The beam's share of each fixed-base mode's modal mass, 1 − m_tip φ_n(L)² (mass-normalised shapes)."""
+        _, Phi = self.fixed_base_modes()
+        return 1.0 - self.m_tip * Phi[self.tip_slope_dof - 2] ** 2
 
     def single_mode_gain(self, n: int = 0) -> tuple[float, float]:
         """(ω_n, g_n = c_M κ φ_n'(L)²/(2ω_n²)) of fixed-base mode n, from its FE shape (c_M from F_T)."""
@@ -192,3 +208,18 @@ def envelope_rate(t: np.ndarray, y: np.ndarray) -> float:
     peak = y1 - 0.25 * (y0 - y2) * off
     tp = t[i] + off * (t[1] - t[0])
     return float(np.polyfit(tp, np.log(peak), 1)[0])
+
+
+def critical_zeta(make, n: int = 0, zeta_max: float = 0.1) -> float:
+    """The damping ζ at which the n-th oscillatory eigenvalue of ``make(ζ)`` (a :class:`FlutterFE`) has Re λ = 0.
+
+    0 when it is stable undamped; found by Brent's method on Re λ(ζ) in [0, zeta_max].
+    """
+    from scipy.optimize import brentq
+
+    def growth(zeta):
+        return make(zeta).oscillatory()[n].real
+
+    if growth(0.0) <= 0.0:
+        return 0.0
+    return float(brentq(growth, 0.0, zeta_max, xtol=1e-12, rtol=1e-10))

@@ -2,7 +2,8 @@
 
 Conventions: θ0 is the angle from the appendage's root→tip axis a to the direction towards the sun s (cos θ0 = s·a),
 measured towards the first bending direction b_1 (s = cos θ0 a + sin θ0 b_1, fixed in B).  θ0 = 135°: the tip
-points 45° away from the sun; θ0 = 45°: 45° towards it.  Every check uses ζ = 0 (or states the damping reading).
+points 45° away from the sun; θ0 = 45°: 45° towards it.  Every check uses ζ = 0 or states the damping reading
+(``damping: modal``, the default, unless it says ``distributed``); ζ_cr and ``zeta_modal`` are modal damping ratios.
 """
 
 import json
@@ -11,7 +12,7 @@ import math
 import numpy as np
 import pytest
 from cli_util import run_here, run_process
-from flutter_reference import FlutterFE, cubic_roots, envelope_rate, tube_constants
+from flutter_reference import FlutterFE, critical_zeta, cubic_roots, envelope_rate, tube_constants
 
 from thermal_attitude.model.linear import linearize_spacecraft
 from thermal_attitude.model.spacecraft import SpacecraftPlant, config, simulate
@@ -29,6 +30,24 @@ def boom(theta0, **values):
     th = math.radians(theta0)
     base = {"sun.direction": [math.cos(th), math.sin(th), 0.0], "appendages.boom.zeta": 0.0}
     return config.validate({**base, **values}, base=p)
+
+
+def fe_boom(theta0, I_hub, zeta=0.0, damping="modal", n_el=40):
+    """The independent FE reference for the paper's boom rooted at 1 m on a hub of inertia I_hub about B3."""
+    c_M, dTdS, tau = tube_constants(**TUBE)
+    return FlutterFE.build(I_hub=I_hub, R_sc=1.0, L=7.5, rhoA=0.087, EI=84.0, m_tip=1.5, c_M=c_M, tau=tau,
+                           kappa=math.cos(math.radians(theta0)) * dTdS * 1367.0, zeta=zeta, damping=damping,
+                           n_el=n_el)
+
+
+@pytest.fixture(scope="module")
+def fe_135():
+    """The FE reference at θ0 = 135° on the boom_3axis hub (J_zz = 1250 kg m²), ζ = 0.001 under both readings:
+    the first mode's eigenvalue, and ζ_cr (the modal ζ at which its real part is zero, by root finding)."""
+    return {"modal": fe_boom(135.0, 1250.0, 0.001).oscillatory()[0],
+            "distributed": fe_boom(135.0, 1250.0, 0.001, "distributed").oscillatory()[0],
+            "zeta_cr": critical_zeta(lambda z: fe_boom(135.0, 1250.0, z)),
+            "beam_share": fe_boom(135.0, 1250.0).beam_share()[0]}
 
 
 def first_mode(res, direction=1):
@@ -55,6 +74,20 @@ def test_time_domain_envelope_follows_the_reported_growth_rate(theta0):
     assert (rate > 0) == (theta0 > 90.0) and abs(rate) > 3e-4
 
 
+@pytest.mark.parametrize("damping", ["modal", "distributed"])
+def test_time_domain_at_the_configured_damping_on_the_free_hub(damping, fe_135):
+    """boom_3axis as shipped (ζ = 0.001, free hub) with the sun at 135°: under the modal reading the first mode
+    decays at the FE reference's −2.27e-4 1/s; under the distributed one (mode 1 damped at 0.093ζ) it grows at the
+    FE's +3.7e-4 1/s.  The envelope of a 4000 s run after a sunrise against the FE eigenvalue: measured 2e-6 apart
+    under both readings, checked to 1e-4."""
+    p = boom(135.0, **{"appendages.boom.zeta": 0.001, "appendages.boom.damping": damping})
+    t, y, _ = tip_oscillation(p, 4000.0)
+    late = t > 300.0
+    expected = fe_135[damping].real
+    assert envelope_rate(t[late], y[late]) == pytest.approx(expected, rel=1e-4)
+    assert (expected > 0) == (damping == "distributed")
+
+
 def test_slope_feedback_false_is_todays_model():
     """slope_feedback: false adds no states and gives no growth: the undamped mode neither grows nor decays."""
     p = boom(135.0, **{"hub.J_hub": STIFF, "appendages.boom.thermal.slope_feedback": False})
@@ -78,6 +111,50 @@ def test_independent_fe_model_agrees_with_the_growth_rate(J_hub):
     assert [m["growth_rate"] for m in mine] == pytest.approx(lam.real, rel=1e-5)
     assert [m["f_hz"] for m in mine] == pytest.approx(np.abs(lam) / (2 * math.pi), rel=1e-6)
     assert all(m["verdict"] == "flutter" for m in mine)
+
+
+def test_paper_boom_at_135_deg_is_stable_under_the_modal_reading(fe_135):
+    """The issue's case: the paper's boom on the boom_3axis hub, sun fixed in B at 135°, ζ = 0.001 (modal, the
+    default).  The first mode is stable with the FE reference's real part (−2.27e-4 1/s; the FE damps each
+    fixed-base mode at ζ; measured gap 1.7e-6) and ζ_cr is the FE's root of Re λ(ζ) = 0 (6.56e-4; measured gap
+    9e-7), in the units the user types: zeta_modal is the configured 0.001."""
+    p = boom(135.0, **{"appendages.boom.zeta": 0.001})
+    assert p["appendages.boom.damping"] == "modal"
+    m = first_mode(stability.analyse(p))
+    assert m["verdict"] == "stable"
+    assert m["growth_rate"] == pytest.approx(fe_135["modal"].real, rel=1e-5)
+    assert -2.4e-4 < m["growth_rate"] < -2.2e-4  # the issue: "only −2.3e-4 1/s"
+    assert m["zeta_cr"] == pytest.approx(fe_135["zeta_cr"], rel=1e-5)
+    assert 6e-4 < m["zeta_cr"] < 7.5e-4  # the issue: "below about 7e-4"
+    assert m["zeta_modal"] == pytest.approx(0.001, rel=1e-9)
+
+
+def test_distributed_reading_flutters_with_the_same_modal_zeta_cr(fe_135):
+    """The same case under ``damping: distributed`` (c = 2ζωρA on the beam only): the first mode is damped at
+    ζ times the beam's share of its modal mass (the FE's Φᵀ M_beam Φ, 0.0935), below ζ_cr, and flutters at the
+    FE reference's growth rate (same reading in the FE; measured gap 1e-6).  ζ_cr, a modal ratio, does not depend
+    on the reading; zeta_modal is 3e-7 from 0.001 times the FE's share."""
+    modal = first_mode(stability.analyse(boom(135.0, **{"appendages.boom.zeta": 0.001})))
+    p = boom(135.0, **{"appendages.boom.zeta": 0.001, "appendages.boom.damping": "distributed"})
+    m = first_mode(stability.analyse(p))
+    assert m["verdict"] == "flutter"
+    assert m["growth_rate"] == pytest.approx(fe_135["distributed"].real, rel=1e-5)
+    assert m["zeta_cr"] == pytest.approx(modal["zeta_cr"], rel=1e-9)
+    assert m["zeta_modal"] == pytest.approx(0.001 * fe_135["beam_share"], rel=1e-5)
+    assert m["zeta_modal"] < m["zeta_cr"] < 0.001
+
+
+def test_zeta_cr_is_the_damping_at_which_the_fe_mode_is_neutral():
+    """ζ_cr of the first three modes bending in the sun's plane at 150° on the boom_3axis hub against the FE
+    reference's roots of Re λ(ζ) = 0 (modal damping in both; measured gaps 1e-6, 2e-6 and 7e-6), and the engine
+    at ζ = ζ_cr is neutral (Re λ 3e-12 of |λ|)."""
+    p = boom(150.0)
+    mine = [m for m in stability.analyse(p)["modes"] if m["direction"] == 1][:3]
+    for n, m in enumerate(mine):
+        expected = critical_zeta(lambda z, n=n: fe_boom(150.0, 1250.0, z), n)
+        assert m["zeta_cr"] == pytest.approx(expected, rel=1e-4)
+    neutral = first_mode(stability.analyse(boom(150.0, **{"appendages.boom.zeta": mine[0]["zeta_cr"]})))
+    assert abs(neutral["growth_rate"]) < 1e-9 * neutral["f_hz"] * 2 * math.pi
 
 
 @pytest.mark.parametrize("theta0", [135.0, 45.0])
@@ -118,11 +195,11 @@ def test_one_mode_limit_is_the_single_mode_cubic():
         res = stability.analyse(p)
         for d in (1, 2):  # a tube has the same gain in both bending directions
             m = first_mode(res, d)
-            assert m["growth_rate"] == pytest.approx(root.real, rel=1e-4)
+            assert m["growth_rate"] == pytest.approx(root.real, rel=1e-6)  # measured 1.5e-8
             assert m["f_hz"] * 2 * math.pi == pytest.approx(abs(root), rel=1e-6)
         B = omega * tau
         zeta_cr = max(0.0, (-(1 + B**2) + math.sqrt((1 + B**2) ** 2 - 4 * B * B * g)) / (4 * B))
-        assert first_mode(res)["zeta_cr"] == pytest.approx(zeta_cr, rel=1e-3, abs=1e-12)
+        assert first_mode(res)["zeta_cr"] == pytest.approx(zeta_cr, rel=1e-6, abs=1e-12)  # measured 2.5e-8
 
 
 def test_live_plant_steps_the_slope_feedback_like_the_batch_run():
@@ -145,14 +222,15 @@ def test_stability_cli_json_and_map(tmp_path):
     cfg = tmp_path / "boom.yaml"
     cfg.write_text(open("config/boom_3axis.yaml").read())
     out = run_here("stability", cfg, "--set", "sun.direction=[-0.7071067811865476,0.7071067811865476,0.0]",
+                   "--set", "appendages.boom.zeta=0.0005",
                    "--json", tmp_path / "s.json", "--sun-angle", "0:180:5", "--plot", tmp_path / "m.png")
     assert out.returncode == 0, out.stderr
     res = json.loads((tmp_path / "s.json").read_text())
     assert res["flutter"] is True and res["growth_rate_max"] > 0
     assert all(len(e) == 2 for e in res["eigenvalues"])
     m = first_mode(res)
-    assert m["verdict"] == "flutter" and m["zeta_modal"] < m["zeta_cr"]
-    assert 5e-4 < m["zeta_cr"] < 9e-4  # the paper's boom at 135°: ~7e-4 (docs/flutter.md)
+    assert m["verdict"] == "flutter" and m["zeta_modal"] == pytest.approx(0.0005) and m["zeta_modal"] < m["zeta_cr"]
+    assert 6e-4 < m["zeta_cr"] < 7.5e-4  # the paper's boom at 135°: 6.56e-4 (the FE reference, above)
     rows = res["map"]["rows"]
     assert [r["verdict"] for r in rows] == ["stable", "stable", "stable", "flutter", "flutter"]
     assert (tmp_path / "m.png").stat().st_size > 10_000

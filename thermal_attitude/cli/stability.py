@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..model import params as P
+from ..model import loader
 from ..studies import stability as S
 
 
@@ -69,7 +69,7 @@ def run(args) -> int:
     angles = None if args.sun_angle is None else S.parse_angles(args.sun_angle)
     if plot_path is not None and angles is None:
         raise ValueError("--plot draws the sun-angle map: give --sun-angle A:B:N too")
-    p = P.load_config(args.config, args.set)
+    p = loader.load_config(args.config, args.set)
     if not spacecraft.is_spacecraft(p):
         raise ValueError(f"{args.config}: stability needs a 3-axis config (an appendage list)")
     if args.appendage is not None and args.appendage not in p["appendages.names"]:

@@ -2,8 +2,8 @@
 
 The analysis is the engine's own linearisation (:func:`thermal_attitude.model.linear.linearize_spacecraft`)
 at the configured attitude and sun direction, in full sun (ν = 1, flux ``sun.S0``), with slope feedback on
-every appendage (:mod:`thermal_attitude.model.spacecraft.slope`), so it follows whatever damping reading the
-engine uses.  Of the eigenvalues λ of A:
+every appendage (:mod:`thermal_attitude.model.spacecraft.slope`), under the configured damping reading.  Of the
+eigenvalues λ of A:
 
 * the rigid-body ones (attitude and rate, |λ| < :data:`RIGID_TOL`) and the real negative ones (the thermal
   lags) are not structural;
@@ -12,11 +12,18 @@ engine uses.  Of the eigenvalues λ of A:
   :data:`ROUND_OFF` |λ|), else ``stable``;
 * a real positive λ is a mode that the slope feedback has made statically unstable: ``divergence``.
 
-ζ_cr of a mode is the modal damping ratio at which its growth rate is zero.  Re λ is affine in the structural
-damping to first order, so it is found from the growth at ζ = 0 and at ζ = ζ₁ (the same ζ on every appendage):
-ζ* = ζ₁ σ₀/(σ₀ − σ₁) in the parameter, and ζ_cr = ζ* · (modal ratio per unit ζ), the latter from the mode's
-damping ratio with the slope feedback off (the engine's damping reading, whatever it is).  ζ_cr = 0 when the
-mode is stable without damping.
+Damping is reported as modal damping ratios, in the units of ``appendages.<name>.zeta`` under
+``damping: modal`` (the default), whatever reading the config uses:
+
+* ζ_cr of a mode is the modal ζ, the same on every mode of every appendage, at which its growth rate is zero.
+  Re λ is affine in it (to 1e-9 of ζ_cr for the paper's boom), so ζ_cr = ζ₁ σ₀/(σ₀ − σ₁) from the growth
+  σ₀ at ζ = 0 and σ₁ at modal ζ = ζ₁ (:data:`ZETA_PROBE`).  ζ_cr = 0 when the mode is stable without damping.
+* ``zeta_modal`` is the configured damping as such a modal ζ: the mode's damping ratio with the slope feedback
+  off at the configured damping, over its damping ratio per unit modal ζ.  It is the configured ζ itself under
+  ``damping: modal`` with one ζ for every mode, and ζ times the beam's share of the modal mass (0.0935 for the
+  paper's boom's first mode) under ``distributed``.  To first order the mode flutters when zeta_modal < zeta_cr.
+* ``zeta`` is the coupled mode's own damping ratio −Re λ/|λ| with the feedback, which the feedback lowers (or
+  makes negative: flutter), and which the hub's participation moves from the fixed-base ratio.
 
 The sun-angle map sweeps s_B = cos θ a + sin θ b_1 of one appendage (θ from its root→tip axis a towards its
 first bending direction b_1; θ < 90°: the tip points towards the sun), in the config's sun frame.
@@ -37,7 +44,7 @@ RIGID_TOL = 1e-6
 LAG_ZETA = 0.99
 """Damping ratio above which a complex pair is taken for a split thermal-lag eigenvalue, not a structural mode."""
 ZETA_PROBE = 1e-3
-"""ζ₁ of the ζ_cr interpolation (the parameter value, on every appendage)."""
+"""ζ₁ of the ζ_cr interpolation (modal, on every mode of every appendage)."""
 ROUND_OFF = 1e-9
 """Relative size below which a growth rate is round-off (the sun normal to the appendage gives exactly zero)."""
 MAX_ANGLES = 3601
@@ -46,7 +53,11 @@ MAX_ANGLES = 3601
 
 @dataclass(frozen=True)
 class Mode:
-    """One coupled structural mode (or a divergent real eigenvalue) of the linearised plant."""
+    """One coupled structural mode (or a divergent real eigenvalue) of the linearised plant.
+
+    ``zeta`` its damping ratio with the feedback; ``zeta_modal`` the configured damping and ``zeta_cr`` the
+    critical one, both as modal damping ratios (the module docstring).
+    """
 
     f_hz: float
     zeta: float | None
@@ -59,10 +70,14 @@ class Mode:
 
 
 def _with_feedback(p: dict, on: bool = True, zeta: float | None = None) -> dict:
+    """``p`` with slope feedback on or off on every appendage; with ``zeta``, also modal damping at that ratio on
+    every mode of every appendage (``damping: modal``, ``zeta_modes`` cleared): the units of ζ_cr."""
     names = p["appendages.names"]
     values = {f"appendages.{n}.thermal.slope_feedback": on for n in names}
     if zeta is not None:
-        values |= {f"appendages.{n}.zeta": zeta for n in names}
+        for n in names:
+            values |= {f"appendages.{n}.damping": "modal", f"appendages.{n}.zeta_modes": [],
+                       f"appendages.{n}.zeta": zeta}
     return config.validate(values, base=p)
 
 
@@ -166,33 +181,40 @@ def analyse(params: dict) -> dict:
     }
 
 
-def _growth(p: dict, zeta: float, n: int) -> np.ndarray:
-    lam, _, _, n_q = _eig(_with_feedback(p, True, zeta))
+def _structural(p: dict, n: int) -> np.ndarray:
+    """The n structural eigenvalues of ``p`` by increasing frequency (ValueError if their number differs)."""
+    lam, _, _, n_q = _eig(p)
     osc = lam[_oscillatory(lam, n_q)]
     if osc.size != n:
         raise ValueError(f"the structural modes change in number with the damping ({osc.size} against {n})")
     return osc
 
 
+def _damping_ratio(lam: np.ndarray) -> np.ndarray:
+    return -lam.real / np.abs(lam)
+
+
 def _critical_damping(p: dict, n: int) -> tuple[list, list]:
-    """(ζ_cr, the modal ζ at the configured damping) per oscillatory mode; see the module docstring."""
-    zeta_now = {name: p[f"appendages.{name}.zeta"] for name in p["appendages.names"]}
-    sigma0 = _growth(p, 0.0, n).real
-    sigma1 = _growth(p, ZETA_PROBE, n).real
-    off, _, _, n_q = _eig(_with_feedback(p, False, ZETA_PROBE))
-    off = off[_oscillatory(off, n_q)]
-    if off.size != n:
-        return [None] * n, [None] * n
-    per_unit = -off.real / np.abs(off) / ZETA_PROBE
-    zeta_cfg = max(zeta_now.values()) if len(set(zeta_now.values())) == 1 else None
-    cr, modal = [], []
-    for s0, s1, f in zip(sigma0, sigma1, per_unit, strict=True):
-        if s0 <= ROUND_OFF * f * ZETA_PROBE or s0 <= s1:  # stable undamped (to round-off), or damping does not help
-            cr.append(0.0)
-        else:
-            cr.append(float(ZETA_PROBE * s0 / (s0 - s1) * f))
-        modal.append(None if zeta_cfg is None else float(zeta_cfg * f))
-    return cr, modal
+    """(ζ_cr, the configured damping as a modal ζ) per oscillatory mode; see the module docstring.
+
+    Both are modal damping ratios, the ζ of ``damping: modal`` on every mode of every appendage, whatever the
+    configured reading: ζ_cr from the growth with feedback at modal ζ = 0 and ζ₁ (Re λ is affine in it: a
+    secant step from there moves ζ_cr of the paper's boom by 1e-9 of itself), the configured damping from the
+    ratio of the mode's damping ratio, with the feedback off, at the configured damping to its damping ratio at
+    modal ζ₁.
+    """
+    lam0 = _structural(_with_feedback(p, True, 0.0), n)
+    sigma0 = lam0.real
+    sigma1 = _structural(_with_feedback(p, True, ZETA_PROBE), n).real
+    try:
+        per_unit = _damping_ratio(_structural(_with_feedback(p, False, ZETA_PROBE), n)) / ZETA_PROBE
+        configured = _damping_ratio(_structural(_with_feedback(p, False), n))
+        modal = [float(c / f) for c, f in zip(configured, per_unit, strict=True)]
+    except ValueError:  # the modes differ in number without the feedback (a diverged mode): no comparison
+        modal = [None] * n
+    grows = (sigma0 > ROUND_OFF * np.abs(lam0)) & (sigma1 < sigma0)  # else stable undamped, or damping does not help
+    cr = np.where(grows, ZETA_PROBE * sigma0 / np.where(grows, sigma0 - sigma1, 1.0), 0.0)
+    return [float(z) for z in cr], modal
 
 
 def parse_angles(text: str) -> np.ndarray:
