@@ -64,13 +64,14 @@ def tip_oscillation(p, duration, dt=0.05):
 @pytest.mark.parametrize("theta0", [135.0, 45.0])
 def test_time_domain_envelope_follows_the_reported_growth_rate(theta0):
     """Stiff hub, ζ = 0: after a sunrise the tip oscillates about the export's equilibrium and its envelope grows
-    (away from the sun) or decays (towards it) at the real part that ``stability`` reports, to 2%."""
+    (away from the sun) or decays (towards it) at the real part that ``stability`` reports (the issue asks 2%;
+    measured 6e-6 and 7e-5, checked to 1e-3)."""
     p = boom(theta0, **{"hub.J_hub": STIFF})
     rate = first_mode(stability.analyse(p))["growth_rate"]
     t, y, _ = tip_oscillation(p, 3000.0)
     late = t > 300.0  # the uniform lag has settled (τ = 22 s)
     measured = envelope_rate(t[late], y[late])
-    assert measured == pytest.approx(rate, rel=0.02)
+    assert measured == pytest.approx(rate, rel=1e-3)
     assert (rate > 0) == (theta0 > 90.0) and abs(rate) > 3e-4
 
 
@@ -100,8 +101,8 @@ def test_slope_feedback_false_is_todays_model():
 def test_independent_fe_model_agrees_with_the_growth_rate(J_hub):
     """The FE beam of test/flutter_reference.py (40 Hermite elements, δT lagged at every Gauss point, the hub
     turning about B3 with J_zz) against the engine's analysis, ζ = 0: the growth rates of the first three modes
-    bending in the sun's plane, for the stiff hub and the boom_3axis hub.  The issue asks 2%; measured ≤ 1e-6, so
-    the check is 1e-5 (keeping only the diagonal of the modal coupling ∫φ_n''φ_k' dx misses it by 6e-5 to 7e-4)."""
+    bending in the sun's plane, for the stiff hub and the boom_3axis hub.  The issue asks 2%; measured ≤ 7.4e-6 (the
+    third mode on the boom_3axis hub, the FE's discretisation), so the check is 1e-5 (keeping only the diagonal of the modal coupling ∫φ_n''φ_k' dx misses it by 6e-5 to 7e-4)."""
     p = boom(135.0, **({"hub.J_hub": J_hub} if J_hub else {}))
     mine = [m for m in stability.analyse(p)["modes"] if m["direction"] == 1][:3]
     c_M, dTdS, tau = tube_constants(**TUBE)
