@@ -101,8 +101,9 @@ def test_slope_feedback_false_is_todays_model():
 def test_independent_fe_model_agrees_with_the_growth_rate(J_hub):
     """The FE beam of test/flutter_reference.py (40 Hermite elements, δT lagged at every Gauss point, the hub
     turning about B3 with J_zz) against the engine's analysis, ζ = 0: the growth rates of the first three modes
-    bending in the sun's plane, for the stiff hub and the boom_3axis hub.  The issue asks 2%; measured ≤ 7.4e-6 (the
-    third mode on the boom_3axis hub, the FE's discretisation), so the check is 1e-5 (keeping only the diagonal of the modal coupling ∫φ_n''φ_k' dx misses it by 6e-5 to 7e-4)."""
+    bending in the sun's plane, for the stiff hub and the boom_3axis hub.  The issue asks 2%; measured ≤ 7.4e-6
+    (the third mode on the boom_3axis hub, the FE's discretisation), so the check is 1e-5 (keeping only the
+    diagonal of the modal coupling ∫φ_n''φ_k' dx misses it by 6e-5 to 7e-4)."""
     p = boom(135.0, **({"hub.J_hub": J_hub} if J_hub else {}))
     mine = [m for m in stability.analyse(p)["modes"] if m["direction"] == 1][:3]
     c_M, dTdS, tau = tube_constants(**TUBE)
