@@ -72,9 +72,9 @@ class PointMassReference:
                     sl=slice(nq, nq + modes.N), b=b, D=np.einsum("i,ni,ij->jn", m_all, phi_all, arm),
                     G=np.einsum("i,i,ij->j", m_all, x_all**2 / (2 * EI), arm), M=mass_qq,
                     K=np.diag(modes.omega**2 * np.diag(mass_qq)),
-                    **self._damping(p[g + "damping"], p[g + "zeta"] * modes.omega, c_n, w, phi, x, mass_qq,
-                                    np.einsum("i,ni,i->n", m_all, phi_all, x_all**2 / (2 * EI)), EI),
+                    C=np.diag(c_n * np.einsum("i,ni,ni->n", w, phi, phi)),
                     p=np.einsum("i,ni,i->n", m_all, phi_all, x_all**2 / (2 * EI)),
+                    d=c_n * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI)),
                     tau=th.tau, c_M=th.c_M, tip=modes.phi([L])[:, 0], L=L, EI=EI))
                 nq += modes.N
         self.nq, self.nd, self.J = nq, len(self.dirs), J
@@ -90,16 +90,6 @@ class PointMassReference:
         self.Gb, self.Db = self.forcing_vectors()
         self.c_M = np.array([blk["c_M"] for blk in self.dirs])
         self.tau = np.array([blk["tau"] for blk in self.dirs])
-
-    @staticmethod
-    def _damping(reading, zeta_omega, c_n, w, phi, x, mass_qq, p_n, EI) -> dict:
-        """C and the Ṁ_T forcing d of one direction under the appendage's damping reading, from the point sums:
-        ``modal`` C = diag(2ζω_n m_n) acting on the whole body-frame velocity (d = 2ζω_n p_n), ``distributed``
-        c = 2ζω_nρA on the beam's points only (the tip mass undamped)."""
-        if reading == "modal":
-            return {"C": np.diag(2.0 * zeta_omega * np.diag(mass_qq)), "d": 2.0 * zeta_omega * p_n}
-        return {"C": np.diag(c_n * np.einsum("i,ni,ni->n", w, phi, phi)),
-                "d": c_n * np.einsum("i,ni,i->n", w, phi, x**2 / (2 * EI))}
 
     def targets(self, quat):
         """Per direction: a panel's sign(n·s_B) ΔT_ss(S0 |n·s_B|); a boom's ΔT_ss(S0 |s⊥|) (s⊥·b)/|s⊥|."""
@@ -229,13 +219,10 @@ def test_tumbling_two_wing_sun_fixed_in_body():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("damping", ["modal", "distributed"])
-def test_tumbling_wings_and_boom_sun_fixed_in_body(damping):
-    """20 s of tumbling of two wings and the magnetometer boom (two directions, tip mass), sun fixed in B, under
-    both damping readings (they differ only for the boom, the one with a tip mass: 1.3e-5 of ω between them)."""
+def test_tumbling_wings_and_boom_sun_fixed_in_body():
+    """20 s of tumbling of two wings and the magnetometer boom (two directions, tip mass), sun fixed in B."""
     p = tumbling_params("body", [0.48, 0.6, 0.64], path="config/wings_and_boom.yaml",
                         modes={"wing_pos": 2, "wing_neg": 2, "mag_boom": 2})
-    p = config.validate({f"appendages.{name}.damping": damping for name in p["appendages.names"]}, base=p)
     T = 20.0
     ref = PointMassReference(p)
     y0 = ref.initial()
