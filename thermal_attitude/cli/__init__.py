@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "linearize": "thermal_attitude.cli.linearize",
     "bode": "thermal_attitude.cli.bode",
     "modes": "thermal_attitude.cli.modes",
+    "stability": "thermal_attitude.cli.stability",
 }
 
 
