@@ -143,7 +143,7 @@ def test_blueprint_has_the_3d_view_with_its_factors_and_the_plots(batch_run):
     assert views[scene.title()] == "3D"
     assert f"×{scene.scale:g}" in scene.title() and f"×{scene.attitude_scale:g}" in scene.title()
     plots = {name for name, kind in views.items() if kind == "TimeSeries"}
-    for start in ("Pointing error φ", "Body rate ω", "Disturbance torque T", "Tip deflection ⟂ axis", "ΔT",
+    for start in ("Pointing error vs q(0)", "Body rate ω", "Disturbance torque T", "Tip deflection ⟂ axis", "ΔT",
                   "Flux S", "Momentum drift"):
         assert any(name.startswith(start) for name in plots), (start, plots)
     assert np.all(out["ux"] == 0) and not any(name.startswith("Control torque") for name in plots)  # 0: no plot

@@ -129,6 +129,57 @@ def fit(traces, *, floor: float | None = None) -> Fit | None:
     return Fit((lo if floor is None else floor, hi))
 
 
+LIVE_HEADROOM = 0.25
+"""A live plot's fitted y range reaches this fraction beyond the largest value so far (and the smallest, if < 0)."""
+
+
+class LiveFit:
+    """The y ranges of live plots, fitted as their data grows: 0 to (1 + :data:`LIVE_HEADROOM`) × the largest value
+    so far (and as far below 0 as the smallest, if negative).
+
+    A live stream has no data to fit in advance and Rerun's blueprint has no "grow with the data, from 0" axis; the
+    mirror sends the blueprint again with the new ranges.  :meth:`update` says when: when the data comes within
+    :data:`MARGIN` of a range's end (the maximum grew by more than about 14 % since the last fit), so a ΔT rising to
+    its steady state is refitted a few times, and never again once it has settled.
+
+    ``plots`` maps a plot title to the series columns it shows.
+    """
+
+    def __init__(self, plots: dict[str, tuple[str, ...]]):
+        self.plots = {title: tuple(cols) for title, cols in plots.items()}
+        self.extremes = {title: (0.0, 0.0) for title in self.plots}
+        self.ranges: dict[str, tuple[float, float]] = {}
+
+    def update(self, series: dict) -> bool:
+        """Take a batch's series {column: (t, values)}; True if a range changed (the blueprint must be resent)."""
+        changed = False
+        for title, cols in self.plots.items():
+            chunks = [np.asarray(series[c][1], dtype=float) for c in cols if c in series]
+            v = np.concatenate(chunks) if chunks else np.empty(0)
+            v = v[np.isfinite(v)]
+            if not v.size:
+                continue
+            lo, hi = self.extremes[title]
+            lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+            self.extremes[title] = lo, hi
+            if lo == hi == 0.0:
+                continue
+            r = self.ranges.get(title)
+            if r is None or hi > r[1] / (1.0 + MARGIN) or lo < r[0] / (1.0 + MARGIN):
+                self.ranges[title] = ((1.0 + LIVE_HEADROOM) * lo, (1.0 + LIVE_HEADROOM) * hi)
+                changed = True
+        return changed
+
+    def fits(self) -> dict[str, Fit]:
+        """{plot title: Fit} of the plots with data so far."""
+        return {title: Fit(r) for title, r in self.ranges.items()}
+
+
+LIVE_FITTED = ("Temperature difference ΔT (K)", "Thermal moment M_T (N m)")
+"""The planar plots whose y range a live run fits as the data grows (:class:`LiveFit`): ΔT and M_T, which settle at
+a steady value that Rerun's own fit would zoom into; the others follow their data (the flux: 0 to 1.05 S0)."""
+
+
 def fits_for(series: dict, S0: float) -> dict[str, Fit]:
     """{plot title: Fit} of the planar plots from a whole run's series {key: (t_ns, values in SI)}."""
     out = {}

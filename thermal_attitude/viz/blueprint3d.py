@@ -7,7 +7,8 @@ Time series, one entity per column (SI units unless stated; :func:`series_for`):
 (B), ``delta_T/<name>`` (a boom's two components ``<name>_1``, ``<name>_2``)
 and ``flux/<name>`` (incident flux S).  Derived for the plots
 (:mod:`.record3d`): ``pointing/phi_x..z`` (the rotation vector φ of B
-relative to its initial attitude, arcsec), ``momentum/H_drift``
+relative to a controller's target attitude ``q_ref`` when the caller gives it,
+else to its initial attitude, arcsec; the plot's title names which), ``momentum/H_drift``
 (|H − H(0)|, N m s: zero with no external torque), ``deflection/<name>``
 (the tip deflection along each bending direction, a boom's ``_1``, ``_2``)
 and ``flux/S0_nu`` (the sun's flux ν S0, when known).  Eclipse markers
@@ -22,7 +23,8 @@ whose transform is the attitude q, holding the hub box ``world/body/hub``, the
 body axes ``world/body/axes``, the deflected appendages ``world/body/<name>``
 (panels also as surfaces ``world/body/<name>/surface`` and ``surface_back``, the
 +n and −n faces, the sunlit one in the appendage's colour), their undeformed
-ghosts ``world/body/<name>/undeformed``; the scale bar ``world/scale_bar``
+ghosts ``world/body/<name>/undeformed``, their names ``world/body/<name>/label``
+(beyond the tip); the scale bar ``world/scale_bar``
 (:mod:`thermal_attitude.viz.spacecraft3d`).
 """
 
@@ -69,6 +71,15 @@ def appendage_entity(name: str) -> str:
 
 FACE_GAP = 0.002
 """A panel's two faces are drawn this fraction of the extent apart along ±n."""
+
+
+LABEL_REACH = 1.06
+"""An appendage's name is drawn at this fraction of its length along its axis (beyond the undeformed tip)."""
+
+
+def label_entity(name: str) -> str:
+    """The point that carries appendage ``name``'s label, beyond its tip."""
+    return f"{BODY}/{name}/label"
 
 
 def panel_entity(name: str, side: int) -> str:
@@ -132,13 +143,18 @@ def series_for(scene: Scene3D, columns) -> tuple[Series3, ...]:
     return tuple(out)
 
 
+def pointing_title(scene: Scene3D) -> str:
+    """The pointing-error plot's title, naming the attitude it is measured from (``q_ref`` or ``q(0)``)."""
+    return f"Pointing error vs {scene.reference} (arcsec): {XYZ}"
+
+
 def plots_for(scene: Scene3D, columns) -> list[Plot3]:
     """The time-series views of a run with ``columns``: pointing, ω, T, deflections, ΔT, S, |H| drift, u."""
     have = set(columns)
     names = scene.names
     bending = [f"{a.name}.w{s}" for a in scene.appendages for s in a.suffixes]
     dT = [c for n in names for c in (f"{n}.dT", f"{n}.dT_1", f"{n}.dT_2")]
-    plots = [Plot3(f"Pointing error φ (arcsec): {XYZ}", "pointing", ("phi_x", "phi_y", "phi_z")),
+    plots = [Plot3(pointing_title(scene), "pointing", ("phi_x", "phi_y", "phi_z")),
              Plot3(f"Body rate ω (rad/s): {XYZ}", "rate", ("wx", "wy", "wz")),
              Plot3(f"Disturbance torque T (N m): {XYZ}", "torque", ("Tx", "Ty", "Tz")),
              Plot3(f"Tip deflection ⟂ axis (m), {AS_DRAWN}", "deflection", tuple(bending)),
@@ -157,6 +173,12 @@ class Fits3D:
 
     plots: dict
     reach: float | None = None
+
+
+def live_fitted(scene: Scene3D, columns) -> dict[str, tuple[str, ...]]:
+    """{title: columns} of the 3-axis plots a live run fits as the data grows (:class:`~.blueprint.LiveFit`): ΔT,
+    which settles at a steady value that Rerun's own fit would zoom into."""
+    return {p.title: p.columns for p in plots_for(scene, columns) if p.group == "delta_T"}
 
 
 def fits3d(scene: Scene3D, batch) -> Fits3D:
@@ -181,14 +203,15 @@ def eye_position(scene: Scene3D, reach: float | None = None) -> list[float]:
 def blueprint3d(scene: Scene3D, columns, fits: Fits3D | None = None):
     """The 3-D view, the frame's text and the event log left; the plots right in two tabs of two columns.
 
-    ``fits`` (from a recorded run): y ranges and the camera's reach; a plot whose fit is None
-    (only zeros, e.g. u of an open-loop run) is left out.
+    ``fits`` (from a recorded run, or a live run's ranges so far): y ranges and the camera's reach; a plot whose
+    fit is None (only zeros, e.g. u of an open-loop run) is left out, one without a fit follows its data.
     """
     import rerun.blueprint as rrb
 
     eye = rrb.EyeControls3D(position=eye_position(scene, None if fits is None else fits.reach),
                             look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])
-    plots = [p for p in plots_for(scene, columns) if fits is None or fits.plots.get(p.title) is not None]
+    plots = [p for p in plots_for(scene, columns)
+             if fits is None or p.title not in fits.plots or fits.plots[p.title] is not None]
     by_title = {p.title: p for p in plots}
     by_column = {s.column: s for s in series_for(scene, columns)}
 
@@ -246,8 +269,12 @@ def send_static3d(rec, scene: Scene3D, series, plots) -> None:
     rec.log(N_AXES, rr.Arrows3D(vectors=0.9 * E * np.eye(3), colors=[(170, 170, 170)] * 3), static=True)  # title
     for i, a in enumerate(scene.appendages):
         entity = appendage_entity(a.name)
-        rec.log(entity, rr.LineStrips3D.from_fields(colors=[appendage_color(i)], radii=[0.006 * E], labels=[a.name],
-                                                    show_labels=True), static=True)
+        rec.log(entity, rr.LineStrips3D.from_fields(colors=[appendage_color(i)], radii=[0.006 * E]), static=True)
+        # the name beyond the tip: at mid-span (Rerun's place for a strip's label) a wing along ±B2 put its name on
+        # the B2 axis label
+        rec.log(label_entity(a.name), rr.Points3D([a.root + LABEL_REACH * a.L * a.axis], radii=[1e-4 * E],
+                                                  colors=[appendage_color(i)], labels=[a.name], show_labels=True),
+                static=True)
         x = a.stations()
         rec.log(f"{entity}/undeformed", rr.LineStrips3D([a.root + x[[0, -1], None] * a.axis],
                                                         colors=[(190, 190, 190, 150)], radii=[0.003 * E]), static=True)

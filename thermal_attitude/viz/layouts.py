@@ -45,6 +45,8 @@ class PlanarLayout:
         self.drawing = drawing_for(model, scale=DEFAULT_SCALE if scale is None else scale, theta_scale=theta_scale)
         self.S0 = S0
         self.fits = fits
+        self.live = None if fits is not None else B.LiveFit({p.title: p.keys for p in B.PLOTS
+                                                             if p.title in B.LIVE_FITTED})
         self.eclipses = EclipseDetector()
 
     @staticmethod
@@ -53,7 +55,11 @@ class PlanarLayout:
         return shape_x, np.array(shape_v, dtype=float)
 
     def blueprint(self):
-        return B.blueprint(self.drawing, self.S0, self.fits)
+        return B.blueprint(self.drawing, self.S0, self.fits if self.live is None else self.live.fits())
+
+    def refit(self, batch) -> bool:
+        """A live run: take a sent batch's data; True if the fitted ranges grew (send the blueprint again)."""
+        return self.live is not None and self.live.update(batch.series)
 
     def send_static(self, rec) -> None:
         B.send_static(rec, self.drawing)
@@ -88,12 +94,13 @@ class SpacecraftLayout:
     all-zero plots.
     """
 
-    def __init__(self, model, scale=None, attitude_scale=None, fits=None):
+    def __init__(self, model, scale=None, attitude_scale=None, fits=None, q_ref=None):
         from ..model.spacecraft.batch import STATE_COLUMNS, appendage_columns
 
         self.scene = scene_for(model, DEFAULT_SCALE_3D if scale is None else scale,
-                               DEFAULT_ATTITUDE_SCALE_3D if attitude_scale is None else attitude_scale)
-        self.keys = tuple(c for c in (*STATE_COLUMNS, *appendage_columns(model)) if c != "t")
+                               DEFAULT_ATTITUDE_SCALE_3D if attitude_scale is None else attitude_scale, q_ref)
+        # S, the flux in use (ν S0), is in the live plant's outputs: the sun's ν for the flux plot, the arrow, eclipses
+        self.keys = (*(c for c in (*STATE_COLUMNS, *appendage_columns(model)) if c != "t"), "S")
         self.fits = fits
         self.derived = Derived(self.scene)
         self.eclipses = EclipseDetector()
@@ -101,6 +108,7 @@ class SpacecraftLayout:
         self.series = B3.series_for(self.scene, columns)
         self.plots = B3.plots_for(self.scene, columns)
         self._columns = columns
+        self.live = None if fits is not None else B.LiveFit(B3.live_fitted(self.scene, columns))
 
     @property
     def derived_columns(self) -> tuple[str, ...]:
@@ -114,7 +122,12 @@ class SpacecraftLayout:
         return {name: np.array(w, dtype=float) for name, w in shape_v.items()}
 
     def blueprint(self):
-        return B3.blueprint3d(self.scene, self._columns, self.fits)
+        fits = self.fits if self.live is None else B3.Fits3D(self.live.fits())
+        return B3.blueprint3d(self.scene, self._columns, fits)
+
+    def refit(self, batch) -> bool:
+        """A live run: take a sent batch's data; True if the fitted ranges grew (send the blueprint again)."""
+        return self.live is not None and self.live.update(batch.series)
 
     def send_static(self, rec) -> None:
         B3.send_static3d(rec, self.scene, self.series, self.plots)
@@ -127,13 +140,14 @@ class SpacecraftLayout:
         return send_batch3d(rec, batch, self.scene, self.series, self.plots, self.eclipses)
 
 
-def layout_for(model=None, *, scale=None, theta_scale=DEFAULT_THETA_SCALE, S0: float = 1367.0, fits=None):
+def layout_for(model=None, *, scale=None, theta_scale=DEFAULT_THETA_SCALE, S0: float = 1367.0, fits=None,
+               q_ref=None):
     """The layout of ``model``'s engine (None: the planar plant with a generic drawing).
 
     ``theta_scale`` magnifies the attitude on the planar needle and on the 3-axis ghost triad; ``fits`` are the
     plots' y ranges fitted to a recorded run (:func:`.blueprint.fits_for`,
-    :func:`.blueprint3d.fits3d`).
+    :func:`.blueprint3d.fits3d`); ``q_ref`` (3-axis) the attitude the pointing error is measured from.
     """
     if model is not None and hasattr(model, "appendages"):
-        return SpacecraftLayout(model, scale, theta_scale, fits)
+        return SpacecraftLayout(model, scale, theta_scale, fits, q_ref)
     return PlanarLayout(model, scale, theta_scale, S0, fits)

@@ -72,6 +72,11 @@ smaller than the history means a late joiner gets every series up to the newest 
 arrived. The other modes have no bounded history here and send each drain as one batch (half the mirror's CPU
 in fast mode, bench/bench_rerun.py)."""
 
+FIT_PERIOD = 2.0
+"""A live run's fitted y ranges (ΔT, M_T: :class:`~thermal_attitude.viz.blueprint.LiveFit`) are sent, as a new
+blueprint, at most every FIT_PERIOD s of wall time: each one resets the viewer's layout to the default (tab, zoom,
+camera), so they come rarely, and only while the data outgrows its range."""
+
 log = logging.getLogger(__name__)
 
 
@@ -92,17 +97,23 @@ class RerunMirror:
     otherwise); port 0 picks a free port; ``server_memory_limit`` bounds the
     serve mode's history (Rerun's size syntax, e.g. ``"4MiB"`` or ``"5%"``).
     ``fits`` (a recorded run's, see :func:`thermal_attitude.viz.view.recorded_batch`) fits the plots' y ranges
-    and the 3-D camera to the data.
+    and the 3-D camera to the data; without ``fits`` (a live run) the ΔT (and planar M_T) plots are fitted as
+    their data grows, the blueprint sent again at most every ``fit_period`` s (wall) when the data outgrows its
+    range (:data:`FIT_PERIOD`).  ``q_ref`` (3-axis; w, x, y, z): a controller's target attitude, from which
+    the pointing error is plotted (the pd_controller's ``q_ref``); without it, from the first attitude.
     """
 
     def __init__(self, mode: str, *, path=None, url: str | None = None, grpc_port: int | None = None,
                  web_port: int | None = None, bind: str = "127.0.0.1", model=None, scale: float | None = None,
                  theta_scale: float = DEFAULT_THETA_SCALE, S0: float = DEFAULT_S0, flush_period: float = 0.1,
                  shape_period: float = SHAPE_PERIOD, max_queue: int = 200_000, headless: bool = False,
-                 server_memory_limit: str = SERVER_MEMORY_LIMIT, application_id: str = B.APPLICATION_ID, fits=None):
+                 server_memory_limit: str = SERVER_MEMORY_LIMIT, application_id: str = B.APPLICATION_ID, fits=None,
+                 q_ref=None, fit_period: float = FIT_PERIOD):
         import rerun as rr
 
         self._check(mode, path, url, bind, flush_period, shape_period, max_queue, S0, server_memory_limit)
+        if not (isinstance(fit_period, (int, float)) and math.isfinite(fit_period) and fit_period >= 0):
+            raise ValueError(f"fit_period must be a finite number >= 0, got {fit_period!r}")
         self.mode, self.bind = mode, bind
         self.path = None if path is None else Path(path)
         self.grpc_port = servers.check_port("grpc_port", grpc_port)
@@ -111,8 +122,10 @@ class RerunMirror:
         self.web_url: str | None = None
         self.headless = bool(headless)
         self.server_memory_limit = server_memory_limit
-        self.layout = layout_for(model, scale=scale, theta_scale=theta_scale, S0=float(S0), fits=fits)
+        self.layout = layout_for(model, scale=scale, theta_scale=theta_scale, S0=float(S0), fits=fits, q_ref=q_ref)
         self.flush_period, self.shape_period, self.max_queue = float(flush_period), float(shape_period), max_queue
+        self.fit_period = float(fit_period)
+        self._refit_pending, self._fit_sent = False, -math.inf
         self.viewer_process: subprocess.Popen | None = None
         self.error: str | None = None
         self.sent_rows = 0
@@ -257,6 +270,7 @@ class RerunMirror:
             fast = t - sim > FAST_FACTOR * (now - wall)
             period, wall, sim = (FAST_FLUSH_FACTOR if fast else 1.0) * self.flush_period, now, t
         self._drain()
+        self._refit(force=True)
         self._finish()
 
     def _open_sink(self) -> None:
@@ -313,9 +327,21 @@ class RerunMirror:
         self.web_url = f"http://{web_host}:{web_port}/?url={quote(self.url, safe='')}"
         print(f"Rerun web viewer: {self.web_url}", file=sys.stdout, flush=True)
 
+    def _refit(self, force: bool = False) -> None:
+        """A live run whose fitted ranges grew: send the blueprint again, at most every ``fit_period`` s (wall)."""
+        now = time.monotonic()
+        if not self._refit_pending or self.error is not None or (not force and now - self._fit_sent < self.fit_period):
+            return
+        self._refit_pending, self._fit_sent = False, now
+        try:
+            self._rec.send_blueprint(self.layout.blueprint(), make_active=True, make_default=True)
+        except Exception as exc:  # noqa: BLE001 - a layout update is not worth stopping the mirror
+            log.warning("rerun mirror: blueprint update failed: %s", exc)
+
     def _drain(self) -> None:
         items = [self._queue.popleft() for _ in range(len(self._queue))]
         if not items:
+            self._refit()
             return
         rows = [it for it in items if isinstance(it, tuple)]
         size = BATCH_ROWS if self.mode == "serve" else max(1, len(rows))
@@ -327,10 +353,12 @@ class RerunMirror:
                 continue
             try:
                 self.sent_rows += self.layout.send(self._rec, batch)
+                self._refit_pending |= self.layout.refit(batch)
             except Exception as exc:  # noqa: BLE001 - never into the caller; counted instead
                 self._dropped_send += batch.rows
                 self.error = self.error or f"{type(exc).__name__}: {exc}"
                 log.warning("rerun mirror: send failed (%s); %d rows dropped", exc, batch.rows)
+        self._refit()
 
     def _finish(self) -> None:
         try:

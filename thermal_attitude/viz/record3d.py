@@ -11,6 +11,7 @@ is up and the frame's text.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,11 +52,12 @@ class Batch3D:
 
 
 class Derived:
-    """The derived columns of successive batches, relative to the first sample seen (q0, H0)."""
+    """The derived columns of successive batches: φ relative to the scene's ``q_ref`` (or else the first attitude
+    seen), the momentum drift relative to the first H seen (q0, H0)."""
 
     def __init__(self, scene: Scene3D):
         self.scene = scene
-        self.q0: np.ndarray | None = None
+        self.q0: np.ndarray | None = None if scene.q_ref is None else np.array(scene.q_ref, dtype=float)
         self.H0: np.ndarray | None = None
 
     def __call__(self, cols: dict) -> dict[str, np.ndarray]:
@@ -110,13 +112,16 @@ def deflections(scene: Scene3D, cols: dict, idx) -> dict[str, np.ndarray]:
     return out
 
 
-def frame_text(t_ns, phi, bending: dict) -> list[str]:
-    """The frame's text: t, the pointing error φ and its size, each tip's deflection along its bending directions."""
+def frame_text(t_ns, phi, bending: dict, sun=None, reference: str = "q(0)") -> list[str]:
+    """The frame's text: t, the pointing error φ (from ``reference``) and its size, the sun's flux ν S0 (``sun``,
+    per frame, when known; "eclipse" at 0) and each tip's deflection along its bending directions."""
     lines = []
     for k, t in enumerate(np.asarray(t_ns).tolist()):
         p = phi[k]
-        text = [f"t = {t * 1e-9:.2f} s", f"|φ| = {np.linalg.norm(p):.2f} arcsec",
+        text = [f"t = {t * 1e-9:.2f} s", f"|φ| = {np.linalg.norm(p):.2f} arcsec (from {reference})",
                 f"φ = ({p[0]:+.1f}, {p[1]:+.1f}, {p[2]:+.1f}) arcsec"]
+        if sun is not None and math.isfinite(sun[k]):
+            text.append(f"sun: ν S0 = {sun[k]:.0f} W/m²" + (" (eclipse)" if sun[k] <= 0.0 else ""))
         text += [f"{name} tip: {v[k]:+.4f} m" for name, v in bending.items()]
         lines.append("\n\n".join(text))
     return lines
@@ -130,7 +135,9 @@ def _frames(scene: Scene3D, cols: dict, t_ns, idx, q0, sun, lit, shapes=None) ->
     bending = {f"{a.name}{s}": cols[f"{a.name}.w{s}"][idx] for a in scene.appendages for s in a.suffixes
                if f"{a.name}.w{s}" in cols}
     deflection = deflections(scene, cols, idx) if shapes is None else shapes
-    return Frames3D(t_ns[idx], quat, ghost, deflection, sun, lit, frame_text(t_ns[idx], phi, bending))
+    flux = np.asarray(cols["S0_nu"], dtype=float)[idx] if "S0_nu" in cols else None
+    return Frames3D(t_ns[idx], quat, ghost, deflection, sun, lit,
+                    frame_text(t_ns[idx], phi, bending, flux, scene.reference))
 
 
 def columns_batch(out: dict, scene: Scene3D, *, shape_period: float, sun_N=None, nu=None, S0=None) -> Batch3D:
@@ -164,12 +171,18 @@ def rows_batch(rows: list, values: np.ndarray, columns: tuple[str, ...], scene: 
     """A :class:`Batch3D` from the live mirror's queued rows (t, _, {name: w (n, 3)} or None, sun or None).
 
     ``values`` (len(rows), len(columns)) holds the rows' outputs as floats; ``state`` the first attitude and
-    momentum seen (kept across batches).
+    momentum seen (kept across batches).  A column ``S`` (the flux in use, ν S0: the live plant's outputs carry it)
+    gives the sun's flux ``S0_nu`` beside the appendages' flux, hides the sunlight arrow while it is 0 and marks
+    eclipse entry and exit, as ``nu`` does for a batch run; a row without it (NaN) leaves ν unknown.
     """
     t_ns = to_ns([r[0] for r in rows])
     cols = {c: values[:, i] for i, c in enumerate(columns)}
     derived = state(cols)
     cols.update(derived)
+    S = cols.pop("S", None)
+    known = S is not None and bool(np.isfinite(S).all())
+    if known:
+        cols["S0_nu"] = S
     series = {s.column: (t_ns, cols[s.column]) for s in B3.series_for(scene, cols)}
     shaped = [i for i, r in enumerate(rows) if isinstance(r[2], dict) and set(r[2]) == set(scene.names)]
     if not shaped or state.q0 is None:
@@ -177,7 +190,9 @@ def rows_batch(rows: list, values: np.ndarray, columns: tuple[str, ...], scene: 
     deflection = {n: np.array([rows[i][2][n] for i in shaped]) for n in scene.names}
     suns = [rows[i][3] for i in shaped]
     sun = np.array(suns, dtype=float) if all(s is not None for s in suns) else None
-    return Batch3D(series, _frames(scene, cols, t_ns, np.array(shaped), state.q0, sun, None, deflection))
+    idx = np.array(shaped)
+    lit = S[idx] > 0.0 if known else None
+    return Batch3D(series, _frames(scene, cols, t_ns, idx, state.q0, sun, lit, deflection))
 
 
 def send_batch3d(rec, batch: Batch3D, scene: Scene3D, series, plots, eclipses: EclipseDetector) -> int:

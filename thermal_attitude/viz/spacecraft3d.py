@@ -25,7 +25,11 @@ POINTS_3D = 17
 ARCSEC = 180.0 / math.pi * 3600.0
 """Arcseconds per radian."""
 PANEL_WIDTH_FRACTION = 0.2
-"""A panel is drawn as a surface this fraction of its length wide (the model has no width: it is nominal)."""
+"""A panel whose width cannot be derived (:func:`panel_width_of`: a generic thermal model) is drawn as a surface
+this fraction of its length wide (nominal)."""
+FACE_DENSITY = 2700.0
+"""Facesheet density (kg/m³) for the width of a honeycomb panel whose thermal model has none (the lag model): the
+finite-difference panel's default ``thermal.rho_face``, 6061-T6 aluminium."""
 DEFAULT_ATTITUDE_SCALE_3D = 50.0
 """Exaggeration of the rotation on the ghost body triad (the planar view's ×50 attitude needle, generalised)."""
 FOV_Y = math.radians(55.0)
@@ -47,6 +51,8 @@ class Appendage3D:
     L: float
     geo: object = None
     c_M: tuple[float, ...] = ()
+    width: float | None = None
+    """A panel's width, m, derived from its mass and layers (:func:`panel_width_of`); None: not known."""
 
     def stations(self, n: int = POINTS_3D) -> np.ndarray:
         """Stations x (m from the root) at which the drawing samples the appendage."""
@@ -76,6 +82,14 @@ class Scene3D:
     hub_half_size: np.ndarray
     scale: float = DEFAULT_SCALE_3D
     attitude_scale: float = DEFAULT_ATTITUDE_SCALE_3D
+    q_ref: tuple[float, float, float, float] | None = None
+    """The attitude the pointing error is measured from (a controller's target, unit, scalar first); None: the
+    run's first attitude q(0)."""
+
+    @property
+    def reference(self) -> str:
+        """How the plots name the attitude the pointing error is measured from: ``q_ref`` or ``q(0)``."""
+        return "q(0)" if self.q_ref is None else "q_ref"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -95,8 +109,10 @@ class Scene3D:
         return base[None] + self.scale * np.asarray(w, dtype=float)
 
     def panel_width(self, i: int) -> float:
-        """The drawn width of panel i, m (nominal, :data:`PANEL_WIDTH_FRACTION` of its length)."""
-        return PANEL_WIDTH_FRACTION * self.appendages[i].L
+        """The drawn width of panel i, m: its own (:func:`panel_width_of`), else nominal
+        (:data:`PANEL_WIDTH_FRACTION` of its length)."""
+        a = self.appendages[i]
+        return PANEL_WIDTH_FRACTION * a.L if a.width is None else a.width
 
     def panel_surface(self, i: int, x, w) -> np.ndarray:
         """Vertices (K, 2n, 3) in B of panel i as a strip of its drawn width along the deflected centreline.
@@ -134,6 +150,24 @@ def eye_distance(radius: float, aspect: float, fov_y: float = FOV_Y) -> float:
     return radius / math.sin(0.5 * min(fov_x, fov_y))
 
 
+def panel_width_of(geo, thermal) -> float | None:
+    """The width b of a honeycomb panel, m: its mass per unit length over its mass per unit area,
+    b = ρA / (2 ρ_f t_f + ρ t_core) (two facesheets and the core).
+
+    The physics uses no width (ρA, EI and c_M are the whole panel's), so this is for the drawing only.  ρ is the
+    core density and t_core, t_face the thicknesses of the thermal model; ρ_f its facesheet density where it has
+    one (the finite-difference panel), else :data:`FACE_DENSITY`.  None for a model without layers (generic) or a
+    width that is not a positive number.  The two_wing wings: 1.77 / (2 · 2700 · 0.254e-3 + 36.8 · 9.525e-3) =
+    1.03 m (the paper's panel is 7.5 m × 1.0 m).
+    """
+    t_core, t_face, rho = (getattr(thermal, k, None) for k in ("t_core", "t_face", "rho"))
+    if t_core is None or t_face is None or rho is None:
+        return None
+    areal = 2.0 * float(getattr(thermal, "rho_face", FACE_DENSITY)) * t_face + rho * t_core
+    b = float(geo.app.rhoA) / areal if areal > 0.0 else math.nan
+    return b if math.isfinite(b) and b > 0.0 else None
+
+
 def hub_half_size(roots) -> np.ndarray:
     """Half sizes of the hub box: per body axis the largest |root| component, at least a third of the largest."""
     r = np.abs(np.atleast_2d(np.asarray(roots, dtype=float)))
@@ -142,15 +176,26 @@ def hub_half_size(roots) -> np.ndarray:
     return np.maximum(half, floor)
 
 
-def scene_for(model, scale: float = DEFAULT_SCALE_3D, attitude_scale: float = DEFAULT_ATTITUDE_SCALE_3D) -> Scene3D:
-    """The scene of a :class:`~thermal_attitude.model.spacecraft.dynamics.SpacecraftModel`."""
+def scene_for(model, scale: float = DEFAULT_SCALE_3D, attitude_scale: float = DEFAULT_ATTITUDE_SCALE_3D,
+              q_ref=None) -> Scene3D:
+    """The scene of a :class:`~thermal_attitude.model.spacecraft.dynamics.SpacecraftModel`.
+
+    ``q_ref`` (w, x, y, z): the target attitude of a controller (the pd_controller's ``q_ref``), from which the
+    pointing error is measured; normalised by the plant's quaternion rule (ValueError beyond it).  None: from the
+    first attitude of the run.
+    """
+    if q_ref is not None:
+        from ..model.spacecraft.config import unit_quaternion
+
+        q_ref = tuple(float(c) for c in unit_quaternion("q_ref", q_ref))
     for name, value in (("scale", scale), ("attitude_scale", attitude_scale)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     apps = tuple(Appendage3D(g.name, g.kind, np.asarray(g.root, dtype=float), np.asarray(g.axis, dtype=float),
-                             float(g.app.L), g, tuple(float(c) for c in model.c_M[model.layout.dirs[i]]))
+                             float(g.app.L), g, tuple(float(c) for c in model.c_M[model.layout.dirs[i]]),
+                             panel_width_of(g, model.thermals[i]) if g.kind == "panel" else None)
                  for i, g in enumerate(model.appendages))
-    return Scene3D(apps, hub_half_size([a.root for a in apps]), float(scale), float(attitude_scale))
+    return Scene3D(apps, hub_half_size([a.root for a in apps]), float(scale), float(attitude_scale), q_ref)
 
 
 def quat_multiply(p, q) -> np.ndarray:

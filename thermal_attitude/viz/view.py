@@ -92,14 +92,17 @@ def illumination(params: dict, t) -> np.ndarray:
 
 
 def recorded_batch(out: dict, model=None, *, sun=None, nu=None, S0: float = DEFAULT_S0, scale=None,
-                   theta_scale: float = DEFAULT_THETA_SCALE, shape_period: float = SHAPE_PERIOD):
-    """(batch, plot fits) of a whole run: its columns and drawing frames, and the plots' y ranges fitted to it."""
+                   theta_scale: float = DEFAULT_THETA_SCALE, shape_period: float = SHAPE_PERIOD, q_ref=None):
+    """(batch, plot fits) of a whole run: its columns and drawing frames, and the plots' y ranges fitted to it.
+
+    ``q_ref`` (3-axis): the controller's target attitude, from which the pointing error is measured (else q(0)).
+    """
     from . import blueprint as B
     from . import blueprint3d as B3
     from .spacecraft3d import scene_for
 
     if is_3axis(out):
-        scene = scene_for(model, DEFAULT_SCALE_3D if scale is None else scale, theta_scale)
+        scene = scene_for(model, DEFAULT_SCALE_3D if scale is None else scale, theta_scale, q_ref)
         batch = columns_batch(out, scene, shape_period=shape_period, sun_N=sun, nu=nu, S0=S0)
         return batch, B3.fits3d(scene, batch)
     batch = simulation_batch(out, model, shape_period=shape_period)
@@ -113,7 +116,8 @@ def log_simulation(out: dict, model=None, mode: str = "save", sun=None, nu=None,
     runs): the unit sun vector in N, one (3,) or one per sample (K, 3), for
     the 3-D drawing (see :func:`sun_in_N`); ``nu`` the illumination per
     sample (see :func:`illumination`: the sun arrow is hidden in eclipse and
-    entry and exit are marked).  ``mode`` and ``mirror_kwargs``
+    entry and exit are marked).  ``q_ref=`` (w, x, y, z; a closed-loop 3-axis run) plots the pointing error
+    relative to the controller's target attitude instead of q(0).  ``mode`` and ``mirror_kwargs``
     are those of :class:`RerunMirror` (e.g. ``path=`` for ``save``; ``S0``
     defaults to the run's largest flux).  The plots' y ranges are fitted
     to the run.  For ``save`` the file is complete
@@ -127,7 +131,8 @@ def log_simulation(out: dict, model=None, mode: str = "save", sun=None, nu=None,
     mirror_kwargs.setdefault("server_memory_limit", BATCH_SERVER_MEMORY_LIMIT)
     batch, fits = recorded_batch(out, model, sun=sun, nu=nu, S0=mirror_kwargs["S0"], scale=mirror_kwargs.get("scale"),
                                  theta_scale=mirror_kwargs.get("theta_scale", DEFAULT_THETA_SCALE),
-                                 shape_period=mirror_kwargs.get("shape_period", SHAPE_PERIOD))
+                                 shape_period=mirror_kwargs.get("shape_period", SHAPE_PERIOD),
+                                 q_ref=mirror_kwargs.get("q_ref"))
     mirror = RerunMirror(mode, model=model, fits=fits, **mirror_kwargs)
     mirror.log_batch(batch)
     if mode == "save":
@@ -151,6 +156,10 @@ def register(sub) -> None:
     ap.add_argument("--theta-scale", type=float, default=DEFAULT_THETA_SCALE,
                     help="exaggeration of the attitude: θ on the planar needle, the rotation of the 3-axis ghost "
                          "body triad")
+    ap.add_argument("--q-ref", type=float, nargs=4, default=None, metavar=("W", "X", "Y", "Z"),
+                    help="3-axis: the controller's target attitude (pd_controller's q_ref, scalar first): the "
+                         "pointing error is plotted relative to it (default: relative to the first attitude; a "
+                         "log does not record q_ref)")
     ap.add_argument("--serve", action="store_true",
                     help="serve the recording to a browser (gRPC + web viewer on --bind) until Ctrl-C, printing the "
                          "URL, instead of writing an .rrd")
@@ -384,9 +393,11 @@ def _view_3axis(args, src: Path, out: Path, table: dict, params, model) -> int:
     if not hasattr(model, "appendages"):
         raise ValueError(f"{src} is a 3-axis run: give its --config (the appendages' geometry is not in the log)")
     S0 = params["sun.S0"]
+    q_ref = getattr(args, "q_ref", None)
     batch, fits = recorded_batch(table, model, sun=sun_in_N(params, table), nu=illumination(params, table["t"]),
-                                 S0=S0, scale=args.scale, theta_scale=args.theta_scale)
-    return _finish(args, batch, out, model=model, scale=args.scale, theta_scale=args.theta_scale, S0=S0, fits=fits)
+                                 S0=S0, scale=args.scale, theta_scale=args.theta_scale, q_ref=q_ref)
+    return _finish(args, batch, out, model=model, scale=args.scale, theta_scale=args.theta_scale, S0=S0, fits=fits,
+                   q_ref=q_ref)
 
 
 def _finish(args, batch, out: Path, **mirror_kwargs) -> int:
