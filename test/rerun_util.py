@@ -35,11 +35,29 @@ def static(path, entity: str, component: str):
     raise AssertionError(f"no static {component} on /{entity}")
 
 
-def blueprint_entities(path) -> dict[str, dict]:
-    """Every entity of the file's blueprint → its components (last value)."""
+def blueprint_count(path) -> int:
+    """How many blueprints the file holds (a live run sends one more each time its fitted ranges grow)."""
+    return len(RrdReader(path).blueprints())
+
+
+def _blueprints_in_order(reader) -> list:
+    """The file's blueprints in the order they were sent (by log time; the reader lists them by recording id)."""
+    def sent(store):
+        times = [t for chunk in reader.stream(store=store).to_chunks()
+                 for t in chunk.to_record_batch().column("log_time").to_pylist()]
+        return min(times)
+
+    return sorted(reader.blueprints(), key=sent)
+
+
+def blueprint_entities(path, which: int = 0) -> dict[str, dict]:
+    """Every entity of the file's blueprint number ``which`` in the order sent (−1: the last) → its components
+    (last value)."""
     reader = RrdReader(path)
+    stores = reader.blueprints()
+    store = stores[0] if len(stores) == 1 else _blueprints_in_order(reader)[which]
     entities: dict[str, dict] = {}
-    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+    for chunk in reader.stream(store=store).to_chunks():
         batch = chunk.to_record_batch()
         entity = batch.schema.metadata[b"rerun:entity_path"].decode()
         entities.setdefault(entity, {}).update({n: batch.column(n).to_pylist()[-1] for n in batch.schema.names
@@ -52,10 +70,10 @@ def containers(path) -> dict[str, dict]:
     return {e.lstrip("/"): p for e, p in blueprint_entities(path).items() if "ContainerBlueprint:container_kind" in p}
 
 
-def views(path) -> list[dict]:
+def views(path, which: int = 0) -> list[dict]:
     """Every view: its components merged with its property entities, plus ``name``, ``kind`` and ``tab`` (the
     display name of the nearest named container holding it, or None)."""
-    entities = blueprint_entities(path)
+    entities = blueprint_entities(path, which)
     parent = {child: e.lstrip("/") for e, p in entities.items()
               for child in p.get("ContainerBlueprint:contents") or []}
     out = []
@@ -76,6 +94,6 @@ def views(path) -> list[dict]:
     return out
 
 
-def plots(path, tab: str) -> dict[str, dict]:
-    """The time-series views of one tab by name."""
-    return {v["name"]: v for v in views(path) if v["kind"] == "TimeSeries" and v["tab"] == tab}
+def plots(path, tab: str, which: int = 0) -> dict[str, dict]:
+    """The time-series views of one tab by name (of blueprint number ``which``)."""
+    return {v["name"]: v for v in views(path, which) if v["kind"] == "TimeSeries" and v["tab"] == tab}
