@@ -61,6 +61,7 @@ def tip_oscillation(p, duration, dt=0.05):
     return out["t"], out["boom.tip_y"] - lin.y_op[lin.outputs.index("boom.tip_y")], out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("theta0", [135.0, 45.0])
 def test_time_domain_envelope_follows_the_reported_growth_rate(theta0):
     """Stiff hub, ζ = 0: after a sunrise the tip oscillates about the export's equilibrium and its envelope grows
@@ -75,6 +76,7 @@ def test_time_domain_envelope_follows_the_reported_growth_rate(theta0):
     assert (rate > 0) == (theta0 > 90.0) and abs(rate) > 3e-4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damping", ["modal", "distributed"])
 def test_time_domain_at_the_configured_damping_on_the_free_hub(damping, fe_135):
     """boom_3axis as shipped (ζ = 0.001, free hub) with the sun at 135°: under the modal reading the first mode
@@ -159,6 +161,7 @@ def test_zeta_cr_is_the_damping_at_which_the_fe_mode_is_neutral():
     assert abs(neutral["growth_rate"]) < 1e-9 * neutral["f_hz"] * 2 * math.pi
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("theta0", [135.0, 45.0])
 def test_work_of_the_thermal_load_per_cycle_has_the_verdicts_sign(theta0):
     """The slope feedback's modal load Q = (load) e does work ∫ q̇·Q dt on the modes; over whole late cycles it
