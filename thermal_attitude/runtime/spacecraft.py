@@ -80,6 +80,23 @@ def _to_body(w: float, x: float, y: float, z: float, v: list) -> tuple[float, fl
     return (v[0] + w * tx - (y * tz - z * ty), v[1] + w * ty - (z * tx - x * tz), v[2] + w * tz - (x * ty - y * tx))
 
 
+def _carry_slope_lags(old_model, new_model, i: int, same_modes: bool, z_old: np.ndarray, z: np.ndarray) -> None:
+    """Appendage i's slope-feedback lag states (:mod:`~thermal_attitude.model.spacecraft.slope`) from z_old into z.
+
+    Where slope feedback is on in both models: every lag state if the modes are unchanged; otherwise the quasistatic
+    slope's (the coefficient of x, whatever the modes), the modal ones starting at rest as the modes do.  Where it is
+    switched on, its states start at rest.
+    """
+    sa, sb = old_model.slope, new_model.slope
+    if sa.e0[i] < 0 or sb.e0[i] < 0:
+        return
+    n = sb.per_dir[i] * sb.n_dir[i]
+    block = z_old[old_model.layout.e][sa.e0[i]:sa.e0[i] + n]
+    if not same_modes:
+        block = np.where(np.arange(n) % sb.per_dir[i] == sb.per_dir[i] - 1, block, 0.0)
+    z[new_model.layout.e][sb.e0[i]:sb.e0[i] + n] = block
+
+
 class SpacecraftRuntimePlant(Sunlit):
     """A :class:`SpacecraftPlant` with flux, illumination, eclipse, torque and sun-direction inputs."""
 
@@ -269,11 +286,14 @@ class SpacecraftRuntimePlant(Sunlit):
         z, V = np.zeros(lb.n_state), np.zeros(lb.n_v)
         z[lb.dT], V[:3] = z_old[la.dT], V_old[:3]
         for i, name in enumerate(b.names):
-            if all(a.params[f"appendages.{name}.{key}"] == b.params[f"appendages.{name}.{key}"] for key in MODE_KEYS):
+            same_modes = all(a.params[f"appendages.{name}.{key}"] == b.params[f"appendages.{name}.{key}"]
+                             for key in MODE_KEYS)
+            if same_modes:
                 for d in range(lb.dirs[i].start, lb.dirs[i].stop):
                     modes = lb.modes[d]
                     z[lb.q][modes] = z_old[la.q][la.modes[d]]
                     V[3:][modes] = V_old[3:][la.modes[d]]
+            _carry_slope_lags(a.model, b.model, i, same_modes, z_old, z)
         b.q = q_old.copy()
         b.z = z
         w = b.state()[2]  # the new model's held inputs (ΔT targets) at this state
