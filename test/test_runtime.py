@@ -14,6 +14,7 @@ from runtime_util import run_until
 
 from procs import REPO_ROOT
 from thermal_attitude.model import params as P
+from thermal_attitude.model.planar.plant import Plant
 from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.runtime.inbox import checked_stamp
 from thermal_attitude.runtime.planar import build_plant, publish_every
@@ -25,8 +26,9 @@ TOPICS = ("sun_flux", "eclipse", "control_torque")
 
 
 def boom_values(**node) -> dict:
+    """The boom preset, dark until an input lights it (sun.mode dark: the tests script the flux)."""
     _, values = P.load_yaml(REPO_ROOT / "config" / "boom.yaml")
-    return P.validate({f"node.{k}": v for k, v in node.items()} | {"sim.dt": DT}, base=values)
+    return P.validate({f"node.{k}": v for k, v in node.items()} | {"sim.dt": DT, "sun.mode": "dark"}, base=values)
 
 
 def runtime(values: dict, samples: list | None = None, **callbacks) -> Runtime:
@@ -128,8 +130,19 @@ def test_reconfiguration_keeps_the_sample_grid_and_the_held_inputs():
     assert rt.plant.plant.params["appendage.L"] == 6.0 and rt.k == 0
     assert rt.t == pytest.approx(0.04) and rt.plant.t_S == pytest.approx(0.04) and rt.plant.plant.S == S0
     rt.advance(200)
-    batch = simulate(new_values, duration=2.0, dt=DT, flux=lambda t: S0 + 0.0 * t)
-    assert rt.plant.outputs()["theta"] == pytest.approx(batch["theta"][-1], rel=1e-12), "from rest at t = 0.04 s"
+    # the state carries over: another L changes the modes, so theta, theta_dot and Delta T are kept and the
+    # appendage restarts at its quasistatic shape (q = 0, q_dot = 0); the momenta follow from the new model
+    old, new = Plant(values), Plant(new_values)
+    old.set_flux(S0)
+    old.step(4)
+    new.set_flux(S0)
+    X, X_dot = np.zeros(new.model.n_dof), np.zeros(new.model.n_dof)
+    X[0], X_dot[0] = old.outputs()["theta"], old.outputs()["theta_dot"]
+    new.set_state(X, X_dot, old.outputs()["dT"])
+    new.step(200)
+    assert old.outputs()["theta"] != 0.0 and old.outputs()["dT"] > 0.0, "not at rest when rebuilt"
+    assert rt.plant.outputs()["theta"] == pytest.approx(new.outputs()["theta"], rel=1e-12, abs=0.0)
+    assert rt.plant.outputs()["dT"] == pytest.approx(new.outputs()["dT"], rel=1e-12, abs=0.0)
 
 
 def test_lockstep_applies_the_torque_of_each_sample_over_the_next_step():

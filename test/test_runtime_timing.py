@@ -34,8 +34,8 @@ FLUXES = (1367.0, 400.0, 900.0, 0.0, 1200.0)
 
 def boom_values(**node) -> dict:
     _, values = P.load_yaml(REPO_ROOT / "config" / "boom.yaml")
-    return P.validate({f"node.{k}": v for k, v in node.items()} | {"sim.dt": DT, "node.publish_rate": RATE},
-                      base=values)
+    return P.validate({f"node.{k}": v for k, v in node.items()} | {"sim.dt": DT, "node.publish_rate": RATE,
+                                                                   "sun.mode": "dark"}, base=values)
 
 
 def wait_samples(rt: Runtime, samples: list, n: int, timeout: float = 60.0) -> None:

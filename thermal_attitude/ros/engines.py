@@ -15,7 +15,7 @@ from functools import partial
 import numpy as np
 
 from ..model import params as P
-from ..runtime.planar import build_plant, model_summary
+from ..runtime.planar import build_plant, check_carry, model_summary
 from ..topics import planar as M
 
 LOGGING_ONLY = frozenset(
@@ -56,6 +56,7 @@ PLANAR = Engine(
     stamped=M.STAMPED_INPUTS, read_input=M.read_input, to_messages=_planar_messages, summary=model_summary,
     start_only=LOGGING_ONLY,
     rebuild=frozenset(n for n in P.SCHEMA if n.split(".")[0] in ("hub", "appendage", "thermal")) | {"sim.dt"},
+    check_rebuild=check_carry,
 )
 """The planar engine (the paper's model)."""
 
@@ -63,7 +64,8 @@ PLANAR = Engine(
 def spacecraft(names: list[str]) -> Engine:
     """The 3-axis engine for an appendage list."""
     from ..model.spacecraft import config
-    from ..runtime.spacecraft import SpacecraftRuntimePlant, check_carry
+    from ..runtime.spacecraft import SpacecraftRuntimePlant
+    from ..runtime.spacecraft import check_carry as check_carry_3axis
     from ..topics import spacecraft as SM
 
     schema = config.schema_for(names)
@@ -91,7 +93,7 @@ def spacecraft(names: list[str]) -> Engine:
         name="3-axis", schema=schema, validate=config.validate, build=build, outputs=SM.output_topics(names),
         inputs=SM.INPUT_TYPES, setters=SM.INPUT_SETTERS, stamped=SM.STAMPED_INPUTS, read_input=SM.read_input,
         to_messages=to_messages, summary=summary, start_only=LOGGING_ONLY | {"appendages.names"},
-        rebuild=frozenset(n for n in schema if n.startswith(rebuilds)), check_rebuild=check_carry,
+        rebuild=frozenset(n for n in schema if n.startswith(rebuilds)), check_rebuild=check_carry_3axis,
     )
 
 

@@ -28,7 +28,6 @@ import math
 
 import numpy as np
 
-from ..model.flux import FluxSchedule
 from ..model.planar.presets import flux_history
 from ..model.spacecraft.batch import DerivedColumns
 from ..model.spacecraft.config import ReferenceTorque
@@ -69,9 +68,6 @@ STEP_FRACTION = 1.0
 """The rotation split samples the fastest mode: ω_max dt ≤ STEP_FRACTION (at least 2π steps per period of the
 fastest coupled mode, ω_max = 2π f_max); a coarser step is warned of."""
 
-SCHEDULE_LOOKAHEAD = 64
-"""Most samples ahead over which :meth:`SpacecraftRuntimePlant.max_ahead` checks that the sun schedule is constant."""
-
 
 def _to_body(w: float, x: float, y: float, z: float, v: list) -> tuple[float, float, float]:
     """v (in N) in B for the attitude q = (w, x, y, z) of B relative to N: v rotated by q*, in plain floats
@@ -87,7 +83,6 @@ class SpacecraftRuntimePlant(Sunlit):
                    " schedule gives it")
 
     def __init__(self, plant: SpacecraftPlant):
-        self._nu_of_t = flux_history({**plant.params, "thermal.S0": 1.0})  # ν(t), the batch run's
         f = plant.model.system_frequencies
         self._omega_1 = 2.0 * np.pi * float(f[0]) if f.size else math.inf
         self._lengths = {name: plant.model.appendages[plant.model.index(name)].app.L for name in plant.names}
@@ -112,58 +107,21 @@ class SpacecraftRuntimePlant(Sunlit):
         """The appendages, in order."""
         return self.engine.names
 
-    def reset(self) -> None:
-        """The initial state, t = 0, no torque; the flux follows the config's sun schedule again."""
-        super().reset()
-        self.scheduled, self._nu_sched, self._flat_until = True, math.nan, -math.inf
-        self._follow_schedule()
+    def _history_of(self, params: dict):
+        """ν(t), the batch run's (its flux history with S0 = 1)."""
+        return flux_history({**params, "thermal.S0": 1.0})
 
-    def start_at(self, t: float) -> None:
-        """Sim time continues from ``t``; a scheduled flux takes the schedule's value there."""
-        super().start_at(t)
-        self._nu_sched, self._flat_until = math.nan, -math.inf
-        self._follow_schedule()
+    def _scheduled_source(self, value: float) -> float:
+        return value * self.S0
 
-    # --- the sun schedule ---------------------------------------------------------------------------------------------
-
-    def _schedule(self, count: int) -> np.ndarray:
-        """ν of the schedule at the next ``count`` boundaries, this one first (at t0 + k dt, as the batch run)."""
-        k = self.engine.k + np.arange(count)
-        return np.asarray(self._nu_of_t(self.t0 + k * self.dt), dtype=float)
-
-    def _follow_schedule(self) -> None:
-        """While scheduled: hold ν(t) of the schedule from this boundary on."""
-        if self.scheduled and not self.t < self._flat_until:
-            nu = float(self._schedule(1)[0])
-            self._flat_until = self._flat_end()
-            if nu != self._nu_sched:
-                self._nu_sched, self.S_src = nu, nu * self.S0
-                self._update_flux()
-
-    def _flat_end(self) -> float:
-        """The sim time before which the schedule keeps its value at t: the next breakpoint of a flat stretch of a
-        :class:`FluxSchedule`; −inf on a ramp or for an orbit (evaluated at every boundary)."""
-        sched = self._nu_of_t
-        if not isinstance(sched, FluxSchedule):
-            return -math.inf
-        i = int(np.searchsorted(sched.t, self.t, side="right"))  # sched.t[i - 1] <= t < sched.t[i]
-        if i == sched.t.size:
-            return math.inf
-        return float(sched.t[i]) if i == 0 or sched.s[i - 1] == sched.s[i] else -math.inf
-
-    def _constant_steps(self, n: int) -> int:
-        """How many of the next n boundaries (this one first) the schedule holds at its value here (≥ 1)."""
-        if self.t0 + (self.engine.k + n - 1) * self.dt < self._flat_until:
-            return n
-        nu = self._schedule(n)
-        changed = np.flatnonzero(nu != nu[0])
-        return n if changed.size == 0 else int(changed[0])
+    def _engine_ahead(self, n: int) -> int:
+        return self.engine.max_ahead(n)
 
     def _update_flux(self) -> None:
         """The engine's illumination: 0 in eclipse, the schedule's ν itself (as the batch run holds it), or S/S0."""
         S = 0.0 if self.eclipse else self.S_src
         if self.eclipse or self.scheduled:
-            nu = 0.0 if self.eclipse else self._nu_sched
+            nu = 0.0 if self.eclipse else self._sched
             if nu != self.engine.illumination:
                 self.engine.set_illumination(nu)
         elif S != self.S or S / self.S0 != self.engine.illumination:
@@ -171,56 +129,8 @@ class SpacecraftRuntimePlant(Sunlit):
         if S != self.S:
             self.S, self.t_S = S, self.t
 
-    def set_sun_flux(self, S: float) -> None:
-        """Source flux S, W/m² (ends the config's sun schedule)."""
-        self.scheduled = False
-        super().set_sun_flux(S)
-
-    def set_illumination(self, x: float) -> None:
-        """Source flux x × S0 (ends the config's sun schedule)."""
-        self.scheduled = False
-        super().set_illumination(x)
-
-    def set_sunlight(self, on: bool) -> None:
-        """Source flux S0 (on) or 0, eclipse off (ends the config's sun schedule)."""
-        self.scheduled = False
-        super().set_sunlight(on)
-
-    # --- stepping ---------------------------------------------------------------------------------------------------
-
-    def step(self, n: int = 1) -> None:
-        """Advance n physics steps with the held inputs; the scheduled flux changes at the boundaries it does."""
-        while n > 0:
-            self._follow_schedule()
-            run = self._constant_steps(n) if self.scheduled else n
-            self.engine.step(run)
-            n -= run
-        self._follow_schedule()
-
-    def max_ahead(self, n: int) -> int:
-        """How many samples n steps apart :meth:`samples_ahead` gives at once (the schedule constant over them)."""
-        most = self.engine.max_ahead(n)
-        if not self.scheduled or most == 0:
-            return most
-        count = min(most, SCHEDULE_LOOKAHEAD)
-        return min(count, (self._constant_steps(count * n + 1) - 1) // n)
-
-    def outputs(self) -> dict:
-        self._follow_schedule()
-        return super().outputs()
-
-    def peek(self, n: int) -> dict:
-        """As :meth:`.Sunlit.peek`; the caller checks :meth:`max_ahead` (n) ≥ 1 first."""
-        self._follow_schedule()
-        return super().peek(n)
-
-    def samples_ahead(self, n: int, count: int):
-        """As :meth:`.Sunlit.samples_ahead`; at most :meth:`max_ahead` (n) samples."""
-        self._follow_schedule()
-        return super().samples_ahead(n, count)
-
     def _in_sim_time(self, out: dict, t0: float, S: float, t_S: float) -> dict:
-        out = Sunlit._in_sim_time(out, t0, S, t_S)
+        out = super()._in_sim_time(out, t0, S, t_S)
         s = self.engine._sun[0].tolist()  # noqa: SLF001 - the held sun, without the property's copy
         if not self.engine.body_frame:
             s = _to_body(out["qw"], out["qx"], out["qy"], out["qz"], s)
@@ -249,10 +159,7 @@ class SpacecraftRuntimePlant(Sunlit):
         """A parameter set that needs no rebuild: ``initial.*`` (what :meth:`reset` restores) and the sun schedule."""
         for key in ("initial.omega", "initial.quaternion"):
             self.engine.params[key] = values[key]
-        self.engine.params.update({k: v for k, v in values.items() if k.startswith("sun.")})
-        self._nu_of_t = flux_history({**self.engine.params, "thermal.S0": 1.0})
-        self._nu_sched, self._flat_until = math.nan, -math.inf
-        self._follow_schedule()
+        super().configure(values)
 
     def take_state(self, old: SpacecraftRuntimePlant) -> None:
         """Carry the state of ``old`` (another model, the same layout: :func:`check_carry`) over to this one.

@@ -131,6 +131,27 @@ class Plant:
             if self.k - self._schedule.k0 == self._schedule.length:
                 self._thermal_step(self._schedule.start(self.k, self.S, False))
 
+    def rates(self) -> np.ndarray:
+        """Ẋ = (θ̇, q̇_1 … q̇_N) at the current state and held inputs, Ẋ = M⁻¹(P + G Ṁ_T)."""
+        m, n = self.model, self.model.n_dof
+        M_T_dot = m.c_M * (self._w[0] - self.z[2 * n]) / m.tau
+        return m.M_inv @ (self.z[n : 2 * n] + m.G * M_T_dot)
+
+    def set_state(self, X, X_dot, dT: float) -> None:
+        """Stand at coordinates X = (θ, q), rates Ẋ and ΔT under the held inputs (lag models).
+
+        The momenta follow from this model, P = M Ẋ − G Ṁ_T with Ṁ_T = c_M (ΔT_target − ΔT)/τ; sim time is
+        not moved.  ValueError for a finite-difference thermal model (its temperature field is not set here).
+        """
+        if self.fd:
+            raise ValueError("set_state needs a lag thermal model (the FD temperature field is not part of it)")
+        m, n = self.model, self.model.n_dof
+        X, X_dot, dT = np.asarray(X, dtype=float), np.asarray(X_dot, dtype=float), float(dT)
+        if X.shape != (n,) or X_dot.shape != (n,):
+            raise ValueError(f"X and X_dot must have N_modes + 1 = {n} entries, got {X.size} and {X_dot.size}")
+        M_T_dot = m.c_M * (self._w[0] - dT) / m.tau
+        self.z = np.concatenate((X, m.M @ X_dot - m.G * M_T_dot, (dT,)))
+
     def _thermal_step(self, step: tuple[float, float, int]) -> None:
         """The lag target's ramp over a thermal step (ΔT at its start, slope, length)."""
         dT_j, slope, _ = step
