@@ -447,12 +447,16 @@ the CLI reads the same files (`config/boom.yaml` and `config/solar_panel.yaml` a
 with `python -m thermal_attitude.model.loader config`). Every value outside its range, and every unknown name, is
 rejected with a one-line error naming the parameter and its range (at start-up: exit status 2; at run time: the
 whole set is rejected with the reason and the plant keeps running). Physics keys (`hub.*`, `appendage.*`,
-`thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt, the state goes back to rest and sim time
-carries on (the 3-axis plant carries its state over instead, docs/ros_node.md). `sim.duration` is for batch
-runs. The `sun.*` history is the batch run's flux; the live 3-axis plant follows it too, from t = 0 and after
-every `~/reset`, until a `sun_flux` or `illumination` input or `~/set_sunlight` replaces it (a `sun_vector` input
-replaces `sun.direction` only; docs/spacecraft.md). The live planar plant takes its flux from its topics only and
-starts dark. A namespaced plant needs a `/**/plant:` (or
+`thermal.*`, `sim.dt`) can be set at run time: the model is rebuilt and the state carries over (θ, θ̇ and ΔT,
+and the modal state where the modes are unchanged; where `L`, `rhoA`, `EI` or `m_tip` change the modes, the
+appendage restarts at its quasistatic shape), and sim time carries on; another `appendage.N_modes` (3-axis:
+`N_modes` or `kind`), or any physics change to a finite-difference thermal model, is refused at run time with the
+reason (docs/ros_node.md). `sim.duration` is
+for batch runs. The `sun.*` history is the batch run's flux, and the live plant (planar and 3-axis) follows it too,
+sample for sample, from t = 0 and after every `~/reset`, until a `sun_flux` or `illumination` input or
+`~/set_sunlight` replaces it (`eclipse` holds the flux at 0 meanwhile; a 3-axis `sun_vector` input replaces
+`sun.direction` only; docs/spacecraft.md). A run-time `sun.*` change applies from that instant. For a plant that
+takes its flux from its topics only, start it dark: `sun.mode: dark`. A namespaced plant needs a `/**/plant:` (or
 `/ns/plant:`) key.
 """
 """The prose above the table of docs/parameters.md."""

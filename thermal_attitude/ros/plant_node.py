@@ -75,24 +75,27 @@ counted and logged; whole numbers are accepted for floats: :mod:`.parameters`). 
 any physics parameter (hub.*, appendage.*, thermal.*, sim.dt; for the 3-axis
 plant hub.*, appendages.*, sun.frame, sun.direction, sun.S0, sim.dt) rebuilds
 the model at the next telemetry sample (so the sample grid is kept), while
-sim time and the held inputs carry on.  The planar state goes back to rest
-(θ = 0, q = 0, ΔT = 0, H = 0), so the current flux acts from that instant as
-a new step; the 3-axis state carries over (attitude, ω, ΔT, and the modal
-state of every appendage whose modes are unchanged:
-:meth:`~thermal_attitude.runtime.spacecraft.SpacecraftRuntimePlant.take_state`),
-and a change it cannot carry (another N_modes or kind, finite-difference
-appendages) is rejected with the reason.  The 3-axis ``initial.*`` only
-changes what ``~/reset`` restores.
+sim time and the held inputs carry on, and so does the state.  The planar
+plant keeps θ, θ̇, ΔT and the modal coordinates and rates where the modes
+are unchanged (L, rhoA, EI, m_tip, N_modes); where they change, the appendage
+restarts at its quasistatic shape (q = 0, q̇ = 0)
+(:meth:`~thermal_attitude.runtime.planar.PlanarPlant.take_state`).  The
+3-axis plant keeps the attitude, ω, ΔT, and the modal state of every
+appendage whose modes are unchanged
+(:meth:`~thermal_attitude.runtime.spacecraft.SpacecraftRuntimePlant.take_state`).
+A change that cannot carry the state (another N_modes, a 3-axis kind,
+a finite-difference thermal model) is rejected with the reason.  The 3-axis
+``initial.*`` only changes what ``~/reset`` restores.
 Other node.* changes apply at the next sample as well; node.telemetry_*,
 log.* and rerun.* are start-up only (read-only).  sim.duration is for batch
-runs; sun.* too for the planar plant, while the 3-axis plant follows the
-config's sun schedule until a flux input replaces it
-(:mod:`thermal_attitude.runtime.spacecraft`).
+runs.  Both plants follow the config's sun.* schedule from t = 0 and after
+every ``~/reset`` until a flux input replaces it (:mod:`thermal_attitude.runtime.sunlit`);
+a sun.* change applies from that instant.
 
-Services: ``~/reset`` (std_srvs/Trigger): t = 0, no torque, and the planar
-plant at rest and dark, the 3-axis one at ``initial.*`` under the config's sun
-(/clock jumps back to 0); ``~/set_sunlight`` (std_srvs/SetBool): flux thermal.S0
-and eclipse off, or flux 0; ``~/run`` (std_srvs/SetBool): step or pause.
+Services: ``~/reset`` (std_srvs/Trigger): t = 0, no torque, the planar
+plant at rest, the 3-axis one at ``initial.*``, both under the config's sun
+schedule again (/clock jumps back to 0); ``~/set_sunlight`` (std_srvs/SetBool): flux thermal.S0
+and eclipse off, or flux 0 (either ends the schedule); ``~/run`` (std_srvs/SetBool): step or pause.
 """
 
 from __future__ import annotations
@@ -134,7 +137,8 @@ key parameters:
   node.publish_rate       telemetry rate [Hz]; 1/(rate dt) must be a whole number
   node.real_time_factor   1 = real time, 0 = unlimited (fast mode, publishes /clock)
   node.lockstep           after each sample, wait for the control_torque stamped with it
-  appendage.*, hub.*, thermal.*   the planar spacecraft (a change rebuilds the model)
+  appendage.*, hub.*, thermal.*   the planar spacecraft (a change rebuilds the model, the state carried over)
+  sun.mode                the flux from t = 0 until an input: sunrise, eclipses, orbit, or dark (inputs only)
   hub.J_hub, appendages.*         the 3-axis spacecraft (docs/spacecraft.md)
 reference: docs/parameters.md (every parameter, unit and range), docs/ros_node.md;
 topics: thermal_attitude/topics/planar.py (planar), thermal_attitude/topics/spacecraft.py (3-axis)

@@ -81,8 +81,9 @@ class PlanarPlant(Sunlit):
         θ, θ̇ and ΔT are kept; so are the modal coordinates q and rates q̇ where the modes are unchanged
         (:data:`MODE_KEYS`), otherwise the appendage restarts at its quasistatic shape v_qs under the current
         M_T (q = 0) at rest in B (q̇ = 0).  The momenta follow from the new model, P = M Ẋ − G Ṁ_T (with the same
-        mass matrix and thermal forcing, a change of ``zeta`` or of the sun: the same P, so the same H).  Call it
-        after the held inputs are set, at the instant the new model takes over.
+        mass matrix, modes and Ṁ_T, a change of ``zeta`` or ``damping``: the same P, so the same H; another τ or
+        c_M moves Ṁ_T at the same ΔT, and H by −g ΔṀ_T).  Call it after the held inputs are set, at the instant
+        the new model takes over.
         """
         a, b = old.plant, self.plant
         n = a.model.n_dof
