@@ -36,6 +36,7 @@ def generate_launch_description() -> LaunchDescription:
                 "node.real_time_factor": PythonExpression(["0.0 if '", fast, "' == 'true' else 1.0"]),
                 "node.lockstep": PythonExpression(["'", fast, "' == 'true'"]),
                 "node.publish_clock": "always",
+                "sun.mode": "dark",  # the sun comes from sun_source, not the file's schedule
             }],
         ),
         Node(package=PACKAGE, executable="sun_source", name="sun_source", namespace=namespace, output="screen",

@@ -46,7 +46,7 @@ def diag_values(array: DiagnosticArray, name: str) -> tuple[int, dict]:
 
 
 def start_plant(probe):
-    plant = start_node("plant_node", *params(node__real_time_factor=20.0, node__publish_rate=10.0,
+    plant = start_node("plant_node", *params(sun__mode="dark", node__real_time_factor=20.0, node__publish_rate=10.0,
                                              node__telemetry_reliability="reliable", node__telemetry_depth=500,
                                              node__diagnostics_period=0.2),
                        params_file=CONFIG / "boom.yaml")
@@ -136,4 +136,4 @@ def test_services_light_pause_and_reset(probe):
     first = next(m for m in imu[before:] if M.stamp_ns(m.header) == 0)
     assert M.theta_from_quaternion(first.orientation) == 0.0 and first.angular_velocity.z == 0.0
     wait_until(lambda: applied and M.stamp_ns(applied[-1].header) > 1e9, 30, "1 s after the reset", plant)
-    assert applied[-1].vector.x == 0.0, "reset: dark"
+    assert applied[-1].vector.x == 0.0, "reset: the sun.* schedule again (dark here), the sunlight input gone"

@@ -17,7 +17,7 @@ from std_srvs.srv import SetBool
 
 import procs
 from thermal_attitude.model import params as P
-from thermal_attitude.model.planar.simulate import simulate
+from thermal_attitude.model.planar.plant import Plant
 from thermal_attitude.ros.qos import qos
 from thermal_attitude.topics import planar as M
 
@@ -85,7 +85,7 @@ def test_descriptors_carry_units_and_ranges(probe):
     # the damping reading and per-mode ratios (a list set at run time on a list declared empty)
     {"appendage.damping": "distributed", "appendage.zeta_modes": [0.05, 0.04, 0.03, 0.02, 0.01]},
 ], ids=["EI", "damping"])
-def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe, change):
+def test_physics_change_rebuilds_the_model_keeps_time_and_carries_the_state(probe, change):
     plant = start_node("plant_node", *params(node__real_time_factor=20.0, node__publish_rate=RATE,
                                              node__telemetry_reliability="reliable", node__telemetry_depth=1000,
                                              node__autostart=False),
@@ -106,17 +106,38 @@ def test_physics_change_rebuilds_the_model_keeps_time_and_resets_the_state(probe
     stamps = [M.stamp_ns(m.header) for m in imu]
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps), "sim time carries on through a rebuild"
     assert t_rebuild == pytest.approx(round(t_rebuild * RATE) / RATE, abs=1e-9), "rebuilt at a sample boundary"
-    # after the rebuild: the new model from rest under the same sunlight = a batch sunrise at t_rebuild
+    # by hand: the old model lit from t = 0 to the rebuild; the new one from its state (θ, θ̇ and ΔT, and the
+    # modal state where the modes are unchanged: a damping change keeps them, another EI restarts them at q = 0)
     _, base = P.load_yaml(CONFIG / "boom.yaml")
-    new = P.validate({**change, "sun.sunrise_time": 0.0}, base=base)
-    batch = simulate(new, duration=20.0, dt=DT)
-    old = simulate(P.validate({"sun.sunrise_time": 0.0}, base=base), duration=20.0, dt=DT)
-    assert np.max(np.abs(old["theta"] - batch["theta"])) > 1e-4 * np.max(np.abs(batch["theta"]))  # it matters
-    after = [(M.stamp_ns(m.header) * 1e-9 - t_rebuild, M.theta_from_quaternion(m.orientation)) for m in imu
-             if t_rebuild <= M.stamp_ns(m.header) * 1e-9 <= t_rebuild + 20.0 + 1e-9]
-    k = np.array([round(t / DT) for t, _ in after])
-    theta = np.array([th for _, th in after])
-    assert np.max(np.abs(theta - batch["theta"][k])) < 1e-6 * np.max(np.abs(batch["theta"]))
+    k_rebuild = round(t_rebuild / DT)
+    old, new, cont = Plant(base), Plant(P.validate(change, base=base)), Plant(base)
+    for plant_ in (old, new, cont):
+        plant_.set_flux(base["thermal.S0"])
+    old.step(k_rebuild)
+    X, X_dot, n = np.zeros(new.model.n_dof), old.rates(), new.model.n_dof
+    X[0] = old.z[0]
+    if "appendage.EI" in change:
+        X_dot[1:] = 0.0
+    else:
+        X[1:] = old.z[1:n]
+    new.set_state(X, X_dot, old.z[2 * n])
+    cont.z = old.z.copy()
+    expected, unchanged = {}, {}
+    for k in range(0, 201):
+        expected[k], unchanged[k] = new.outputs()["theta"], cont.outputs()["theta"]
+        new.step(10)
+        cont.step(10)
+    after = {round(M.stamp_ns(m.header) * 1e-9 / DT) - k_rebuild: M.theta_from_quaternion(m.orientation)
+             for m in imu if k_rebuild <= round(M.stamp_ns(m.header) * 1e-9 / DT) <= k_rebuild + 2000}
+    ks = sorted(after)
+    got = np.array([after[k] for k in ks])
+    ref = np.array([expected[k // 10] for k in ks])
+    scale = np.max(np.abs(ref))
+    assert np.max(np.abs(got - ref)) < 1e-9 * scale, f"{np.max(np.abs(got - ref)):.3g} of {scale:.3g}"
+    other = np.array([unchanged[k // 10] for k in ks])
+    assert np.max(np.abs(other - ref)) > 1e-4 * scale, "the change matters"
+    before = [M.theta_from_quaternion(m.orientation) for m in imu if M.stamp_ns(m.header) * 1e-9 < t_rebuild - 1e-9]
+    assert abs(got[0]) > 1e-4 and abs(got[0] - before[-1]) < 0.05 * abs(got[0]), "theta carried, not back to rest"
 
 
 def run_plant_expecting_failure(*args: str) -> subprocess.CompletedProcess:

@@ -53,6 +53,7 @@ def test_sunrise_matches_batch(probe):
     plant = start_node("plant_node", *params(
         node__autostart=False, node__real_time_factor=20.0, node__publish_rate=RATE, node__stop_time=STOP,
         node__telemetry_reliability="reliable", node__telemetry_depth=2 * N_SAMPLES,
+        sun__mode="dark",  # the test publishes the sunrise itself
     ), params_file=CONFIG / "boom.yaml")
     reliable = qos(M.TELEMETRY, "reliable", 2 * N_SAMPLES)
     imu = probe.record("imu", Imu, reliable)

@@ -89,7 +89,7 @@ def test_closed_loop_reduces_steady_pointing_error(probe):
         start_node("plant_node", *params(
             node__autostart=False, node__real_time_factor=RTF, node__publish_rate=RATE, node__stop_time=t_end,
             node__lockstep=True, node__lockstep_timeout=10.0, node__telemetry_reliability="reliable",
-            node__telemetry_depth=100,
+            node__telemetry_depth=100, sun__mode="dark",  # the sun comes from sun_source only
         ), params_file=CONFIG_FILE),
         start_node("sun_source", *params(use_sim_time=True, publish_rate=SUN_RATE, start_phase_deg=start_phase,
                                          shadow="cylindrical")),

@@ -76,7 +76,7 @@ def torque_rig(probe, **node_params):
     plant = start_node("plant_node", *params(
         node__autostart=False, node__real_time_factor=0.0, node__publish_rate=RATE,
         node__telemetry_reliability="reliable", node__telemetry_depth=1000, node__diagnostics_period=0.2,
-        **node_params,
+        sun__mode="dark", **node_params,
     ), params_file=CONFIG / "boom.yaml")
     reliable = qos(M.TELEMETRY, "reliable", 1000)
     applied = probe.record("control_torque_applied", WrenchStamped, reliable)

@@ -51,7 +51,7 @@ RELIABLE = qos(M.TELEMETRY, "reliable", 2000)
 
 def fast_plant(*extra: str, **values):
     args = dict(node__real_time_factor=4.0, node__publish_rate=RATE, node__telemetry_reliability="reliable",
-                node__telemetry_depth=2000, node__diagnostics_period=0.3)
+                node__telemetry_depth=2000, node__diagnostics_period=0.3, sun__mode="dark")
     args.update(values)
     return start_node("plant_node", *params(**args), *extra, params_file=CONFIG / "boom.yaml")
 

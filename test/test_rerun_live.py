@@ -211,6 +211,7 @@ def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
     plant = start_node("plant_node", *params(
         node__autostart=False, node__real_time_factor=10.0, node__publish_rate=RATE, node__stop_time=STOP,
         rerun__mode="serve", rerun__grpc_port=grpc_port, rerun__web_port=web_port,
+        sun__mode="dark",  # the test publishes the sunrise itself
     ), params_file=CONFIG / "boom.yaml")
     url = f"rerun+http://127.0.0.1:{grpc_port}/proxy"
     flux = probe.publisher("sun_flux", Float64, qos(M.COMMAND))
