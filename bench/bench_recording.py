@@ -5,7 +5,7 @@
    alternately, the order rotated every round: recording and mirror off; ``log.mcap_path`` (zstd); ``rerun.mode:
    save``; both.  Ratios to the off arm of the same run: goals >= 0.9 (MCAP), >= 0.9 (Rerun), >= 0.8 (both).
    The MCAP arms also report the messages the logger dropped (``mcap_dropped_messages``: 0 means every sample is
-   in the file).
+   in the file) and the CPU of the plant's MCAP writer process, apart from the plant's.
 2. ``thermal-attitude simulate config/boom.yaml --duration 600`` with ``--mcap`` against the same run with
    ``--out run.csv``, wall time of the whole process, alternately, best of N: goal <= 1.3x.
 3. The writer alone, the same 600 s of rows: :class:`~thermal_attitude.io.mcap_file.McapFile` (what the logger
@@ -142,6 +142,8 @@ def run(quick: bool = False) -> dict:
     reps = "; ".join(f"{arm} " + ", ".join(f"x{r['rtf']:.0f}" for r in runs) for arm, runs in nodes.items())
     cpu = {arm: min(r["cpu_per_sim_s"] for r in runs) * 1e3 for arm, runs in nodes.items()}
     cpus = ", ".join(f"{arm} {ms:.2f}" for arm, ms in cpu.items())
+    child = {arm: min(r["child_cpu_per_sim_s"] for r in runs) * 1e3 for arm, runs in nodes.items()}
+    cpus += "; its MCAP writer process (ms, best run): " + ", ".join(f"{a} {child[a]:.2f}" for a in ("mcap", "both"))
     dropped = {arm: [int(r["last"].get("mcap_dropped_messages", 0)) for r in nodes[arm]] for arm in ("mcap", "both")}
     load = f"load average {load_start[0]:.1f} at the start, {load_end[0]:.1f} at the end (2 logical CPUs shared)"
     results = []

@@ -62,7 +62,8 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict, extra: tuple[str, ...
 
     The real-time factor is the node's own (/diagnostics); the CPU is the
     node process's user + system time (all threads, Rerun's included) per
-    second of sim time between the first and last window used.
+    second of sim time between the first and last window used, and its child
+    processes' (the MCAP writer process) apart (``child_cpu_per_sim_s``).
     """
     import psutil
     import rclpy
@@ -77,13 +78,29 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict, extra: tuple[str, ...
     for setting in extra:
         args += ["-p", setting]
     last: dict[str, str] = {}
-    windows: list[tuple[float, float, float]] = []  # (achieved real-time factor, sim time, process CPU s)
+    windows: list[tuple[float, ...]] = []  # (achieved real-time factor, sim time, process CPU s, children's CPU s)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("bench_rerun_probe", context=ctx)
     proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     ps = psutil.Process(proc.pid)
+    children: dict[int, psutil.Process] = {}
+
+    def child_cpu() -> float:
+        try:
+            for c in ps.children(recursive=True):
+                children.setdefault(c.pid, c)
+        except psutil.Error:
+            pass
+        total = 0.0
+        for c in children.values():
+            try:
+                t = c.cpu_times()
+                total += t.user + t.system
+            except psutil.Error:
+                pass
+        return total
 
     def on_diag(msg):
         for status in msg.status:
@@ -92,7 +109,7 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict, extra: tuple[str, ...
                 last.update(values)
                 cpu = ps.cpu_times()
                 windows.append((float(values["achieved_real_time_factor"]), float(values["sim_time_s"]),
-                                cpu.user + cpu.system))
+                                cpu.user + cpu.system, child_cpu()))
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     executor = SingleThreadedExecutor(context=ctx)
@@ -120,7 +137,8 @@ def _node_rate(mode: str, tmp: Path, env: dict, cfg: dict, extra: tuple[str, ...
         raise RuntimeError(f"only {len(windows)} diagnostics windows from plant_node (rerun.mode = {mode})")
     first, final = windows[cfg["warmup"]], windows[n]
     return {"rtf": statistics.median(w[0] for w in windows[cfg["warmup"] + 1:n + 1]),
-            "cpu_per_sim_s": (final[2] - first[2]) / (final[1] - first[1]), "last": last}
+            "cpu_per_sim_s": (final[2] - first[2]) / (final[1] - first[1]),
+            "child_cpu_per_sim_s": (final[3] - first[3]) / (final[1] - first[1]), "last": last}
 
 
 def node_rates(cfg: dict) -> dict[str, list[dict]]:

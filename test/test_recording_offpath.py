@@ -3,16 +3,20 @@ stalls the plant.
 
 * The logger's records are those of ``mcap.writer.Writer`` (the writer the logger used before), byte for byte:
   a stream of rows and single messages, written through :class:`McapLogger` (directly and through its background
-  writer thread) and through ``Writer.add_message`` one message at a time, gives the same file.
+  writer thread), through the plant's :class:`McapWriterProcess` (a writer child process) and through
+  ``Writer.add_message`` one message at a time, gives the same file; bad input to the writer process ends it with
+  one error line.
 * A live plant (a real process, fast mode) records what it publishes: every telemetry message and /clock tick that
   a raw subscriber in this process received, written by ``Writer`` as the logger did (sequence numbers from 0,
   log and publish time = the stamp), equals the plant's own recording in topic, log time, publish time,
   sequence number and payload bytes.
-* A plant at real time killed with SIGKILL loses at most the last half second of its recording; SIGINT and SIGTERM
-  leave a complete file holding every sample received.
+* A plant at real time killed with SIGKILL loses at most the last half second of its recording: its writer process
+  outlives it, finishes the file completely and exits; with the writer killed too, the file is cut and recovered.
+  SIGINT and SIGTERM leave a complete file holding every sample received.
 * A disk that stops taking data (a FIFO nobody reads) does not stall the plant: it runs to ``node.stop_time`` in
   fast mode while the logger's queue is full, /diagnostics counts the dropped messages, and the file, read once
-  the FIFO drains, is complete with the sequence numbers of the dropped rows skipped.
+  the FIFO drains, is complete with the sequence numbers of the dropped rows skipped (each message keeps its
+  sample's number).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from std_srvs.srv import SetBool
 
 import procs
 from thermal_attitude.io.cdr import serialize
+from thermal_attitude.io.mcap_process import McapWriterProcess
 from thermal_attitude.io.mcap_reader import McapReader
 from thermal_attitude.io.mcap_writer import LIBRARY, McapLogger
 from thermal_attitude.io.ros_types import message_definition, ros_type_name, type_hash
@@ -88,12 +93,15 @@ def _bag_yaml(path) -> str:
         return next(m for m in make_reader(f).iter_metadata() if m.name == "rosbag2").metadata["serialized_metadata"]
 
 
-@pytest.mark.parametrize("background", [False, True])
+@pytest.mark.parametrize("background", [False, True, "process"])
 def test_logger_writes_the_file_mcap_writer_writes(tmp_path, background):
     stream = _stream(7)
     new, ref = tmp_path / "run.new.mcap", tmp_path / "run.mcap"
     chunk_size = 3000  # a few rows per chunk: chunks finished inside rows too
-    with McapLogger(new, chunk_size=chunk_size, chunk_span=1e9, flush_interval=None, background=background) as log:
+    options = dict(chunk_size=chunk_size, chunk_span=1e9, flush_interval=None)
+    opened = (McapWriterProcess(new, **options) if background == "process"
+              else McapLogger(new, **options, background=background))
+    with opened as log:
         recorders = {}
         for topics, stamp, msgs in stream:
             if len(topics) == 1:
@@ -179,10 +187,22 @@ def _ns(clock: Clock) -> int:
     return clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
 
 
+def _writer_child(plant):
+    """The plant's MCAP writer process (psutil), found by its module."""
+    import psutil
+
+    for child in psutil.Process(plant.pid).children(recursive=True):
+        if "thermal_attitude.io.mcap_process" in " ".join(child.cmdline()):
+            return child
+    raise AssertionError("the plant has no MCAP writer process")
+
+
 @pytest.mark.ros
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGKILL, "SIGKILL both", signal.SIGTERM, signal.SIGINT])
 def test_plant_at_real_time_signalled_keeps_its_recording(probe, tmp_path, sig):
-    """SIGKILL: at most the last half second lost; SIGINT, SIGTERM: a complete file with every sample received."""
+    """SIGKILL: at most the last half second lost (the writer process finishes the file; killed too, the file is
+    cut and recovered); SIGINT, SIGTERM: a complete file with every sample received.  The writer process never
+    outlives its input."""
     path = tmp_path / "plant.mcap"
     plant = start_node("plant_node", *params(
         node__real_time_factor=1.0, node__publish_rate=100.0, sim__dt=0.01, node__publish_clock="always",
@@ -190,13 +210,21 @@ def test_plant_at_real_time_signalled_keeps_its_recording(probe, tmp_path, sig):
     ticks = probe.record("/clock", Clock, qos(M.TELEMETRY, "reliable", 100))
     probe.wait_recording(plant)
     wait_until(lambda: ticks and _ns(ticks[-1]) >= 3_000_000_000, 60, "3 s of /clock", plant)
-    os.killpg(plant.pid, sig)
+    writer = _writer_child(plant)
+    if sig == "SIGKILL both":
+        writer.kill()
+    os.killpg(plant.pid, signal.SIGKILL if sig == "SIGKILL both" else sig)
     code = plant.wait(timeout=30)
+    writer.wait(timeout=30)  # it ends when its input closes (or was killed): no orphan left running
     last_received = _ns(ticks[-1])
     reader = McapReader(path)
     clock = [m for m in reader.messages() if m.topic == "/clock"]
     assert [m.sequence for m in clock] == list(range(len(clock)))  # a prefix, none missing
-    if sig == signal.SIGKILL:
+    if sig == signal.SIGKILL:  # the writer outlived the plant and finished the file
+        assert not reader.recovered and not reader.truncated
+        lost = last_received - clock[-1].log_time
+        assert lost <= 500_000_000, f"lost {lost / 1e9:.3f} s of the recording"
+    elif sig == "SIGKILL both":
         assert reader.recovered
         lost = last_received - clock[-1].log_time
         assert lost <= 500_000_000, f"lost {lost / 1e9:.3f} s of the recording"
@@ -253,9 +281,12 @@ def test_a_disk_that_stops_taking_data_never_stalls_the_plant(probe, tmp_path):
     out.write_bytes(bytes(data))
     reader = McapReader(out)
     assert not reader.recovered and not reader.truncated
-    theta = [m.sequence for m in reader.messages() if m.topic == "/theta"]
+    messages = [m for m in reader.messages() if m.topic == "/theta"]
+    theta = [m.sequence for m in messages]
     samples = round(stop * 100) + 1
-    assert theta == sorted(set(theta)) and theta[0] == 0 and theta[-1] == samples - 1
+    assert theta == sorted(set(theta)) and theta[0] == 0 and theta[-1] <= samples - 1
+    # every message keeps the sequence number of its sample (log time k * 10 ms): the dropped rows' are skipped
+    assert [round(m.log_time / 1e7) for m in messages] == theta
     missing = samples - len(theta)  # rows of /clock and the telemetry: a gap in the sequence numbers
     assert 0 < missing, "rows were dropped while the disk was stuck"
     assert missing * (len(M.OUTPUT_TOPICS) + 1) <= int(held["mcap_dropped_messages"])
@@ -288,3 +319,19 @@ def test_a_stalled_viewer_never_stalls_the_plant(probe, tmp_path):
         os.killpg(viewer.pid, signal.SIGCONT)
     assert procs.stop(plant, grace=30) == 0, procs.output(plant)
     procs.stop(viewer)
+
+
+@pytest.mark.parametrize("data", [b"", b"O\x05\x00\x00\x00{bad}", b"X" * 64])
+def test_bad_input_to_the_writer_process_is_one_line(tmp_path, data):
+    """Input that is not the parent's frames: exit status 1 (0 for an empty input) and at most one line, no
+    traceback."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "bad.mcap"
+    with open(path, "wb") as f:
+        proc = subprocess.run([sys.executable, "-m", "thermal_attitude.io.mcap_process", str(f.fileno())],
+                              input=data, capture_output=True, pass_fds=(f.fileno(),), timeout=60)
+    err = proc.stderr.decode()
+    assert proc.returncode == (0 if not data else 1), err
+    assert "Traceback" not in err and len(err.splitlines()) == (0 if not data else 1), err

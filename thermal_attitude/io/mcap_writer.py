@@ -119,13 +119,15 @@ class McapLogger:
     :attr:`dropped_rows`, and its sequence numbers are skipped, so a reader sees the gap; the caller never
     waits for the disk.  Otherwise every write is written to the open chunk before it returns.
 
-    Thread safe; :func:`install_signal_close` closes the file from a signal handler.
+    ``fd``: write to this open file descriptor (``path`` then only names the file), as the writer process of
+    :mod:`~thermal_attitude.io.mcap_process` does.  Thread safe; :func:`install_signal_close` closes the file
+    from a signal handler.
     """
 
     def __init__(self, path, compression: str = "zstd", chunk_size: int = DEFAULT_CHUNK_SIZE, topics=None, *,
                  chunk_span: float | None = DEFAULT_CHUNK_SPAN, flush_interval: float | None = DEFAULT_FLUSH_INTERVAL,
                  qos: dict | None = None, metadata: dict[str, dict[str, str]] | None = None,
-                 background: bool = False, max_queue: int = MAX_QUEUE_ROWS):
+                 background: bool = False, max_queue: int = MAX_QUEUE_ROWS, fd: int | None = None):
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         if not (isinstance(chunk_size, int) and chunk_size > 0):
@@ -152,7 +154,7 @@ class McapLogger:
         self.error: str | None = None
         self.closed = False
         self.path = Path(path)
-        self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._stream = open(self.path if fd is None else fd, "wb")  # noqa: SIM115 - closed in close()
         span = None if chunk_span is None else int(chunk_span * 1e9)
         self._file = McapFile(self._stream, compression, chunk_size, span, profile="ros2",
                               library=LIBRARY)
@@ -177,7 +179,7 @@ class McapLogger:
         q = self._qos_override.get(topic)
         if q is None:
             return [default_qos(topic)]
-        return [qos_dict(p) for p in (q if isinstance(q, (list, tuple)) else [q])]
+        return [p if isinstance(p, dict) else qos_dict(p) for p in (q if isinstance(q, (list, tuple)) else [q])]
 
     def channel(self, topic: str, msg_type: type) -> _Channel:
         """The channel of ``topic`` (registered now if new, with schema and offered QoS); ValueError on a type clash.

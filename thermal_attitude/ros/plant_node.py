@@ -61,10 +61,11 @@ separate domains.
 Recording (``log.mcap_path``): every output and applied input under its
 resolved name (``/sc1/attitude`` in namespace ``/sc1``), /clock and
 /diagnostics, or only the names in ``log.topics``.  The stepping thread only
-queues each sample's bytes (one row: /clock and the telemetry); the logger's
-writer thread builds the records, chunks and file writes, and closes a chunk
-within the flush interval (0.5 s of wall time), so a paused plant's data
-reaches the disk too.  A full queue drops rows, counted in /diagnostics
+queues each sample's bytes (one row: /clock and the telemetry); a writer
+process (:mod:`thermal_attitude.io.mcap_process`) builds the records, chunks
+and file writes, and closes a chunk within the flush interval (0.5 s of wall
+time), so a paused plant's data reaches the disk too; it finishes the file
+when its input closes, even after a SIGKILL of the plant.  A full queue drops rows, counted in /diagnostics
 (``mcap_dropped_messages``): the plant never waits for the disk.  Log time is sim
 time plus an offset that grows at each ``~/reset`` by the sim time reached
 plus one step, so it keeps increasing across resets; header stamps (and
@@ -244,14 +245,13 @@ class PlantNode(ros_params.GatedParameters, Node):
         """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
         topics = self._recorded_topics(values)
         if values["log.mcap_path"]:
-            from ..io.mcap_writer import McapLogger
+            from ..io.mcap_process import McapWriterProcess
 
             try:
-                # queued for a writer thread; chunks bounded by 1 MiB and 0.5 s of wall time (a log-time bound
+                # queued for a writer process; chunks bounded by 1 MiB and 0.5 s of wall time (a log-time bound
                 # would give chunks of a few ms in fast mode)
-                self._mcap = McapLogger(values["log.mcap_path"], compression=values["log.compression"],
-                                        topics=topics, qos=self._topic_qos(values), background=True,
-                                        chunk_span=None)
+                self._mcap = McapWriterProcess(values["log.mcap_path"], compression=values["log.compression"],
+                                               topics=topics, qos=self._topic_qos(values), chunk_span=None)
             except (OSError, ValueError) as exc:
                 raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
         if values["rerun.mode"] != "off":
