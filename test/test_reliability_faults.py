@@ -2,7 +2,7 @@
 
 * SIGINT and SIGTERM while the plant records: exit 0, a complete MCAP (footer,
   summary, statistics), read through its index by the ``mcap`` library.
-* SIGKILL while the plant records at real time: our reader recovers a prefix
+* SIGKILL while the plant records at real time: its writer process finishes the file (complete) with a prefix
   of the samples; the samples lost (published, seen by a reliable subscriber,
   but not in the file) are at most 1 s of data.
 * A 5 s SIGSTOP/SIGCONT of the plant at real time: with ``node.max_lag`` = 0
@@ -143,10 +143,15 @@ def test_sigkill_loses_at_most_1_s_of_the_recording(probe, tmp_path):
     box = timed_imu(probe)
     start_lit(probe, plant, box)
     wait_until(lambda: newest(box) >= 3e9, 30, "3 s of sim time", plant)
+    import psutil
+
+    writer = next(c for c in psutil.Process(plant.pid).children(recursive=True)
+                  if "thermal_attitude.io.mcap_process" in " ".join(c.cmdline()))
     os.killpg(plant.pid, signal.SIGKILL)
     plant.wait(timeout=10)
+    writer.wait(timeout=30)  # the writer process outlives the plant, finishes the file and exits
     reader = McapReader(path)
-    assert reader.recovered and reader.truncated
+    assert not reader.recovered and not reader.truncated
     imu = [m for m in reader.messages() if m.topic == "/imu"]
     # every sample on disk was published, reliably: wait until the probe holds them all (no sleep); samples
     # still on the wire after that are not counted, which can only understate the loss bound's margin
