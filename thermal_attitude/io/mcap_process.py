@@ -7,14 +7,16 @@ writes happen in a child process (``python -m thermal_attitude.io.mcap_process``
 ``McapLogger`` on the file the parent opened (its descriptor is passed on, so an unwritable path fails in the
 parent's constructor, as before).  The file is the one ``McapLogger`` writes, byte for byte, for the same calls.
 
-In the parent, a row costs one ``struct.pack`` and one join into a bytes frame appended to a bounded deque; a
-pump thread passes over the deque every :data:`PUMP_PERIOD` and writes what is there to the child's stdin in
-one ``os.write`` (which releases the GIL).  None of the records' Python or numpy work runs in the parent, so it
-no longer takes the GIL from the thread that queues the rows.
+In the parent, a row costs one tuple appended to a bounded deque (the payloads are the bytes already sent to
+DDS); a pump thread passes over the deque every :data:`PUMP_PERIOD`, turns each run of rows into one ``B`` frame
+with C-level loops only (:func:`_block`), and writes everything to the child's stdin in one ``os.write`` (which
+releases the GIL).  None of the records' Python or numpy work runs in the parent, so it no longer takes the GIL
+from the thread that queues the rows.
 
 Frames (little-endian): ``C`` u32 length + JSON {topic, type, qos} registers the next channel (ids from 1);
-``D`` u32 recorder id, u32 m, m u32 channel ids defines a recorder of rows; ``R`` u32 recorder id, u64 log time,
-u64 publish time, m u32 payload lengths, the payloads: one row; ``S`` u32 recorder id, u32 rows: rows dropped
+``D`` u32 recorder id, u32 m, m u32 channel ids defines a recorder of rows; ``B`` u32 rows n, u32 payloads p,
+u32 bytes, then n u32 recorder ids, 2n u64 log and publish times, p u32 payload lengths and the payloads: a run
+of rows, in order; ``S`` u32 recorder id, u32 rows: rows dropped
 (their sequence numbers are skipped); the first frame ``O`` u32 length + JSON holds the logger's options.
 
 Bounds and endings:
