@@ -134,7 +134,7 @@ def test_sigint_and_sigterm_leave_a_complete_mcap(probe, tmp_path, sig):
     assert received <= {t for t, _ in imu}, "every sample received before the signal is in the file"
 
 
-def test_sigkill_loses_at_most_1_s_of_the_recording(probe, tmp_path):
+def test_sigkill_of_the_plant_leaves_a_complete_file_short_of_at_most_1_s(probe, tmp_path):
     path = tmp_path / "killed.mcap"
     plant = start_node("plant_node", *plant_args(node__real_time_factor=1.0, log__mcap_path=str(path)),
                        params_file=CONFIG / "boom.yaml")
