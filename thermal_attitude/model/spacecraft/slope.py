@@ -163,7 +163,21 @@ def _slope(i, S, itab, ftab):
 
 @njit(cache=True)
 def slope_gains(s_B, nu, S0, itab, ftab, dirs, enabled, G):
-    """Fill G (K, 2, 2) with G_jl = −(s·a) Γ_jl per appendage (zero where not enabled); see the module docstring."""
+    """Fill G (K, 2, 2) with G_jl = −(s·a) Γ_jl per appendage (zero where not enabled); see the module docstring.
+
+    Parameters
+    ----------
+    s_B : (3,) the unit sun direction in B.
+    nu, S0 : the illumination and the solar flux, W/m².
+    itab, ftab : the integer and float incidence arrays (``SlopeFeedback.table``).
+    dirs : (n_dir, 3) the bending directions in B.
+    enabled : (K,) bool, slope feedback per appendage.
+    G : (K, 2, 2) float, written in place (K/m of slope; a panel uses G[i, 0, 0] only).
+
+    Returns
+    -------
+    None
+    """
     for i in range(itab.shape[0]):
         G[i, :, :] = 0.0
         if not enabled[i] or nu <= 0.0:

@@ -28,13 +28,34 @@ def direction_suffixes(n_dir: int) -> tuple[str, ...]:
 
 
 def station_column_names(model: SpacecraftModel) -> list[str]:
-    """``<name>.v_0.25L<suffix>`` … per appendage, direction and station, in the order of :func:`station_columns`."""
+    """``<name>.v_0.25L<suffix>`` … per appendage, direction and station, in the order of :func:`station_columns`.
+
+    Parameters
+    ----------
+    model : SpacecraftModel
+
+    Returns
+    -------
+    list of str
+        One column per appendage, bending direction and station of :data:`STATION_FRACTIONS`.
+    """
     return [f"{g.name}.{station_name(f)}{s}" for g in model.appendages for s in direction_suffixes(g.n_dir)
             for f in STATION_FRACTIONS]
 
 
 def station_rows(model: SpacecraftModel) -> np.ndarray:
-    """Y (n_columns, n_state) with the station deflections = Y @ z, m (rows of :func:`station_column_names`)."""
+    """The linear map from the state to the station deflections (Eq 14 and 17 at x = f L).
+
+    Parameters
+    ----------
+    model : SpacecraftModel
+
+    Returns
+    -------
+    numpy.ndarray
+        Y (n_columns, n_state): the deflections along each bending direction are Y @ z, m, in the order of
+        :func:`station_column_names`.
+    """
     rows = []
     for i, g in enumerate(model.appendages):
         Y = model.deflection_map(i, np.array(STATION_FRACTIONS) * g.app.L)  # (n_x, 3, n_state), B
