@@ -11,7 +11,8 @@ In the parent, a row costs one tuple appended to a bounded deque (the payloads a
 DDS); a pump thread passes over the deque every :data:`PUMP_PERIOD`, turns each run of rows into one ``B`` frame
 with C-level loops only (:func:`_block`), and writes everything to the child's stdin in one ``os.write`` (which
 releases the GIL).  None of the records' Python or numpy work runs in the parent, so it no longer takes the GIL
-from the thread that queues the rows.
+from the thread that queues the rows.  The child cuts each ``B`` frame into runs of rows of one recorder with
+equal payload sizes with numpy (no loop over the rows) and writes each run with one ``McapLogger`` call.
 
 Frames (little-endian): ``C`` u32 length + JSON {topic, type, qos} registers the next channel (ids from 1);
 ``D`` u32 recorder id, u32 m, m u32 channel ids defines a recorder of rows; ``B`` u32 rows n, u32 payloads p,
@@ -48,6 +49,8 @@ from itertools import chain
 from operator import attrgetter, itemgetter
 from pathlib import Path
 
+import numpy as np
+
 from .cdr import serialize
 from .mcap_writer import (
     COMPRESSIONS,
@@ -83,12 +86,6 @@ def _block(items: list) -> bytes:
     return b"".join((_BLOCK.pack(b"B", len(items), len(payloads), len(blob)),
                      array("I", map(_rid, map(_first, items))), array("Q", chain.from_iterable(map(_times, items))),
                      array("I", map(len, payloads)), blob))
-
-
-def _array(typecode: str, data) -> array:
-    out = array(typecode)
-    out.frombytes(data)
-    return out
 
 
 def _frame(kind: bytes, data: dict) -> bytes:
@@ -383,7 +380,7 @@ class _Child:
 
     def feed(self, buf: bytes) -> int:
         """Handle the complete frames of ``buf``; returns the bytes used."""
-        view, at, n, items = memoryview(buf), 0, len(buf), self.items
+        view, at, n = memoryview(buf), 0, len(buf)
         recorders = self.recorders
         while at < n:
             kind = buf[at]
@@ -394,19 +391,8 @@ class _Child:
                 p = at + 13 + 20 * rows_n + 4 * k
                 if n - p < size:
                     break
-                rids = _array("I", view[at + 13:at + 13 + 4 * rows_n])
-                times = _array("Q", view[at + 13 + 4 * rows_n:at + 13 + 20 * rows_n])
-                lengths = _array("I", view[at + 13 + 20 * rows_n:p])
-                j = 0
-                for r, rid in enumerate(rids):
-                    rows, m = recorders[rid]
-                    payloads = []
-                    for size_j in lengths[j:j + m]:
-                        payloads.append(view[p:p + size_j])
-                        p += size_j
-                    j += m
-                    items.append((rows, times[2 * r], times[2 * r + 1], payloads))
-                at = p
+                self.add_block(buf, at + 13, rows_n, k, p)
+                at = p + size
                 continue
             if n - at < 9:
                 break
@@ -440,6 +426,31 @@ class _Child:
                 raise ValueError(f"bad frame kind {kind} at byte {at} of a pass")
         return at
 
+    def add_block(self, buf: bytes, at: int, n: int, k: int, p: int) -> None:
+        """The rows of a ``B`` frame (its row table at ``at``, its payloads at ``p``), as runs of rows of one
+        recorder with equal payload sizes, each an ``(rows, bytes)`` view of ``buf`` cut into channels: the
+        runs ``McapLogger._write_rows`` makes of the same rows, with numpy instead of a loop over the rows."""
+        if n == 0:
+            return
+        rids = np.frombuffer(buf, np.uint32, n, at)
+        times = np.frombuffer(buf, np.uint64, 2 * n, at + 4 * n).reshape(n, 2)
+        lengths = np.frombuffer(buf, np.uint32, k, at + 20 * n)
+        cuts = (np.flatnonzero(rids[1:] != rids[:-1]) + 1).tolist()
+        j = 0
+        for a, b in zip([0, *cuts], [*cuts, n], strict=True):
+            rows, m = self.recorders[int(rids[a])]
+            sizes = lengths[j:j + (b - a) * m].reshape(b - a, m)
+            j += (b - a) * m
+            if m == 0:  # a recorder of no channels: nothing to write
+                continue
+            subs = (np.flatnonzero((sizes[1:] != sizes[:-1]).any(axis=1)) + a + 1).tolist()
+            for c, d in zip([a, *subs], [*subs, b], strict=True):
+                bounds = np.concatenate(([0], np.cumsum(sizes[c - a], dtype=np.int64))).tolist()
+                flat = np.frombuffer(buf, np.uint8, (d - c) * bounds[-1], p).reshape(d - c, bounds[-1])
+                p += (d - c) * bounds[-1]
+                self.items.append((rows.channels, times[c:d, 0].copy(), times[c:d, 1].copy(),
+                                   [flat[:, bounds[i]:bounds[i + 1]] for i in range(m)]))
+
     def add_channel(self, data: dict) -> None:
         from .ros_types import message_class
 
@@ -451,10 +462,11 @@ class _Child:
 
     def write_items(self) -> None:
         if self.items:
-            items = self.items[:]
-            self.items.clear()  # in place: feed() holds the list
+            runs = self.items[:]
+            self.items.clear()
             with self.logger._lock:
-                self.logger._write_rows(items)
+                for run in runs:
+                    self.logger._add(*run)
 
     def tick(self) -> None:
         """After a pass: the rows to the file, the chunk if it is old enough, the count to the parent."""
