@@ -31,6 +31,7 @@ def test_fe_first_mode_matches_the_single_mode_cubic(theta0):
     assert np.sign(g) == np.sign(np.cos(np.radians(theta0)))
 
 
+@pytest.mark.slow
 def test_tip_away_from_the_sun_flutters_and_towards_decays_in_the_time_domain():
     rates = {}
     for theta0 in (135.0, 45.0):

@@ -305,6 +305,7 @@ def test_open_chunk_reaches_the_disk_once_the_flush_interval_has_passed(tmp_path
         log.close()
 
 
+@pytest.mark.slow
 def test_batch_path_writes_the_same_file_as_the_per_message_path(tmp_path):
     p = P.validate(BOOM)
     out = simulate(p, duration=20.0)
@@ -386,6 +387,7 @@ with McapLogger(sys.argv[1], flush_interval=None) as log:
 """
 
 
+@pytest.mark.slow
 def test_same_inputs_give_byte_identical_payloads_across_runs(tmp_path):
     paths = [tmp_path / f"run{i}" / "same.mcap" for i in range(2)]
     writers = []

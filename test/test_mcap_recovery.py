@@ -108,6 +108,7 @@ for k in range(10**6):  # 100 Hz in real time, three topics, like a live plant
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("background", ["0", "1"])
 def test_sigkill_loses_at_most_the_open_chunk(tmp_path, background):
     """Written in the caller's thread, or queued for the writer thread (printed once queued)."""
@@ -326,6 +327,7 @@ def flipped_bag(tmp_path) -> tuple:
     return complete, cut, messages[:before], bad
 
 
+@pytest.mark.slow
 def test_sixteen_bytes_flipped_at_one_million_read_cleanly(tmp_path):
     """The reported repro; in the shipped boom bag offset 1 000 000 is inside a chunk's message indexes,
     which the messages do not need: every message reads back, and ``info`` still gives 50 Hz per topic."""

@@ -149,6 +149,7 @@ def test_live_mirror_without_the_flux_draws_the_sun_and_marks_nothing(two_wing, 
     assert R.read_series(path, "flux/S0_nu")[0].size == 0
 
 
+@pytest.mark.slow
 def test_live_delta_T_range_is_fitted_from_0_as_the_data_grows(live):
     _, out, model, path = live
     scene = S3.scene_for(model)

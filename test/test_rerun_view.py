@@ -51,6 +51,7 @@ def plant_log(tmp_path_factory):
     return path, {key: np.array([o[key] for o in seen]) for key in seen[0]}
 
 
+@pytest.mark.xdist_group("rerun_view_plant_log")  # one plant_log fixture, not one per worker
 def test_mcap_log_converts_with_the_plant_values(plant_log, tmp_path):
     path, seen = plant_log
     out = tmp_path / "plant.rrd"
@@ -76,6 +77,7 @@ def test_mcap_log_converts_with_the_plant_values(plant_log, tmp_path):
     assert [b.application_id for b in RrdReader(out).blueprints()] == [B.APPLICATION_ID]
 
 
+@pytest.mark.xdist_group("rerun_view_plant_log")  # one plant_log fixture, not one per worker
 def test_mcap_without_config_still_converts_and_says_what_is_missing(plant_log, tmp_path):
     path, seen = plant_log
     log_copy = tmp_path / "copy.mcap"
@@ -89,6 +91,7 @@ def test_mcap_without_config_still_converts_and_says_what_is_missing(plant_log, 
     assert R.read_series(out, "attitude/theta_qs")[0].size == 0
 
 
+@pytest.mark.xdist_group("rerun_view_plant_log")  # one plant_log fixture, not one per worker
 def test_rosbag2_directory_converts(plant_log, tmp_path):
     path, seen = plant_log
     bag = tmp_path / "bag"
@@ -215,6 +218,7 @@ def _line_starting(lines, proc, prefix: str, timeout: float = 120.0) -> str:
     raise AssertionError(f"no line {prefix!r} within {timeout:g} s:\n{procs.output(proc)}")
 
 
+@pytest.mark.slow
 def test_view_serve_binds_loopback_prints_the_url_and_serves_the_run(tmp_path):
     """``view run.csv --serve``: the URL printed is 127.0.0.1's, the gRPC server listens on loopback only, a second
     process saves what it serves (the CSV's T_TID bit for bit), and Ctrl-C stops it with status 0."""
