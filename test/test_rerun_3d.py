@@ -10,12 +10,9 @@ the sun arrow pointing from the sun at the spacecraft.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 import pytest
+import rerun_util as RU
 from cli_util import run_here, run_process
 from rerun.chunk import RrdReader
 from rerun.components import AggregationPolicy
@@ -27,7 +24,6 @@ from thermal_attitude.viz import mirror as mir
 from thermal_attitude.viz import record as R
 from thermal_attitude.viz import spacecraft3d as S3
 from thermal_attitude.viz import view as V
-from thermal_attitude.viz.blueprint import TIMELINE
 
 CONFIG = procs.REPO_ROOT / "config"
 DURATION = 20.0
@@ -50,28 +46,6 @@ def batch_run(tmp_path_factory):
     mirror = V.log_simulation(out, model, path=path, sun=V.sun_in_N(p, out))
     assert mirror.error is None and mirror.dropped == 0
     return p, out, model, path
-
-
-def _column(path, entity: str, component: str) -> tuple[np.ndarray, list]:
-    """(sim_time ns, rows) of one component of an entity, in time order."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        store = RrdReader(path).stream().collect()
-    table = store.reader(index=TIMELINE, contents=f"/{entity}").to_arrow_table()
-    column = f"/{entity}:{component}"
-    table = table.filter(pc.is_valid(table[column])).sort_by(TIMELINE)
-    return table[TIMELINE].cast(pa.int64()).to_numpy(), table[column].to_pylist()
-
-
-def _static(path, entity: str, component: str):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        chunks = list(RrdReader(path).stream().to_chunks())
-    for chunk in chunks:
-        batch = chunk.to_record_batch()
-        if batch.schema.metadata[b"rerun:entity_path"].decode() == f"/{entity}" and component in batch.schema.names:
-            return batch.column(component).to_pylist()[-1]
-    raise AssertionError(f"no static {component} on /{entity}")
 
 
 def _view_names(path) -> dict[str, str]:
@@ -102,7 +76,7 @@ def test_every_series_is_the_engine_output(batch_run):
 
 def test_body_frame_follows_the_attitude_quaternion(batch_run):
     _, out, _, path = batch_run
-    t_ns, quats = _column(path, B3.BODY, "Transform3D:quaternion")
+    t_ns, quats = RU.column(path, B3.BODY, "Transform3D:quaternion")
     assert len(quats) == int(round(DURATION / mir.SHAPE_PERIOD)) + 1
     k = np.round(t_ns / 10_000_000).astype(int)
     got = np.array([q[0] for q in quats])
@@ -114,7 +88,7 @@ def test_appendages_are_drawn_from_root_to_the_exaggerated_tip(batch_run):
     _, out, model, path = batch_run
     scene = S3.scene_for(model)
     for geo in model.appendages:
-        t_ns, strips = _column(path, B3.appendage_entity(geo.name), "LineStrips3D:strips")
+        t_ns, strips = RU.column(path, B3.appendage_entity(geo.name), "LineStrips3D:strips")
         k = np.round(t_ns / 10_000_000).astype(int)
         for i in (len(strips) // 2, len(strips) - 1):
             pts = np.array(strips[i][0])
@@ -122,15 +96,15 @@ def test_appendages_are_drawn_from_root_to_the_exaggerated_tip(batch_run):
             np.testing.assert_allclose(pts[0], geo.root, atol=1e-6)
             np.testing.assert_allclose(pts[-1], geo.root + geo.app.L * geo.axis + scene.scale * tip, atol=1e-5)
             assert abs(float(tip @ geo.axis)) < 1e-9 * max(1.0, float(np.linalg.norm(tip)))  # bending ⟂ the axis
-    half = np.array(_static(path, B3.HUB3D, "Boxes3D:half_sizes")[0])
+    half = np.array(RU.static(path, B3.HUB3D, "Boxes3D:half_sizes")[0])
     assert np.all(half >= np.max(np.abs([g.root for g in model.appendages]), axis=0) - 1e-6)
 
 
 def test_sun_arrow_points_from_the_sun_at_the_spacecraft(batch_run):
     p, _, model, path = batch_run
     s = np.array(p["sun.direction"]) / np.linalg.norm(p["sun.direction"])
-    _, vectors = _column(path, B3.SUN3D, "Arrows3D:vectors")
-    _, origins = _column(path, B3.SUN3D, "Arrows3D:origins")
+    _, vectors = RU.column(path, B3.SUN3D, "Arrows3D:vectors")
+    _, origins = RU.column(path, B3.SUN3D, "Arrows3D:origins")
     v, o = np.array(vectors[-1][0]), np.array(origins[-1][0])
     np.testing.assert_allclose(v / np.linalg.norm(v), -s, atol=1e-6)
     np.testing.assert_allclose(o / np.linalg.norm(o), s, atol=1e-6)
@@ -148,7 +122,7 @@ def test_blueprint_has_the_3d_view_with_its_factors_and_the_plots(batch_run):
         assert any(name.startswith(start) for name in plots), (start, plots)
     assert np.all(out["ux"] == 0) and not any(name.startswith("Control torque") for name in plots)  # 0: no plot
     assert not any("quaternion" in name for name in plots)  # qw = 1 hides qx..qz: the pointing error replaces it
-    assert _static(path, "attitude/qw", "SeriesLines:aggregation_policy") == [AggregationPolicy.MinMax.value]
+    assert RU.static(path, "attitude/qw", "SeriesLines:aggregation_policy") == [AggregationPolicy.MinMax.value]
 
 
 def test_boom_is_drawn_bending_away_from_the_sun(tmp_path):
@@ -157,7 +131,7 @@ def test_boom_is_drawn_bending_away_from_the_sun(tmp_path):
     out = SC.simulate(p, duration=DURATION)
     path = tmp_path / "boom.rrd"
     V.log_simulation(out, SC.build_model(p), path=path, sun=V.sun_in_N(p, out))
-    _, strips = _column(path, B3.appendage_entity("boom"), "LineStrips3D:strips")
+    _, strips = RU.column(path, B3.appendage_entity("boom"), "LineStrips3D:strips")
     tip = np.array(strips[-1][0])[-1]
     assert tip[1] < -0.05 and abs(tip[2]) < 1e-9
 
@@ -188,7 +162,7 @@ def test_live_mirror_saves_what_the_plant_computed(tmp_path):
         np.testing.assert_array_equal(values, [o[column] for o in seen])
     scene = S3.scene_for(plant.model)
     for geo in plant.model.appendages:
-        t_ns, strips = _column(path, B3.appendage_entity(geo.name), "LineStrips3D:strips")
+        t_ns, strips = RU.column(path, B3.appendage_entity(geo.name), "LineStrips3D:strips")
         assert sorted(tips) == t_ns.tolist() and len(tips) == 50  # a frame every 0.1 s of sim time
         for t, strip in zip(t_ns.tolist(), strips, strict=True):  # each frame's tip is the plant's own
             expected = geo.root + geo.app.L * geo.axis + scene.scale * tips[t][geo.name]
@@ -211,7 +185,7 @@ def test_view_converts_a_3axis_table(tmp_path, suffix):
         t_ns, values = R.read_series(out, entity)
         np.testing.assert_array_equal(t_ns, R.to_ns(columns["t"]))
         np.testing.assert_array_equal(values, columns[column])
-    assert _column(out, B3.BODY, "Transform3D:quaternion")[0].size > 0
+    assert RU.column(out, B3.BODY, "Transform3D:quaternion")[0].size > 0
     no_config = run_here("view", table, "-o", tmp_path / "bare.rrd")
     assert no_config.returncode == 2 and "--config" in no_config.stderr
     assert len(no_config.stderr.strip().splitlines()) == 1, no_config.stderr

@@ -7,8 +7,6 @@ Python objects that built them.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 import rerun.blueprint as rrb
@@ -56,18 +54,6 @@ def _blueprint_views(path) -> dict[str, dict]:
                     merged.update(sub_props)
             views[props["ViewBlueprint:display_name"][0]] = merged
     return views
-
-
-def _static(path, entity: str, component: str):
-    """The value of a static component of the recording (read from its chunks)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        chunks = list(RrdReader(path).stream().to_chunks())
-    for chunk in chunks:
-        batch = chunk.to_record_batch()
-        if batch.schema.metadata[b"rerun:entity_path"].decode() == f"/{entity}" and component in batch.schema.names:
-            return batch.column(component).to_pylist()[-1]
-    raise AssertionError(f"no static {component} on /{entity}")
 
 
 def _plots(views):
@@ -166,7 +152,7 @@ def test_peaks_are_kept_when_zoomed_out(saved, entity):
     """MinMax aggregation: a pixel that holds many samples draws their min and max, not a thinned-out sample."""
     from rerun.components import AggregationPolicy
 
-    assert _static(saved[2], entity, "SeriesLines:aggregation_policy") == [AggregationPolicy.MinMax.value]
+    assert RU.static(saved[2], entity, "SeriesLines:aggregation_policy") == [AggregationPolicy.MinMax.value]
 
 
 def test_drawing_states_its_factors(saved):
@@ -175,9 +161,9 @@ def test_drawing_states_its_factors(saved):
     d = D.drawing_for(model)
     assert d.title() in views
     assert f"×{d.scale:g}" in d.title() and f"×{d.theta_scale:g}" in d.title()
-    assert _static(path, B.NEEDLE, "LineStrips2D:labels") == [f"B1 attitude θ ×{d.theta_scale:g}"]
-    bar_label = _static(path, B.SCALE_BAR, "LineStrips2D:labels")[0]
-    bar = np.array(_static(path, B.SCALE_BAR, "LineStrips2D:strips")[0])
+    assert RU.static(path, B.NEEDLE, "LineStrips2D:labels") == [f"B1 attitude θ ×{d.theta_scale:g}"]
+    bar_label = RU.static(path, B.SCALE_BAR, "LineStrips2D:labels")[0]
+    bar = np.array(RU.static(path, B.SCALE_BAR, "LineStrips2D:strips")[0])
     length = float(np.hypot(*(bar[1] - bar[0])))
     assert model.app.L == 7.5 and length == pytest.approx(1.0) and bar_label.startswith("1 m")  # 1, 2, 5 × 10^k <= L/4
     assert f"{length / d.scale:.3g} m" in bar_label

@@ -7,22 +7,17 @@ to the 3-D Rerun recording, read back with Rerun's own reader.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 import pytest
+import rerun_util as RU
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rerun.chunk import RrdReader
 
 from thermal_attitude.cli import main
 from thermal_attitude.model import spacecraft
 from thermal_attitude.viz import blueprint3d as B3
 from thermal_attitude.viz import record as R
 from thermal_attitude.viz import spacecraft3d as S3
-from thermal_attitude.viz.blueprint import TIMELINE
 
 CONFIG = "config/wings_and_boom.yaml"
 DURATION, SUNRISE = 6.0, 2.0
@@ -160,22 +155,11 @@ def test_view_converts_the_recording_to_the_3d_view(recording, tmp_path):
         t_ns, values = R.read_series(rrd, s.entity)
         assert t_ns.tolist() == stamps, s.entity
         np.testing.assert_array_equal(values, out[s.column], err_msg=s.entity)
-    t_body, quats = _rrd_column(rrd, B3.BODY, "Transform3D:quaternion")  # the 3-D drawing's body frame
+    t_body, quats = RU.column(rrd, B3.BODY, "Transform3D:quaternion")  # the 3-D drawing's body frame
     k = np.searchsorted(stamps, t_body)
     assert len(k) > 10 and np.array_equal(np.asarray(stamps)[k], t_body)
     xyzw = np.column_stack([out[c][k] for c in ("qx", "qy", "qz", "qw")])
     np.testing.assert_allclose(np.array(quats, dtype=float).reshape(-1, 4), xyzw, atol=1e-7)  # float32 in Rerun
-
-
-def _rrd_column(path, entity: str, component: str):
-    """(sim_time ns, rows) of one component of an entity of an .rrd, read with rerun.chunk.RrdReader."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        store = RrdReader(path).stream().collect()
-    table = store.reader(index=TIMELINE, contents=f"/{entity}").to_arrow_table()
-    column = f"/{entity}:{component}"
-    table = table.filter(pc.is_valid(table[column])).sort_by(TIMELINE)
-    return table[TIMELINE].cast(pa.int64()).to_numpy(), table[column].to_pylist()
 
 
 def test_view_of_a_planar_recording_with_a_3axis_config_is_one_line(tmp_path, capsys):
