@@ -51,14 +51,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .cdr import serialize
 from .mcap_writer import (
     COMPRESSIONS,
     DEFAULT_CHUNK_SIZE,
     DEFAULT_FLUSH_INTERVAL,
     MAX_QUEUE_ROWS,
     WRITER_PERIOD,
-    _check_time,
+    RowRecording,
+    Rows,
     normalize_topic,
 )
 from .ros_types import ros_type_name
@@ -93,22 +93,16 @@ def _frame(kind: bytes, data: dict) -> bytes:
     return kind + _U32.pack(len(body)) + body
 
 
-class _Recorder:
-    """Rows of a fixed list of channels (:meth:`McapWriterProcess.rows`); called like ``mcap_writer.Rows``."""
+class _Recorder(Rows):
+    """Rows of a fixed list of channels (:meth:`McapWriterProcess.rows`), their channel ids in ``channels``, and
+    the recorder's id in the child, ``rid``."""
 
     def __init__(self, owner: McapWriterProcess, rid: int, cids: tuple, picked):
-        self._owner, self.rid, self.cids, self._picked = owner, rid, cids, picked
-        self.dropped = 0
-        self.skipped = 0
-
-    def __call__(self, log_time_ns: int, publish_time_ns: int, payloads) -> bool:
-        if self._picked is not None:
-            payloads = [payloads[j] for j in self._picked]
-        return self._owner._put(self, _check_time("log_time_ns", log_time_ns),
-                                _check_time("publish_time_ns", publish_time_ns), payloads)
+        super().__init__(owner, cids, picked)
+        self.rid = rid
 
 
-class McapWriterProcess:
+class McapWriterProcess(RowRecording):
     """A background MCAP logger writing through a child process (see the module docstring).
 
     ``McapWriterProcess(path, compression='zstd', chunk_size=1 MiB, topics=None, *, chunk_span=None,
@@ -133,7 +127,7 @@ class McapWriterProcess:
         self._qos = {normalize_topic(k): [qos_dict(p) for p in (v if isinstance(v, (list, tuple)) else [v])]
                      for k, v in (qos or {}).items()}
         self._channels: dict[str, tuple[int, type]] = {}
-        self._singles: dict[str, _Recorder] = {}
+        self._singles: dict[str, tuple[type, _Recorder]] = {}
         self._recorders: list[_Recorder] = []
         self._queue: collections.deque = collections.deque()
         self._names = threading.Lock()
@@ -164,12 +158,6 @@ class McapWriterProcess:
         self._pump_thread = threading.Thread(target=self._pump, name="mcap-pump", daemon=True)
         self._pump_thread.start()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
     def _first_line(self) -> str:
         deadline = time.monotonic() + START_TIMEOUT
         while b"\n" not in self._status_buf:
@@ -184,9 +172,6 @@ class McapWriterProcess:
         return line.decode(errors="replace")
 
     # -- channels and recorders
-    def wants(self, topic: str) -> bool:
-        return self.topics is None or normalize_topic(topic) in self.topics
-
     def channel(self, topic: str, msg_type: type) -> int:
         """The channel id of ``topic`` (registered now if new); ValueError on a type clash."""
         topic = normalize_topic(topic)
@@ -207,37 +192,9 @@ class McapWriterProcess:
 
     def _recorder(self, cids: tuple, picked) -> _Recorder:
         with self._names:
-            rec = _Recorder(self, len(self._recorders), cids, picked)
-            self._recorders.append(rec)
+            rec = _Recorder(self, len(self._recorders), cids, picked)  # it joins self._recorders
             self._queue.append(struct.pack(f"<cII{len(cids)}I", b"D", rec.rid, len(cids), *cids))
         return rec
-
-    def rows(self, topics_types) -> _Recorder:
-        """A recorder of [(topic, message class)], as :meth:`McapLogger.rows`."""
-        listed = [(normalize_topic(t), cls) for t, cls in topics_types]
-        picked = tuple(j for j, (t, _) in enumerate(listed) if self.wants(t))
-        cids = tuple(self.channel(t, cls) for t, cls in (listed[j] for j in picked))
-        return self._recorder(cids, None if len(picked) == len(listed) else picked)
-
-    # -- writing
-    def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
-        if not self.wants(topic):
-            return False
-        return self._single(topic, type(msg), serialize(msg), log_time_ns, publish_time_ns)
-
-    def write_serialized(self, topic: str, msg_type: type, data: bytes, log_time_ns: int,
-                         publish_time_ns: int | None = None) -> bool:
-        return self._single(topic, msg_type, bytes(data), log_time_ns, publish_time_ns)
-
-    def _single(self, topic, msg_type, payload, log_time_ns, publish_time_ns) -> bool:
-        if not self.wants(topic):
-            return False
-        log_time = _check_time("log_time_ns", log_time_ns)
-        publish_time = log_time if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
-        rec = self._singles.get(topic)
-        if rec is None or self._channels[normalize_topic(topic)][1] is not msg_type:
-            rec = self._singles[topic] = self._recorder((self.channel(topic, msg_type),), None)
-        return self._put(rec, log_time, publish_time, (payload,))
 
     def _put(self, rec: _Recorder, log_time: int, publish_time: int, payloads) -> bool:
         if self.closed:
@@ -255,18 +212,6 @@ class McapWriterProcess:
     def message_count(self) -> int:
         """Messages the child has written (the last count it reported)."""
         return self._written
-
-    @property
-    def queued(self) -> int:
-        return len(self._queue)
-
-    @property
-    def dropped_rows(self) -> int:
-        return sum(r.dropped for r in list(self._recorders))
-
-    @property
-    def dropped(self) -> int:
-        return sum(r.dropped * len(r.cids) for r in list(self._recorders))
 
     def _read_status(self, final: bool = False) -> None:
         try:

@@ -102,7 +102,72 @@ class Rows:
                                  _check_time("publish_time_ns", publish_time_ns), payloads)
 
 
-class McapLogger:
+class RowRecording:
+    """The recording interface both MCAP loggers share (this module's :class:`McapLogger` and
+    :class:`~thermal_attitude.io.mcap_process.McapWriterProcess`): topic filter, row recorders, single messages,
+    drop counts.  A logger gives ``channel(topic, msg_type)``, ``_recorder(channels, picked)`` (a :class:`Rows`)
+    and ``_put(rows, log_time, publish_time, payloads)``, and holds ``topics``, ``_singles``, ``_recorders`` and
+    ``_queue``."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def wants(self, topic: str) -> bool:
+        """True if ``topic`` is recorded (no topic filter, or it is in the filter)."""
+        return self.topics is None or normalize_topic(topic) in self.topics
+
+    def rows(self, topics_types) -> Rows:
+        """A :class:`Rows` recorder of [(topic, message class)]: one call records a row of them (filtered topics
+        are left out).  Channels are registered now, in this order."""
+        listed = [(normalize_topic(t), cls) for t, cls in topics_types]
+        picked = tuple(j for j, (t, _) in enumerate(listed) if self.wants(t))
+        channels = tuple(self.channel(t, cls) for t, cls in (listed[j] for j in picked))
+        return self._recorder(channels, None if len(picked) == len(listed) else picked)
+
+    def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
+        """Record ``msg`` on ``topic``; returns False if the topic is filtered out (or the row dropped).
+
+        ``log_time_ns`` is the message's sim-time stamp (ns >= 0); ``publish_time_ns`` defaults to it.
+        """
+        if not self.wants(topic):
+            return False
+        return self._single(topic, type(msg), serialize(msg), log_time_ns, publish_time_ns)
+
+    def write_serialized(self, topic: str, msg_type: type, data: bytes, log_time_ns: int,
+                         publish_time_ns: int | None = None) -> bool:
+        """Record already-serialized CDR ``data`` of type ``msg_type`` (e.g. taken from a raw subscription)."""
+        return self._single(topic, msg_type, bytes(data), log_time_ns, publish_time_ns)
+
+    def _single(self, topic, msg_type, payload, log_time_ns, publish_time_ns) -> bool:
+        if not self.wants(topic):
+            return False
+        log_time = _check_time("log_time_ns", log_time_ns)
+        publish_time = log_time if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
+        known = self._singles.get(topic)
+        if known is None or known[0] is not msg_type:
+            known = self._singles[topic] = (msg_type, self._recorder((self.channel(topic, msg_type),), None))
+        return self._put(known[1], log_time, publish_time, (payload,))
+
+    @property
+    def dropped_rows(self) -> int:
+        """Rows dropped because the queue was full."""
+        return sum(r.dropped for r in list(self._recorders))
+
+    @property
+    def dropped(self) -> int:
+        """Messages dropped because the queue was full."""
+        return sum(r.dropped * len(r.channels) for r in list(self._recorders))
+
+    @property
+    def queued(self) -> int:
+        """Rows waiting for the writer."""
+        return len(self._queue)
+
+
+class McapLogger(RowRecording):
     """Write ROS 2 messages to a rosbag2-compatible MCAP file.
 
     ``McapLogger(path, compression='zstd', chunk_size=1 MiB, topics=None)``; keyword options
@@ -148,7 +213,7 @@ class McapLogger:
         self._pending_signal: int | None = None
         self._channels: dict[str, _Channel] = {}
         self._schema_ids: dict[str, int] = {}
-        self._singles: dict[str, Rows] = {}
+        self._singles: dict[str, tuple[type, Rows]] = {}
         self._recorders: list[Rows] = []
         self._queue: collections.deque = collections.deque()
         self.error: str | None = None
@@ -166,13 +231,6 @@ class McapLogger:
         if background:
             self._writer = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
             self._writer.start()
-
-    # -- context manager
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     # -- channels
     def _qos_entries(self, topic: str) -> list[dict]:
@@ -210,63 +268,13 @@ class McapLogger:
             self._channels[topic] = ch = _Channel(**record, cid=cid, cls=msg_type)
         return ch
 
-    def rows(self, topics_types) -> Rows:
-        """A :class:`Rows` recorder of [(topic, message class)]: one call records a row of them (filtered topics
-        are left out).  Channels are registered now, in this order."""
-        listed = [(normalize_topic(t), cls) for t, cls in topics_types]
-        picked = tuple(j for j, (t, _) in enumerate(listed) if self.wants(t))
-        channels = tuple(self.channel(t, cls) for t, cls in (listed[j] for j in picked))
-        return Rows(self, channels, None if len(picked) == len(listed) else picked)
-
     @property
     def message_count(self) -> int:
         """Messages written so far (queued ones not included)."""
         return sum(ch.count for ch in list(self._channels.values()))
 
-    @property
-    def dropped_rows(self) -> int:
-        """Rows dropped because the queue was full."""
-        return sum(r.dropped for r in list(self._recorders))
-
-    @property
-    def dropped(self) -> int:
-        """Messages dropped because the queue was full."""
-        return sum(r.dropped * len(r.channels) for r in list(self._recorders))
-
-    @property
-    def queued(self) -> int:
-        """Rows waiting for the writer thread."""
-        return len(self._queue)
-
-    def wants(self, topic: str) -> bool:
-        """True if ``topic`` is recorded (no topic filter, or it is in the filter)."""
-        return self.topics is None or normalize_topic(topic) in self.topics
-
-    # -- writing
-    def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
-        """Record ``msg`` on ``topic``; returns False if the topic is filtered out (or the row dropped).
-
-        ``log_time_ns`` is the message's sim-time stamp (ns >= 0); ``publish_time_ns`` defaults to it.
-        """
-        if not self.wants(topic):
-            return False
-        return self._single(topic, type(msg), serialize(msg), log_time_ns, publish_time_ns)
-
-    def write_serialized(self, topic: str, msg_type: type, data: bytes, log_time_ns: int,
-                         publish_time_ns: int | None = None) -> bool:
-        """Record already-serialized CDR ``data`` of type ``msg_type`` (e.g. taken from a raw subscription)."""
-        return self._single(topic, msg_type, bytes(data), log_time_ns, publish_time_ns)
-
-    def _single(self, topic, msg_type, payload, log_time_ns, publish_time_ns) -> bool:
-        if not self.wants(topic):
-            return False
-        log_time = _check_time("log_time_ns", log_time_ns)
-        publish_time = log_time if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
-        rows = self._singles.get(topic)
-        if rows is None or rows.channels[0].cls is not msg_type:
-            ch = self.channel(topic, msg_type)
-            rows = self._singles[topic] = Rows(self, (ch,), None)
-        return self._put(rows, log_time, publish_time, (payload,))
+    def _recorder(self, channels: tuple, picked) -> Rows:
+        return Rows(self, channels, picked)
 
     def _put(self, rows: Rows, log_time: int, publish_time: int, payloads) -> bool:
         if self.closed:
