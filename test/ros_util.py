@@ -98,6 +98,15 @@ def wait_until(predicate, timeout: float, what: str, proc=None, poll: float = 0.
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}{log}")
 
 
+def latest_status(diag, name: str) -> dict:
+    """The key/value pairs of the newest /diagnostics status called ``name`` among the arrays received; {} if none."""
+    for array in reversed(list(diag)):
+        for status in array.status:
+            if status.name == name:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
 def schedule_drift(arrivals, window: float = 1.0) -> tuple[float, float]:
     """(drift, span) of a real-time schedule from (arrival wall time s, sim stamp ns) pairs.
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped, WrenchStamped
-from ros_util import CONFIG, params, start_node, wait_until
+from ros_util import CONFIG, latest_status, params, start_node, wait_until
 from sensor_msgs.msg import Imu, Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
@@ -49,16 +49,12 @@ BATCH = {"theta": "theta", "imu": "theta_dot", "attitude": None, "tip_deflection
          "disturbance_torque": "T_TID", "thermal_moment": "M_T", "angular_momentum": "H", "sun_flux_applied": "S"}
 
 
+def inputs_status(diag) -> dict:
+    return latest_status(diag, "plant: inputs")
+
+
 def stamped(msgs) -> dict[int, object]:
     return {M.stamp_ns(m.header): m for m in list(msgs)}
-
-
-def inputs_status(diag) -> dict:
-    for array in reversed(list(diag)):
-        for status in array.status:
-            if status.name == "plant: inputs":
-                return {kv.key: kv.value for kv in status.values}
-    return {}
 
 
 def record_all(probe, depth: int) -> dict[str, list]:

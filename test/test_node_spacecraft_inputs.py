@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped, WrenchStamped
-from ros_util import CONFIG, params, start_node, wait_until
+from ros_util import CONFIG, latest_status, params, start_node, wait_until
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
@@ -37,6 +37,10 @@ TORQUE_N = (0.4, -0.3, 0.2)
 SUN_N = (0.0, 0.6, 0.8)
 
 
+def inputs_status(diag) -> dict:
+    return latest_status(diag, "plant: inputs")
+
+
 def vec(v) -> np.ndarray:
     return np.array([v.x, v.y, v.z])
 
@@ -52,14 +56,6 @@ def by_stamp(msgs) -> dict:
 def to_body(q_wxyz: np.ndarray, v_N) -> np.ndarray:
     """v in B for v in N, q of B relative to N (scalar first): scipy's rotation of B to N, inverted."""
     return Rotation.from_quat(np.roll(q_wxyz, -1)).inv().apply(np.asarray(v_N, dtype=float))
-
-
-def inputs_status(diag) -> dict:
-    for array in reversed(list(diag)):
-        for status in array.status:
-            if status.name == "plant: inputs":
-                return {kv.key: kv.value for kv in status.values}
-    return {}
 
 
 def header(stamp_ns: int, frame: str):
