@@ -84,16 +84,31 @@ def send_batch(rec, batch: Batch, drawing: Drawing, eclipses: EclipseDetector) -
     return batch.rows
 
 
-def _send_events(rec, series: dict, eclipses: EclipseDetector) -> None:
-    """Eclipse markers on every plot (at the plotted series' value) and one text line per event."""
+def send_eclipse_events(rec, t_S: np.ndarray, S: np.ndarray, eclipses: EclipseDetector, flux_name: str,
+                        mark) -> None:
+    """The eclipse entries and exits in the flux (t_S ns, S W/m²) since the last call: ``mark(which, idx, t_ev)``
+    puts the markers on the plots (which: 0 entry, 1 exit; idx into t_S), and the event log gets one line each."""
     import rerun as rr
 
-    t_S, S = series["S"]
     entries, exits = eclipses.update(t_S, S)
     for which, idx, text in ((0, entries, "eclipse entry"), (1, exits, "eclipse exit")):
         if not idx.size:
             continue
         t_ev = t_S[idx]
+        mark(which, idx, t_ev)
+        labels = [f"t = {t * 1e-9:.2f} s: {text}, {flux_name} = {s:.0f} W/m²"
+                  for t, s in zip(t_ev.tolist(), S[idx].tolist(), strict=True)]
+        rec.send_columns(B.EVENTS, indexes=time_column(t_ev),
+                         columns=rr.TextLog.columns(text=labels, level=["INFO"] * idx.size))
+
+
+def _send_events(rec, series: dict, eclipses: EclipseDetector) -> None:
+    """Eclipse markers on every plot (at the plotted series' value) and one text line per event."""
+    import rerun as rr
+
+    t_S, S = series["S"]
+
+    def mark(which, idx, t_ev):
         for p in B.PLOTS:
             key = p.keys[0]
             if key not in series:
@@ -102,10 +117,8 @@ def _send_events(rec, series: dict, eclipses: EclipseDetector) -> None:
             value = v_k[idx] if t_k is t_S else np.interp(t_ev, t_k, v_k)
             rec.send_columns(p.markers[which], indexes=time_column(t_ev),
                              columns=rr.Scalars.columns(scalars=np.asarray(value, dtype=float) * B.BY_KEY[key].factor))
-        labels = [f"t = {t * 1e-9:.2f} s: {text}, S = {s:.0f} W/m²" for t, s in zip(t_ev.tolist(), S[idx].tolist(),
-                                                                                   strict=True)]
-        rec.send_columns(B.EVENTS, indexes=time_column(t_ev),
-                         columns=rr.TextLog.columns(text=labels, level=["INFO"] * idx.size))
+
+    send_eclipse_events(rec, t_S, S, eclipses, "S", mark)
 
 
 def _send_frames(rec, drawing: Drawing, f: Frames) -> None:

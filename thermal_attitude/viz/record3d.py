@@ -17,8 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import blueprint3d as B3
-from .blueprint import EVENTS
-from .record import EclipseDetector, time_column, to_ns
+from .record import EclipseDetector, send_eclipse_events, time_column, to_ns
 from .spacecraft3d import ARCSEC, Scene3D, exaggerated_attitude, rotation_vector, shape_of
 
 QUAT = ("qw", "qx", "qy", "qz")
@@ -215,20 +214,15 @@ def _send_events3d(rec, series: dict, plots, eclipses: EclipseDetector) -> None:
     import rerun as rr
 
     t_S, S = series["S0_nu"]
-    entries, exits = eclipses.update(t_S, S)
-    for which, idx, text in ((0, entries, "eclipse entry"), (1, exits, "eclipse exit")):
-        if not idx.size:
-            continue
-        t_ev = t_S[idx]
+
+    def mark(which, idx, t_ev):
         for p in plots:
             column = next((c for c in p.columns if c in series), None)
             if column is not None:
                 rec.send_columns(p.markers[which], indexes=time_column(t_ev),
                                  columns=rr.Scalars.columns(scalars=np.asarray(series[column][1])[idx]))
-        labels = [f"t = {t * 1e-9:.2f} s: {text}, ν S0 = {s:.0f} W/m²"
-                  for t, s in zip(t_ev.tolist(), S[idx].tolist(), strict=True)]
-        rec.send_columns(EVENTS, indexes=time_column(t_ev),
-                         columns=rr.TextLog.columns(text=labels, level=["INFO"] * idx.size))
+
+    send_eclipse_events(rec, t_S, S, eclipses, "ν S0", mark)
 
 
 def lit_face(f: Frames3D, a) -> np.ndarray | None:
