@@ -49,6 +49,7 @@ def ros_env() -> dict[str, str]:
     return procs.ros_env()
 
 
+@pytest.hookimpl(trylast=True)  # after pytest-xdist's own hook (see below)
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist (``--dist loadgroup``), the DDS and browser tests run one at a time, on one worker.
 
@@ -58,3 +59,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("ros") or item.get_closest_marker("browser"):
             item.add_marker(pytest.mark.xdist_group("one_at_a_time"))
+
+    # The ``@group`` suffix of each grouped test's node id, which ``--dist loadgroup`` schedules by.  pytest-xdist
+    # 3.8 writes it to ``item._nodeid``, which pytest 9 no longer reads (the id is ``item._id``): without this every
+    # group is silently ignored, and the DDS tests of two workers run at once.
+    if not getattr(config.option, "loadgroup", False):
+        return
+    from _pytest.nodeid import coerce_node_id
+
+    for item in items:
+        names = sorted({str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+                        for m in item.iter_markers("xdist_group")})
+        if names and "@" not in item.nodeid:
+            item._id = coerce_node_id(f"{item.nodeid}@{'_'.join(names)}")
