@@ -93,29 +93,85 @@ def _bag_yaml(path) -> str:
         return next(m for m in make_reader(f).iter_metadata() if m.name == "rosbag2").metadata["serialized_metadata"]
 
 
-@pytest.mark.parametrize("background", [False, True, "process"])
+def _packed(payloads: list[bytes]) -> tuple[tuple, list, int]:
+    """A row as the plant hands it over: (a 5-byte head, the rest) of one buffer with every payload 8-aligned and
+    zero padding between (as :class:`~thermal_attitude.ros.wire.SampleWire` lays them out); its spans; its size."""
+    spans, chunks, at = [], [], 0
+    for data in payloads:
+        spans.append((at, at + len(data)))
+        chunks.append(data + bytes(-len(data) % 8))
+        at += len(chunks[-1])
+    buf = b"".join(chunks)
+    return (buf[:5], buf[5:]), spans, len(buf)
+
+
+def _record_stream(log, stream, packed: bool, topics=None) -> None:
+    """The stream through ``log``: rows with ``rows`` or ``packed`` (one recorder per topic tuple), singles with
+    ``write``."""
+    recorders = {}
+    for row_topics, stamp, msgs in stream:
+        if len(row_topics) == 1:
+            log.write(row_topics[0], msgs[0], stamp)
+            continue
+        payloads = [serialize(m) for m in msgs]
+        parts, spans, size = _packed(payloads)
+        if row_topics not in recorders:
+            listed = [(t, type(m)) for t, m in zip(row_topics, msgs, strict=True)]
+            recorders[row_topics] = log.packed(listed, spans, size) if packed else log.rows(listed)
+        assert recorders[row_topics](stamp, stamp, parts if packed else payloads)
+
+
+@pytest.mark.parametrize("background", ["logger", pytest.param("logger thread", marks=pytest.mark.slow), "process",
+                                        "process, packed", pytest.param("logger, packed", marks=pytest.mark.slow)])
 def test_logger_writes_the_file_mcap_writer_writes(tmp_path, background):
+    """Every way of recording the same messages (each logger, rows handed over as payloads or packed in one
+    buffer) writes the file that one ``Writer.add_message`` per message writes."""
     stream = _stream(7)
     new, ref = tmp_path / "run.new.mcap", tmp_path / "run.mcap"
     chunk_size = 3000  # a few rows per chunk: chunks finished inside rows too
     options = dict(chunk_size=chunk_size, chunk_span=1e9, flush_interval=None)
-    opened = (McapWriterProcess(new, **options) if background == "process"
-              else McapLogger(new, **options, background=background))
+    opened = (McapWriterProcess(new, **options) if background.startswith("process")
+              else McapLogger(new, **options, background=background == "logger thread"))
     with opened as log:
-        recorders = {}
-        for topics, stamp, msgs in stream:
-            if len(topics) == 1:
-                log.write(topics[0], msgs[0], stamp)
-                continue
-            rows = recorders.get(topics) or recorders.setdefault(
-                topics, log.rows([(t, type(m)) for t, m in zip(topics, msgs, strict=True)]))
-            assert rows(stamp, stamp, [serialize(m) for m in msgs])
+        _record_stream(log, stream, packed=background.endswith("packed"))
     _reference(ref, stream, chunk_size)
     with open(ref, "rb") as f:
         summary = make_reader(f).get_summary()
         assert summary.statistics.chunk_count > 100 and summary.statistics.message_count > 9000
     assert _records(new) == _records(ref)  # what a reader sees, then every byte
     assert new.read_bytes() == ref.read_bytes()
+
+
+def test_packed_rows_keep_the_topic_filter(tmp_path):
+    """A topic filter leaves a packed row's filtered topics out, as it does for rows of payloads."""
+    stream = _stream(3)[:400]
+    options = dict(chunk_size=3000, chunk_span=1e9, flush_interval=None, topics=["imu", "theta", "note"])
+    packed, rows = tmp_path / "packed" / "run.mcap", tmp_path / "rows" / "run.mcap"  # one name: the bag metadata
+    for path, log_class, how in ((packed, McapWriterProcess, True), (rows, McapLogger, False)):
+        path.parent.mkdir()
+        with log_class(path, **options) as log:
+            _record_stream(log, stream, packed=how)
+    assert {r[0] for r in _records(packed)} == {"/imu", "/theta", "/note"}
+    assert packed.read_bytes() == rows.read_bytes()
+
+
+def test_packed_recorder_checks_its_spans_and_a_short_row_stops_the_recording_in_one_line(tmp_path):
+    """Spans outside the row are refused at once; a row shorter than declared is dropped and ends the recording
+    with one line (OSError at close); the rows before it are in the file, which is complete."""
+    msg = M.to_messages(dict(theta=0.0, theta_dot=0.0, T_TID=0.0, tip=0.0, dT=0.0, M_T=0.0, H=0.0, S=0.0, u=0.0),
+                        0, "body")["theta"]
+    parts, spans, size = _packed([serialize(msg)])
+    log = McapWriterProcess(tmp_path / "short.mcap", flush_interval=None)
+    with pytest.raises(ValueError, match="spans"):
+        log.packed([("theta", type(msg))], [(0, size + 1)], size)
+    rec = log.packed([("theta", type(msg))], spans, size)
+    assert rec(0, 0, parts)
+    assert rec(1, 1, (b"short",))
+    with pytest.raises(OSError) as err:
+        log.close()
+    assert "a packed row of 5 bytes" in str(err.value) and "\n" not in str(err.value)
+    with open(tmp_path / "short.mcap", "rb") as f:
+        assert [m.log_time for _, _, m in make_reader(f).iter_messages()] == [0]
 
 
 def _records(path) -> list[tuple]:
@@ -192,7 +248,7 @@ def _writer_child(plant):
     import psutil
 
     for child in psutil.Process(plant.pid).children(recursive=True):
-        if "thermal_attitude.io.mcap_process" in " ".join(child.cmdline()):
+        if "thermal_attitude.io.mcap_child" in " ".join(child.cmdline()):
             return child
     raise AssertionError("the plant has no MCAP writer process")
 
@@ -330,7 +386,7 @@ def test_bad_input_to_the_writer_process_is_one_line(tmp_path, data):
 
     path = tmp_path / "bad.mcap"
     with open(path, "wb") as f:
-        proc = subprocess.run([sys.executable, "-m", "thermal_attitude.io.mcap_process", str(f.fileno())],
+        proc = subprocess.run([sys.executable, "-m", "thermal_attitude.io.mcap_child", str(f.fileno())],
                               input=data, capture_output=True, pass_fds=(f.fileno(),), timeout=60)
     err = proc.stderr.decode()
     assert proc.returncode == (0 if not data else 1), err

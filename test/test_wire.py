@@ -60,6 +60,21 @@ def test_every_planar_topic_has_a_skeleton_that_gives_the_encoders_bytes():
         assert got == expected
 
 
+def test_the_packed_buffer_holds_every_topic_at_its_span_and_zero_padding_between():
+    """What the MCAP writer process is handed: the encoder's bytes of each topic at its span, 8-aligned."""
+    out = boom_outputs()
+    wire = SampleWire(build, out, _derived)
+    spans = wire.spans
+    assert list(spans) == list(M.OUTPUT_TOPICS) and all(a % 8 == 0 for a, _ in spans.values())
+    for sample, stamp in [(out, 0), *random_samples(out, 50, seed=5)]:
+        blob, data = wire.encode_packed(sample, stamp)
+        expected = {topic: serialize(msg) for topic, msg in build(sample, stamp).items()}
+        assert {topic: blob[a:b] for topic, (a, b) in spans.items()} == expected == data
+        ends = sorted(spans.values())
+        gaps = [blob[b:a] for (_, b), (a, _) in zip(ends, [*ends[1:], (len(blob), 0)], strict=True)]
+        assert all(set(gap) <= {0} for gap in gaps) and max(map(len, gaps[:-1])) < 8 and len(gaps[-1]) < 16
+
+
 def test_rclpy_reads_the_skeleton_bytes_back_as_the_messages():
     out = boom_outputs()
     wire = SampleWire(build, out, _derived)
@@ -78,7 +93,7 @@ def test_a_field_computed_otherwise_falls_back_to_the_encoder():
         return {"plain": Vector3Stamped(header=M.header(stamp, "body")), "doubled": msg}
 
     wire = SampleWire(doubled, {"a": 0.0, "b": 0.0})
-    assert wire.fallback == ("doubled",)
+    assert wire.fallback == ("doubled",) and wire.spans is None  # no buffer holds every topic: rows of payloads
     for sample, stamp in random_samples(["a", "b"], 20, seed=3):
         assert wire.encode(sample, stamp) == {k: serialize(m) for k, m in doubled(sample, stamp).items()}
 
@@ -111,3 +126,4 @@ def test_array_outputs_map_element_by_element_and_unprobeable_outputs_fall_back(
     plain = MessageWire(named, {"frame": "body"})
     assert plain.fallback == ("plain",)
     assert plain.encode({"frame": "body"}, 5) == {"plain": serialize(named({"frame": "body"}, 5)["plain"])}
+    assert plain.spans is None and plain.encode_packed({"frame": "body"}, 5)[0] is None

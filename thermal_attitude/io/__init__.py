@@ -5,7 +5,7 @@ Owns: the MCAP files the plant and batch runs write, and reading them back.
 * ``mcap_writer``: :class:`~thermal_attitude.io.mcap_writer.McapLogger` on ``mcap.writer.Writer``, bounded
   chunks, signal close, ``log_simulation`` for batch runs;
 * ``mcap_process``: :class:`~thermal_attitude.io.mcap_process.McapWriterProcess`, the plant's logger, whose
-  records are written by a child process;
+  records are written by a child process, ``mcap_child`` (``python -m thermal_attitude.io.mcap_child``);
 * ``cdr``: the CDR encoder (zeroed padding, deterministic payloads) and vectorized rows;
 * ``ros_types``: type names, ``ros2msg`` definitions, type hashes, message fields;
 * ``rosbag2``: offered-QoS and BagMetadata YAML;

@@ -1,24 +1,30 @@
 """An MCAP logger whose writer is a child process: the recording process only queues bytes and pipes them on.
 
 :class:`McapWriterProcess` has the recording interface of a background
-:class:`~thermal_attitude.io.mcap_writer.McapLogger` (``rows``, ``write``, ``write_serialized``, ``wants``,
-``message_count``, ``queued``, ``dropped``, ``error``, ``close``), but the records, chunks, compression and file
-writes happen in a child process (``python -m thermal_attitude.io.mcap_process``), which runs a plain
+:class:`~thermal_attitude.io.mcap_writer.McapLogger` (``rows``, ``packed``, ``write``, ``write_serialized``,
+``wants``, ``message_count``, ``queued``, ``dropped``, ``error``, ``close``), but the records, chunks,
+compression and file writes happen in a child process (:mod:`thermal_attitude.io.mcap_child`), which runs a plain
 ``McapLogger`` on the file the parent opened (its descriptor is passed on, so an unwritable path fails in the
 parent's constructor, as before).  The file is the one ``McapLogger`` writes, byte for byte, for the same calls.
 
-In the parent, a row costs one tuple appended to a bounded deque (the payloads are the bytes already sent to
-DDS); a pump thread passes over the deque every :data:`PUMP_PERIOD`, turns each run of rows into one ``B`` frame
-with C-level loops only (:func:`_block`), and writes everything to the child's stdin in one ``os.write`` (which
-releases the GIL).  None of the records' Python or numpy work runs in the parent, so it no longer takes the GIL
-from the thread that queues the rows.  The child cuts each ``B`` frame into runs of rows of one recorder with
-equal payload sizes with numpy (no loop over the rows) and writes each run with one ``McapLogger`` call.
+In the parent, a row costs one tuple appended to a bounded deque.  A packed row (:meth:`McapWriterProcess.packed`,
+the plant's telemetry) is one buffer holding every topic at fixed spans, the buffer the plant's topics were
+sliced from, so the queue holds one object per sample, not one per topic.  Passes turn the queue into frames
+with C-level loops only and write them with ``os.writev`` (the kernel gathers the rows' buffers; the GIL is
+released), never waiting: what the pipe has no room for waits for the next pass, and the queue meanwhile.  The
+thread that queues packed rows makes the passes itself, every :data:`FLUSH_ROWS` rows or :data:`PASS_PERIOD`
+(no thread woken, so no hand-over of the GIL); a pump thread wakes every :data:`PUMP_PERIOD` for rows nobody
+passed on (single messages, a paused plant), and makes the last pass, which waits for the child, at
+:meth:`close`.  The child cuts runs of rows into columns
+with numpy and writes each run with one ``McapLogger`` call.
 
 Frames (little-endian): ``C`` u32 length + JSON {topic, type, qos} registers the next channel (ids from 1);
 ``D`` u32 recorder id, u32 m, m u32 channel ids defines a recorder of rows; ``B`` u32 rows n, u32 payloads p,
 u32 bytes, then n u32 recorder ids, 2n u64 log and publish times, p u32 payload lengths and the payloads: a run
-of rows, in order; ``S`` u32 recorder id, u32 rows: rows dropped
-(their sequence numbers are skipped); the first frame ``O`` u32 length + JSON holds the logger's options.
+of rows, in order; ``L`` u32 recorder id, u32 m, u32 row size, m u32 channel ids, 2m u32 spans defines a
+packed recorder; ``P`` u32 recorder id, u32 rows n, u32 bytes (n x the row size), then 2n u64 times and the
+rows: a run of one packed recorder's rows; ``S`` u32 recorder id, u32 rows: rows dropped (their sequence numbers
+are skipped); the first frame ``O`` u32 length + JSON holds the logger's options.
 
 Bounds and endings:
 
@@ -26,7 +32,7 @@ Bounds and endings:
   child skips its sequence numbers; the parent never waits for the child or the disk;
 * the child runs in a session of its own, ignores SIGINT and SIGTERM, and finishes the file completely when its
   stdin closes: at :meth:`close`, or when the parent dies, even by SIGKILL (then only the rows not yet piped,
-  at most :data:`PUMP_PERIOD` of them, are lost).  It never outlives its input;
+  at most :data:`PASS_PERIOD` of them while rows come, :data:`PUMP_PERIOD` after the last, are lost).  It never outlives its input;
 * the child reports its written message count and any error on its stdout (one line each); an error is one
   line on stderr too, never a traceback.
 """
@@ -38,32 +44,37 @@ import fcntl
 import json
 import os
 import select
-import signal
 import struct
 import subprocess
 import sys
 import threading
 import time
 from array import array
-from itertools import chain
+from itertools import chain, groupby
 from operator import attrgetter, itemgetter
 from pathlib import Path
-
-import numpy as np
 
 from .mcap_writer import (
     COMPRESSIONS,
     DEFAULT_CHUNK_SIZE,
     DEFAULT_FLUSH_INTERVAL,
     MAX_QUEUE_ROWS,
-    WRITER_PERIOD,
     RowRecording,
     Rows,
+    _check_time,
+    check_spans,
     normalize_topic,
 )
 from .ros_types import ros_type_name
 
-PUMP_PERIOD = 0.02
+PASS_PERIOD = 0.02
+"""s: a packed row queued this long after the last pass, or the :data:`FLUSH_ROWS`-th one, makes a pass."""
+FLUSH_ROWS = 256
+"""Rows queued after which the thread that queues them makes the pass (in fast mode, every few ms)."""
+PUMP_PERIOD = 0.1
+"""s between the pump thread's wake-ups: it makes a pass only if none was made for :data:`PASS_PERIOD` (rows
+queued and then no more, a paused plant).  Rare on purpose: each wake-up takes the GIL from the stepping
+thread, and each hand-over of the GIL stalls it."""
 """s between the parent's passes over its queue (each one ``os.write`` of everything queued to the child)."""
 START_TIMEOUT = 60.0
 """s the constructor waits for the child to say it is ready."""
@@ -76,6 +87,10 @@ _SKIP = struct.Struct("<cII")
 _first, _times, _payloads = itemgetter(0), itemgetter(1, 2), itemgetter(3)
 _rid = attrgetter("rid")
 _BLOCK = struct.Struct("<cIII")
+_PACKED = struct.Struct("<cIII")
+_TIME_LIMIT = 2**64
+_monotonic = time.monotonic
+_IOV_MAX = os.sysconf("SC_IOV_MAX") if "SC_IOV_MAX" in os.sysconf_names else 16
 
 
 def _block(items: list) -> bytes:
@@ -86,6 +101,14 @@ def _block(items: list) -> bytes:
     return b"".join((_BLOCK.pack(b"B", len(items), len(payloads), len(blob)),
                      array("I", map(_rid, map(_first, items))), array("Q", chain.from_iterable(map(_times, items))),
                      array("I", map(len, payloads)), blob))
+
+
+def _packed_block(rec: _Packed, items: list) -> list:
+    """The ``P`` frame of rows of one packed recorder, as buffers to write in order: the header and the rows'
+    times, then every row's parts as they are (no copy here: ``os.writev`` gathers them)."""
+    head = _PACKED.pack(b"P", rec.rid, len(items), len(items) * rec.size)
+    return [head + array("Q", chain.from_iterable(map(_times, items))).tobytes(),
+            *chain.from_iterable(map(_payloads, items))]
 
 
 def _frame(kind: bytes, data: dict) -> bytes:
@@ -100,6 +123,28 @@ class _Recorder(Rows):
     def __init__(self, owner: McapWriterProcess, rid: int, cids: tuple, picked):
         super().__init__(owner, cids, picked)
         self.rid = rid
+
+
+class _Packed(_Recorder):
+    """A recorder of rows handed over as one buffer (:meth:`McapWriterProcess.packed`): a call appends one
+    tuple to the queue, and the child cuts the row at ``spans``."""
+
+    def __init__(self, owner: McapWriterProcess, rid: int, cids: tuple, spans: tuple, size: int):
+        super().__init__(owner, rid, cids, None)
+        self.spans, self.size = spans, size
+
+    def __call__(self, log_time_ns: int, publish_time_ns: int, parts) -> bool:
+        owner = self._logger
+        queued = len(owner._queue)
+        if (owner._open and type(log_time_ns) is int and type(publish_time_ns) is int
+                and 0 <= log_time_ns < _TIME_LIMIT and 0 <= publish_time_ns < _TIME_LIMIT
+                and queued < owner.max_queue):
+            owner._queue.append((self, log_time_ns, publish_time_ns, parts))
+            if queued >= FLUSH_ROWS or _monotonic() >= owner._due:
+                owner._pass_now()
+            return True
+        return owner._put(self, _check_time("log_time_ns", log_time_ns),
+                          _check_time("publish_time_ns", publish_time_ns), parts)
 
 
 class McapWriterProcess(RowRecording):
@@ -134,11 +179,12 @@ class McapWriterProcess(RowRecording):
         self._written = 0
         self.error: str | None = None
         self.closed = False
+        self._open = True  # neither closed nor failed: the test a packed row makes
         options = dict(path=str(self.path), compression=compression, chunk_size=chunk_size, chunk_span=chunk_span,
                        flush_interval=flush_interval, metadata=metadata or {})
         with open(self.path, "wb") as stream:  # opened here: a bad path fails now, in this process
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", __name__, str(stream.fileno())], stdin=subprocess.PIPE,
+                [sys.executable, "-m", f"{__package__}.mcap_child", str(stream.fileno())], stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE, pass_fds=(stream.fileno(),), start_new_session=True)
         self._fd = self._proc.stdin.fileno()
         self._status = self._proc.stdout.fileno()
@@ -154,6 +200,10 @@ class McapWriterProcess(RowRecording):
             self._proc.wait()
             raise OSError(line.removeprefix("error ") or f"the MCAP writer process exited ({self._proc.returncode})")
         os.set_blocking(self._status, False)
+        os.set_blocking(self._fd, False)  # passes never wait for the child; the last one, at close, does
+        self._passing = threading.Lock()  # one pass at a time: the pump's or a recording thread's (FLUSH_ROWS)
+        self._unsent: list = []  # buffers of a pass the pipe had no room for: they go first, nothing else meanwhile
+        self._due = 0.0  # time.monotonic() after which the next packed row makes a pass
         self._stop = threading.Event()
         self._pump_thread = threading.Thread(target=self._pump, name="mcap-pump", daemon=True)
         self._pump_thread.start()
@@ -196,6 +246,20 @@ class McapWriterProcess(RowRecording):
             self._queue.append(struct.pack(f"<cII{len(cids)}I", b"D", rec.rid, len(cids), *cids))
         return rec
 
+    def packed(self, topics_types, spans, size: int) -> _Packed | Rows:
+        """A packed recorder (:meth:`RowRecording.packed`) whose rows the child cuts: a row costs the caller one
+        tuple appended to the queue."""
+        listed = [(normalize_topic(t), cls) for t, cls in topics_types]
+        spans = check_spans(spans, size, len(listed))
+        picked = [j for j, (t, _) in enumerate(listed) if self.wants(t)]
+        cids = tuple(self.channel(*listed[j]) for j in picked)
+        cut = tuple(x for j in picked for x in spans[j])
+        with self._names:
+            rec = _Packed(self, len(self._recorders), cids, tuple(spans[j] for j in picked), int(size))
+            self._queue.append(struct.pack(f"<cIII{len(cids)}I{len(cut)}I", b"L", rec.rid, len(cids), rec.size,
+                                           *cids, *cut))
+        return rec
+
     def _put(self, rec: _Recorder, log_time: int, publish_time: int, payloads) -> bool:
         if self.closed:
             raise ValueError(f"MCAP file {self.path} is closed")
@@ -227,7 +291,7 @@ class McapWriterProcess(RowRecording):
             if kind == "w":
                 self._written = int(value)
             elif kind == "error":
-                self.error = value
+                self.error, self._open = value, False
 
     # -- the pump thread
     def _send(self, data) -> None:
@@ -235,38 +299,107 @@ class McapWriterProcess(RowRecording):
         while view:  # a write cut short (a signal): go on from where it stopped
             view = view[os.write(self._fd, view):]
 
-    def _take(self) -> bytes:
+    def _write(self, buffers: list) -> list:
+        """Write the buffers, in order, with ``os.writev`` (IOV_MAX at a time: the kernel gathers them, the GIL
+        released) until the pipe is full; returns the rest, the first one cut where the write stopped."""
+        at = 0
+        while at < len(buffers):
+            chunk = buffers[at:at + _IOV_MAX]
+            try:
+                done = os.writev(self._fd, chunk)
+            except BlockingIOError:
+                return buffers[at:]
+            if done == sum(map(len, chunk)):
+                at += len(chunk)
+                continue
+            for buf in chunk:  # cut short: skip what went out
+                if done < len(buf):
+                    rest = buffers[at:]
+                    rest[0] = memoryview(buf)[done:]
+                    return rest
+                done -= len(buf)
+                at += 1
+        return []
+
+    def _pass(self) -> None:
+        """Pass the queue on to the child without waiting (``_passing`` held): what the pipe had no room for
+        last time first, and the queue only once that has gone."""
+        self._due = _monotonic() + PASS_PERIOD
+        if not self._unsent:
+            self._unsent = self._take()
+        if self._unsent:
+            self._unsent = self._write(self._unsent)
+
+    def _pass_now(self) -> None:
+        """A pass from the recording thread itself (FLUSH_ROWS queued, or PASS_PERIOD since the last pass): no
+        other thread woken for it, so no hand-over of the GIL; skipped if the pump is in a pass."""
+        if self._passing.acquire(blocking=False):
+            try:
+                self._pass()
+            except OSError as exc:
+                self._failed(exc)
+            finally:
+                self._passing.release()
+
+    def _failed(self, exc: OSError) -> None:
+        """The child is gone: its own error line, if it gave one."""
+        self._read_status(final=True)
+        self.error = self.error or f"the MCAP writer process stopped ({type(exc).__name__}: {exc})"
+        self._open = False
+
+    def _take(self) -> list:
+        """Everything queued, as buffers to write in order."""
         queue = self._queue
         items = [queue.popleft() for _ in range(len(queue))]
-        parts, start = [], 0
-        for k in [k for k, item in enumerate(items) if type(item) is bytes]:  # channels and recorders, in order
-            if k > start:
-                parts.append(_block(items[start:k]))
-            parts.append(items[k])
-            start = k + 1
-        if start < len(items):
-            parts.append(_block(items[start:]))
+        parts = []
+        for key, group in groupby(items, _first):  # runs of one recorder's rows, and the frames between, in order
+            if type(key) is int:  # channels and recorders (bytes: the key is their first byte)
+                parts.extend(group)
+            elif type(key) is _Packed:
+                rows = list(group)
+                if sum(map(len, chain.from_iterable(map(_payloads, rows)))) != len(rows) * key.size:
+                    rows = self._whole_rows(key, rows)
+                parts += _packed_block(key, rows)
+            else:
+                parts.append(_block(list(group)))
         for rec in self._recorders:  # rows dropped while the queue was full come after everything it held
             gap = rec.dropped - rec.skipped
             if gap:
                 rec.skipped += gap
                 parts.append(_SKIP.pack(b"S", rec.rid, gap))
-        return b"".join(parts) if len(parts) != 1 else parts[0]
+        return parts
+
+    def _whole_rows(self, rec: _Packed, rows: list) -> list:
+        """The rows of ``rows`` of the recorder's size; the others are dropped (their sequence numbers
+        skipped), and the recording ends with one line saying so (a caller's error, never a cut file)."""
+        whole = [row for row in rows if sum(map(len, row[3])) == rec.size]
+        bad = next(sum(map(len, row[3])) for row in rows if sum(map(len, row[3])) != rec.size)
+        rec.dropped += len(rows) - len(whole)
+        self.error = self.error or (f"a packed row of {bad} bytes was handed to a recorder of {rec.size}-byte rows; "
+                                    f"recording stopped")
+        self._open = False
+        return whole
 
     def _pump(self) -> None:
-        while True:
-            stopping = self._stop.wait(PUMP_PERIOD)
+        while not self._stop.wait(PUMP_PERIOD):
             self._read_status()
+            if _monotonic() < self._due:
+                continue
+            with self._passing:
+                try:
+                    self._pass()
+                except OSError as exc:
+                    self._failed(exc)
+                    return
+        with self._passing:  # the last pass (close): everything, waiting for the child as long as it takes
             try:
-                data = self._take()
-                if data:
-                    self._send(data)
-            except OSError as exc:  # the child is gone: its own error line, if it gave one
-                self._read_status(final=True)
-                self.error = self.error or f"the MCAP writer process stopped ({type(exc).__name__}: {exc})"
-                return
-            if stopping:
-                return
+                os.set_blocking(self._fd, True)
+                rest = self._unsent + self._take()
+                self._unsent = []
+                for buf in rest:
+                    self._send(buf)
+            except OSError as exc:
+                self._failed(exc)
 
     def flush(self) -> None:
         """Nothing to do here: the child finishes a chunk within the flush interval by itself."""
@@ -279,7 +412,7 @@ class McapWriterProcess(RowRecording):
         with self._names:
             if self.closed:
                 return
-            self.closed = True
+            self.closed, self._open = True, False
         self._stop.set()
         self._pump_thread.join()
         try:
@@ -294,189 +427,3 @@ class McapWriterProcess(RowRecording):
             self.error = f"the MCAP writer process exited with status {code}"
         if self.error is not None:
             raise OSError(self.error)
-
-
-# --- the child --------------------------------------------------------------------------------------------------------
-
-
-def _report(line: str) -> None:
-    try:
-        os.write(1, (line + "\n").encode())
-    except BlockingIOError:  # the parent is not reading: it only misses a count
-        pass
-    except OSError:  # the parent is gone; the file is finished all the same
-        pass
-
-
-class _Child:
-    """The writer: frames from stdin to a plain McapLogger on the inherited file descriptor."""
-
-    def __init__(self, fd: int, options: dict):
-        from .mcap_writer import McapLogger
-
-        self.logger = McapLogger(options["path"], options["compression"], options["chunk_size"],
-                                 chunk_span=options["chunk_span"], flush_interval=options["flush_interval"],
-                                 metadata=options["metadata"], fd=fd)
-        self.age = options["flush_interval"] and options["flush_interval"] - 2 * WRITER_PERIOD - PUMP_PERIOD
-        self.recorders: dict[int, tuple] = {}  # id -> (Rows, m)
-        self.channels: list = []
-        self.items: list = []
-        self.reported = -1
-
-    def feed(self, buf: bytes) -> int:
-        """Handle the complete frames of ``buf``; returns the bytes used."""
-        view, at, n = memoryview(buf), 0, len(buf)
-        recorders = self.recorders
-        while at < n:
-            kind = buf[at]
-            if kind == 0x42:  # B: a block of rows
-                if n - at < 13:
-                    break
-                _, rows_n, k, size = _BLOCK.unpack_from(buf, at)
-                p = at + 13 + 20 * rows_n + 4 * k
-                if n - p < size:
-                    break
-                self.add_block(buf, at + 13, rows_n, k, p)
-                at = p + size
-                continue
-            if n - at < 9:
-                break
-            if kind in (0x43, 0x4F):  # C, O: JSON
-                size = _U32.unpack_from(buf, at + 1)[0]
-                if n - at < 5 + size:
-                    break
-                data = json.loads(bytes(view[at + 5:at + 5 + size]))
-                at += 5 + size
-                self.write_items()
-                self.add_channel(data)
-            elif kind == 0x44:  # D
-                rid, m = struct.unpack_from("<II", buf, at + 1)
-                if n - at < 9 + 4 * m:
-                    break
-                cids = struct.unpack_from(f"<{m}I", buf, at + 9)
-                at += 9 + 4 * m
-                from .mcap_writer import Rows
-
-                rows = Rows(self.logger, tuple(self.channels[c - 1] for c in cids), None)
-                self.recorders[rid] = (rows, m)
-            elif kind == 0x53:  # S
-                rid, gap = struct.unpack_from("<II", buf, at + 1)
-                at += 9
-                self.write_items()
-                rows = recorders[rid][0]
-                rows.dropped += gap
-                with self.logger._lock:
-                    self.logger._drain()
-            else:
-                raise ValueError(f"bad frame kind {kind} at byte {at} of a pass")
-        return at
-
-    def add_block(self, buf: bytes, at: int, n: int, k: int, p: int) -> None:
-        """The rows of a ``B`` frame (its row table at ``at``, its payloads at ``p``), as runs of rows of one
-        recorder with equal payload sizes, each an ``(rows, bytes)`` view of ``buf`` cut into channels: the
-        runs ``McapLogger._write_rows`` makes of the same rows, with numpy instead of a loop over the rows."""
-        if n == 0:
-            return
-        rids = np.frombuffer(buf, np.uint32, n, at)
-        times = np.frombuffer(buf, np.uint64, 2 * n, at + 4 * n).reshape(n, 2)
-        lengths = np.frombuffer(buf, np.uint32, k, at + 20 * n)
-        cuts = (np.flatnonzero(rids[1:] != rids[:-1]) + 1).tolist()
-        j = 0
-        for a, b in zip([0, *cuts], [*cuts, n], strict=True):
-            rows, m = self.recorders[int(rids[a])]
-            sizes = lengths[j:j + (b - a) * m].reshape(b - a, m)
-            j += (b - a) * m
-            if m == 0:  # a recorder of no channels: nothing to write
-                continue
-            subs = (np.flatnonzero((sizes[1:] != sizes[:-1]).any(axis=1)) + a + 1).tolist()
-            for c, d in zip([a, *subs], [*subs, b], strict=True):
-                bounds = np.concatenate(([0], np.cumsum(sizes[c - a], dtype=np.int64))).tolist()
-                flat = np.frombuffer(buf, np.uint8, (d - c) * bounds[-1], p).reshape(d - c, bounds[-1])
-                p += (d - c) * bounds[-1]
-                self.items.append((rows.channels, times[c:d, 0].copy(), times[c:d, 1].copy(),
-                                   [flat[:, bounds[i]:bounds[i + 1]] for i in range(m)]))
-
-    def add_channel(self, data: dict) -> None:
-        from .ros_types import message_class
-
-        logger = self.logger
-        if data["qos"] is not None:  # JSON made the (sec, nsec) durations lists
-            logger._qos_override[data["topic"]] = [{k: tuple(v) if isinstance(v, list) else v for k, v in q.items()}
-                                                   for q in data["qos"]]
-        self.channels.append(logger.channel(data["topic"], message_class(data["type"])))
-
-    def write_items(self) -> None:
-        if self.items:
-            runs = self.items[:]
-            self.items.clear()
-            with self.logger._lock:
-                for run in runs:
-                    self.logger._add(*run)
-
-    def tick(self) -> None:
-        """After a pass: the rows to the file, the chunk if it is old enough, the count to the parent."""
-        self.write_items()
-        with self.logger._lock:
-            self.logger._poll_locked(self.age)
-            self.logger._stream.flush()
-        count = self.logger.message_count
-        if count != self.reported:
-            self.reported = count
-            _report(f"w {count}")
-
-
-def _child(fd_text: str) -> int:
-    for sig in (signal.SIGINT, signal.SIGTERM):  # the parent decides when the file ends: its input closes
-        signal.signal(sig, signal.SIG_IGN)
-    stdin = 0
-    buf = b""
-    child = None
-    try:
-        while child is None:  # the options frame
-            chunk = os.read(stdin, 1 << 16)
-            if not chunk:
-                return 0
-            buf += chunk
-            if buf[:1] != b"O":
-                raise ValueError("the first frame is not the options")
-            if len(buf) >= 5 and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]:
-                size = _U32.unpack_from(buf, 1)[0]
-                child = _Child(int(fd_text), json.loads(buf[5:5 + size]))
-                buf = buf[5 + size:]
-        os.set_blocking(1, False)
-        _report("ready")
-        while True:
-            if select.select([stdin], [], [], WRITER_PERIOD)[0]:
-                chunk = os.read(stdin, PIPE_SIZE)
-                if not chunk:
-                    break
-                buf = buf + chunk if buf else chunk
-                used = child.feed(buf)
-                buf = buf[used:]
-            child.tick()
-        if buf:
-            raise ValueError(f"the input ended inside a frame ({len(buf)} bytes left)")
-    except Exception as exc:  # noqa: BLE001 - one line to the parent and to stderr, never a traceback
-        text = " ".join(f"{type(exc).__name__}: {exc}".split())
-        _report(f"error {text}")
-        print(f"mcap writer: error: {text}", file=sys.stderr)
-        if child is not None:
-            _finish(child)
-        return 1
-    _finish(child)
-    return 0
-
-
-def _finish(child: _Child) -> None:
-    try:
-        child.write_items()
-    finally:
-        try:
-            child.logger.close()
-        except Exception as exc:  # noqa: BLE001
-            print(f"mcap writer: error: closing the file: {' '.join(str(exc).split())}", file=sys.stderr)
-    _report(f"w {child.logger.message_count}")
-
-
-if __name__ == "__main__":
-    sys.exit(_child(*sys.argv[1:2]))

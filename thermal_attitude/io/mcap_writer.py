@@ -102,6 +102,27 @@ class Rows:
                                  _check_time("publish_time_ns", publish_time_ns), payloads)
 
 
+class PackedRows:
+    """Rows handed over as one buffer each (:meth:`RowRecording.packed`): ``rec(log_time_ns, publish_time_ns,
+    parts)`` records the row whose topic ``j`` is ``b"".join(parts)[start_j:end_j]``; returns False if the row
+    was dropped.  This one joins and slices, and records through :class:`Rows`."""
+
+    def __init__(self, rows: Rows, spans):
+        self._rows, self.spans = rows, tuple(spans)
+
+    def __call__(self, log_time_ns: int, publish_time_ns: int, parts) -> bool:
+        data = b"".join(parts)
+        return self._rows(log_time_ns, publish_time_ns, [data[a:b] for a, b in self.spans])
+
+
+def check_spans(spans, size: int, n: int) -> tuple[tuple[int, int], ...]:
+    """``spans`` as n (start, end) int pairs within a row of ``size`` bytes; ValueError otherwise."""
+    spans = tuple((int(a), int(b)) for a, b in spans)
+    if len(spans) != n or any(not 0 <= a <= b <= size for a, b in spans):
+        raise ValueError(f"spans must be {n} (start, end) pairs within the {size} bytes of a row, got {spans!r}")
+    return spans
+
+
 class RowRecording:
     """The recording interface both MCAP loggers share (this module's :class:`McapLogger` and
     :class:`~thermal_attitude.io.mcap_process.McapWriterProcess`): topic filter, row recorders, single messages,
@@ -126,6 +147,14 @@ class RowRecording:
         picked = tuple(j for j, (t, _) in enumerate(listed) if self.wants(t))
         channels = tuple(self.channel(t, cls) for t, cls in (listed[j] for j in picked))
         return self._recorder(channels, None if len(picked) == len(listed) else picked)
+
+    def packed(self, topics_types, spans, size: int):
+        """A recorder of rows of [(topic, message class)] handed over as one buffer: ``rec(log_time_ns,
+        publish_time_ns, parts)``, where the bytes ``b"".join(parts)`` (``size`` of them in every row) hold topic
+        ``j`` at ``spans[j]`` = (start, end).  The messages recorded are those of :meth:`rows`; handing one buffer
+        over costs the caller one object per row, not one per topic."""
+        spans = check_spans(spans, size, len(topics_types))
+        return PackedRows(self.rows(topics_types), spans)
 
     def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
         """Record ``msg`` on ``topic``; returns False if the topic is filtered out (or the row dropped).

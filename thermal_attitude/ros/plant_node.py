@@ -181,7 +181,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             plant, values, n_pub, tuple(engine.inputs), on_sample=self._publish, on_input=self._log_input,
             on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
             on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
-            on_error=lambda text: logger.error(f"plant loop error: {text}", throttle_duration_sec=5.0),
+            on_error=self._loop_error,
             on_prepare=self._prepare_sample if self._rerun is None else None,
             lockstep_peers=self._lockstep_peers,
         )
@@ -304,6 +304,12 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     # --- runtime callbacks (stepping thread) --------------------------------------------------------------------------
 
+    def _loop_error(self, text: str) -> None:
+        """A step that failed, reported (throttled) unless a signal has shut the context down: then the publishes
+        fail until :meth:`close` stops the thread, and that is no error."""
+        if self.context.ok():
+            self.get_logger().error(f"plant loop error: {text}", throttle_duration_sec=5.0)
+
     def _on_reset(self, t: float) -> None:
         self._log_t0 = self._log_time() + round(self._rt.plant.dt * 1e9)
 
@@ -323,15 +329,27 @@ class PlantNode(ros_params.GatedParameters, Node):
             stamp = round(self._rt.t * 1e9) if stamp is None else stamp
             self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
 
-    def _record(self, wire, clock: bytes | None, data: dict, stamp: int) -> None:
-        """Queue one sample's row for the MCAP writer: /clock (when published), then every topic, as published."""
-        rows = self._rows
-        if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
-            names = [(self._names[M.CLOCK_TOPIC], Clock)] if clock is not None else []
-            names += [(self._names[name], wire.types[name]) for name in data]
-            rows = self._rows = (wire, clock is not None, self._mcap.rows(names))
-        payloads = [clock, *data.values()] if clock is not None else list(data.values())
-        self._sink("mcap", rows[2], self._log_t0 + stamp, stamp, payloads)
+    def _record(self, wire, clock: bytes | None, blob: bytes | None, data: dict, stamp: int) -> None:
+        """Queue one sample's row for the MCAP writer: /clock (when published), then every topic, as published;
+        handed over as the wire's buffer (one object), unless some topic is serialised apart (no ``blob``)."""
+        try:
+            rows = self._rows
+            if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
+                rows = self._rows = (wire, clock is not None, self._recorder(wire, clock, blob, data))
+            head = () if clock is None else (clock,)
+            rows[2](self._log_t0 + stamp, stamp, (*head, *data.values()) if blob is None else (*head, blob))
+        except Exception as exc:  # a sink must never stop the plant
+            self._sink_failed("mcap", exc)
+
+    def _recorder(self, wire, clock: bytes | None, blob: bytes | None, data: dict):
+        """The MCAP recorder of this wire's rows: packed at the wire's spans when it gives a buffer."""
+        names = [(self._names[M.CLOCK_TOPIC], Clock)] if clock is not None else []
+        names += [(self._names[name], wire.types[name]) for name in data]
+        if blob is None:
+            return self._mcap.rows(names)
+        head = 0 if clock is None else len(clock)
+        spans = [(0, head)] * (clock is not None) + [(head + a, head + b) for a, b in wire.spans.values()]
+        return self._mcap.packed(names, spans, head + len(blob))
 
     def _log_input(self, item) -> None:
         if item.tag is not None:
@@ -356,7 +374,7 @@ class PlantNode(ros_params.GatedParameters, Node):
     def _prepare_sample(self, t: float, out: dict) -> None:
         """Serialise the sample due at t ahead of its deadline (the runtime's ``on_prepare``)."""
         wire = self._sample_wire(self._rt.values, out)
-        self._prepared = (out, wire.encode(out, round(t * 1e9)), wire)
+        self._prepared = (out, wire.encode_packed(out, round(t * 1e9)), wire)
 
     def _publish(self, t: float, out: dict) -> None:
         """One sample: serialised once (:mod:`.wire`), ahead when prepared; the same bytes to DDS and MCAP."""
@@ -364,13 +382,13 @@ class PlantNode(ros_params.GatedParameters, Node):
         stamp = round(t * 1e9)
         prepared, self._prepared = self._prepared, None
         if prepared is not None and prepared[0] is out:
-            data, wire = prepared[1], prepared[2]
+            (blob, data), wire = prepared[1], prepared[2]
         else:
             wire = self._sample_wire(values, out)
-            data = wire.encode(out, stamp)
+            blob, data = wire.encode_packed(out, stamp)
         clock = clock_bytes(stamp) if clock_enabled(values) else None
         if self._mcap is not None:  # queued before any send: a sample received is a sample recorded, even when a
-            self._record(wire, clock, data, stamp)  # signal shuts the context down between two sends
+            self._record(wire, clock, blob, data, stamp)  # signal shuts the context down between two sends
         send = self._send
         first = data.get("imu")
         if first is not None:
@@ -416,12 +434,16 @@ class PlantNode(ros_params.GatedParameters, Node):
         try:
             call(*args)
         except Exception as exc:  # a sink must never stop the plant
-            self._sink_errors += 1
-            self.get_logger().error(f"{name} output failed and is switched off: {type(exc).__name__}: {exc}")
-            if name == "mcap":
-                self._mcap = None
-            else:
-                self._rerun = None
+            self._sink_failed(name, exc)
+
+    def _sink_failed(self, name: str, exc: Exception) -> None:
+        """Report a failed logging sink and switch it off."""
+        self._sink_errors += 1
+        self.get_logger().error(f"{name} output failed and is switched off: {type(exc).__name__}: {exc}")
+        if name == "mcap":
+            self._mcap = None
+        else:
+            self._rerun = None
 
     # --- diagnostics (stepping thread) --------------------------------------------------------------------------------
 

@@ -24,6 +24,9 @@ Per sample, every float64 field of every topic is written by one numpy
 assignment into one buffer that holds all templates (each starts 8-aligned,
 so CDR's doubles, aligned relative to the 4-byte encapsulation header, share
 one float64 view), the stamps by another, and each topic's bytes are a slice.
+The buffer itself (:meth:`SampleWire.encode_packed`, with the topics at
+:attr:`SampleWire.spans`) is what the MCAP writer process is handed: one
+object per sample, not one per topic.
 """
 
 from __future__ import annotations
@@ -160,8 +163,15 @@ class SampleWire:
         self._spans = list(spans.items())
         self.fallback = ()
 
-    def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
-        """{topic: CDR bytes} of the sample ``outputs`` stamped ``stamp_ns`` (ns), in :attr:`topics` order."""
+    @property
+    def spans(self) -> dict[str, tuple[int, int]] | None:
+        """{topic: (start, end)} of each topic's bytes in the buffer :meth:`encode_packed` returns, in
+        :attr:`topics` order; None when some topic is serialised from its message (:attr:`fallback`)."""
+        return None if self.fallback else dict(self._spans)
+
+    def encode_packed(self, outputs: dict, stamp_ns: int) -> tuple[bytes, dict[str, bytes]]:
+        """The buffer of every topic's bytes at its :attr:`spans` (8-aligned, zero padding between), and
+        {topic: CDR bytes}, the slices of it (or, for a :attr:`fallback` topic, its message serialised)."""
         values = self._flat(outputs)
         values += self._derived(outputs).values()
         self._f64[self._f_slot] = np.array(values, dtype=float)[self._f_src]
@@ -172,7 +182,11 @@ class SampleWire:
         if self.fallback:
             msgs = self._build(outputs, stamp_ns)
             out.update({topic: serialize(msgs[topic]) for topic in self.fallback})
-        return out
+        return data, out
+
+    def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
+        """{topic: CDR bytes} of the sample ``outputs`` stamped ``stamp_ns`` (ns), in :attr:`topics` order."""
+        return self.encode_packed(outputs, stamp_ns)[1]
 
 
 class MessageWire:
@@ -185,6 +199,13 @@ class MessageWire:
         self.topics = tuple(msgs)
         self.types = {topic: type(msg) for topic, msg in msgs.items()}
         self.fallback = self.topics
+
+    spans = None
+    """No buffer holds the topics (see :attr:`SampleWire.spans`)."""
+
+    def encode_packed(self, outputs: dict, stamp_ns: int) -> tuple[None, dict[str, bytes]]:
+        """(None, :meth:`encode`): no buffer holds the topics."""
+        return None, self.encode(outputs, stamp_ns)
 
     def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
         """{topic: CDR bytes} of the sample, each from :func:`~thermal_attitude.io.cdr.serialize`."""
