@@ -108,6 +108,21 @@ def assert_every_sample_and_batch_theta(box) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_fast_mode_stops_the_plant_without_an_error_line(probe, tmp_path, sig):
+    """In fast mode the stepping thread is publishing when the signal shuts the context down: its failed
+    publishes until the node closes are no error, and the plant says nothing of them."""
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=0.0, log__mcap_path=str(tmp_path / "f.mcap")),
+                       params_file=CONFIG / "boom.yaml")
+    box = timed_imu(probe)
+    start_lit(probe, plant, box)
+    wait_until(lambda: newest(box) >= 200e9, 30, "200 s of sim time", plant)
+    os.killpg(plant.pid, sig)
+    assert plant.wait(timeout=30) == 0, procs.output(plant)
+    out = procs.output(plant)
+    assert "plant loop error" not in out and "Traceback" not in out and "ERROR" not in out, out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_sigint_and_sigterm_leave_a_complete_mcap(probe, tmp_path, sig):
     path = tmp_path / "signalled.mcap"
     plant = start_node("plant_node", *plant_args(node__real_time_factor=4.0, log__mcap_path=str(path)),
@@ -146,7 +161,7 @@ def test_sigkill_of_the_plant_leaves_a_complete_file_short_of_at_most_1_s(probe,
     import psutil
 
     writer = next(c for c in psutil.Process(plant.pid).children(recursive=True)
-                  if "thermal_attitude.io.mcap_process" in " ".join(c.cmdline()))
+                  if "thermal_attitude.io.mcap_child" in " ".join(c.cmdline()))
     os.killpg(plant.pid, signal.SIGKILL)
     plant.wait(timeout=10)
     writer.wait(timeout=30)  # the writer process outlives the plant, finishes the file and exits

@@ -97,14 +97,14 @@ def run(node_class, args=None, prog: str | None = None, usage: str | None = None
                 f"parameter file {path} has no key for {node.get_fully_qualified_name()} (its keys:"
                 f" {', '.join(keys) or 'none'}); none of its parameters applied. Key it '/**/{node.get_name()}:'"
                 " to apply in any namespace")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
         try:
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except RuntimeError:  # rclpy's RCLError when SIGTERM shuts the context down as the wait set is built
-            if rclpy.ok():
+        except RuntimeError:  # rclpy's RCLError when a signal shut the context down as the executor or its wait
+            if rclpy.ok():  # set is built (a SIGINT during start-up, before the executor exists)
                 raise
         return 0
     finally:
