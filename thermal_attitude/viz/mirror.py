@@ -136,6 +136,7 @@ class RerunMirror:
         self._next_shape_t = -math.inf
         self._last_t = 0.0  # sim time of the newest sample (the sender compares it with the wall clock)
         self._rec = rr.RecordingStream(application_id=application_id, recording_id=uuid.uuid4())
+        self._blueprint = self.layout.blueprint()  # here, not in the sender: see _open_sink
         self.ready = threading.Event()
         self._stop = threading.Event()
         self._wake = threading.Event()  # set: drain now (send_now, close)
@@ -274,7 +275,10 @@ class RerunMirror:
         self._finish()
 
     def _open_sink(self) -> None:
-        bp = self.layout.blueprint()
+        """The sink, with the blueprint the constructor built: built here, its imports and thousands of small
+        steps each wait for the GIL behind a fast-mode plant (at Python's 5 ms switch interval the sender had
+        not started after 15 s, its queue full and dropping)."""
+        bp = self._blueprint
         if self.mode == "save":
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._rec.save(self.path, default_blueprint=bp)
