@@ -50,7 +50,7 @@ GOALS = {"mcap": 0.9, "rerun": 0.9, "both": 0.8}
 def settings(quick: bool) -> dict:
     if quick:
         return {"windows": 4, "warmup": 2, "rounds": 2, "batch_repeats": 2, "writer_repeats": 2}
-    return {"windows": 6, "warmup": 2, "rounds": 3, "batch_repeats": 3, "writer_repeats": 3}
+    return {"windows": 6, "warmup": 2, "rounds": 5, "batch_repeats": 3, "writer_repeats": 3}
 
 
 def _arm(arm: str, tmp: Path, env: dict, cfg: dict, k: int) -> dict:
@@ -145,6 +145,8 @@ def run(quick: bool = False) -> dict:
     child = {arm: min(r["child_cpu_per_sim_s"] for r in runs) * 1e3 for arm, runs in nodes.items()}
     cpus += "; its MCAP writer process (ms, best run): " + ", ".join(f"{a} {child[a]:.2f}" for a in ("mcap", "both"))
     dropped = {arm: [int(r["last"].get("mcap_dropped_messages", 0)) for r in nodes[arm]] for arm in ("mcap", "both")}
+    mirrored = {arm: [(int(r["last"].get("rerun_sent_rows", 0)), int(r["last"].get("rerun_dropped_rows", 0)))
+                      for r in nodes[arm]] for arm in ("rerun", "both")}
     load = f"load average {load_start[0]:.1f} at the start, {load_end[0]:.1f} at the end (2 logical CPUs shared)"
     results = []
     for arm, what in (("mcap", "log.mcap_path (zstd)"), ("rerun", "rerun.mode save"), ("both", "both")):
@@ -153,6 +155,8 @@ def run(quick: bool = False) -> dict:
                 f"run): {cpus}; {load}")
         if arm in dropped:
             note += f"; MCAP messages dropped per run {dropped[arm]}"
+        if arm in mirrored:
+            note += f"; Rerun rows (sent, dropped) per run {mirrored[arm]}"
         results.append(row(f"plant fast mode, 100 Hz telemetry: real-time factor with {what}", rtf[arm], "x",
                            baseline="recording and mirror off, same run", baseline_value=rtf["off"], ratio=ratio,
                            goal=f">= {GOALS[arm]:g}x the off arm", goal_met=ratio >= GOALS[arm], note=note))
