@@ -107,17 +107,24 @@ def assert_every_sample_and_batch_theta(box) -> None:
 # --- signals during a recording -----------------------------------------------------------------------------------
 
 
+def signalled(probe, sig, path, rtf: float, sim_ns: float):
+    """A recording plant at real-time factor ``rtf``, lit and run until ``sim_ns`` of sim time has arrived, then
+    sent ``sig``: it exits 0; returns (the plant, the imu samples received)."""
+    plant = start_node("plant_node", *plant_args(node__real_time_factor=rtf, log__mcap_path=str(path)),
+                       params_file=CONFIG / "boom.yaml")
+    box = timed_imu(probe)
+    start_lit(probe, plant, box)
+    wait_until(lambda: newest(box) >= sim_ns, 30, f"{sim_ns * 1e-9:g} s of sim time", plant)
+    os.killpg(plant.pid, sig)
+    assert plant.wait(timeout=30) == 0, procs.output(plant)
+    return plant, box
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_in_fast_mode_stops_the_plant_without_an_error_line(probe, tmp_path, sig):
     """In fast mode the stepping thread is publishing when the signal shuts the context down: its failed
     publishes until the node closes are no error, and the plant says nothing of them."""
-    plant = start_node("plant_node", *plant_args(node__real_time_factor=0.0, log__mcap_path=str(tmp_path / "f.mcap")),
-                       params_file=CONFIG / "boom.yaml")
-    box = timed_imu(probe)
-    start_lit(probe, plant, box)
-    wait_until(lambda: newest(box) >= 200e9, 30, "200 s of sim time", plant)
-    os.killpg(plant.pid, sig)
-    assert plant.wait(timeout=30) == 0, procs.output(plant)
+    plant, _ = signalled(probe, sig, tmp_path / "fast.mcap", 0.0, 200e9)
     out = procs.output(plant)
     assert "plant loop error" not in out and "Traceback" not in out and "ERROR" not in out, out
 
@@ -125,13 +132,7 @@ def test_a_signal_in_fast_mode_stops_the_plant_without_an_error_line(probe, tmp_
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_sigint_and_sigterm_leave_a_complete_mcap(probe, tmp_path, sig):
     path = tmp_path / "signalled.mcap"
-    plant = start_node("plant_node", *plant_args(node__real_time_factor=4.0, log__mcap_path=str(path)),
-                       params_file=CONFIG / "boom.yaml")
-    box = timed_imu(probe)
-    start_lit(probe, plant, box)
-    wait_until(lambda: newest(box) >= 4e9, 30, "4 s of sim time", plant)
-    os.killpg(plant.pid, sig)
-    assert plant.wait(timeout=30) == 0, procs.output(plant)
+    _, box = signalled(probe, sig, path, 4.0, 4e9)
 
     reader = McapReader(path)
     assert not reader.recovered and not reader.truncated, reader.problem

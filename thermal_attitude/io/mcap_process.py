@@ -32,7 +32,8 @@ Bounds and endings:
   child skips its sequence numbers; the parent never waits for the child or the disk;
 * the child runs in a session of its own, ignores SIGINT and SIGTERM, and finishes the file completely when its
   stdin closes: at :meth:`close`, or when the parent dies, even by SIGKILL (then only the rows not yet piped,
-  at most :data:`PASS_PERIOD` of them while rows come, :data:`PUMP_PERIOD` after the last, are lost).  It never outlives its input;
+  at most :data:`PASS_PERIOD` of them while rows come, :data:`PUMP_PERIOD` after the last, are lost).  It never
+  outlives its input;
 * the child reports its written message count and any error on its stdout (one line each); an error is one
   line on stderr too, never a traceback.
 """
