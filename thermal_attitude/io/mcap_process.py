@@ -12,10 +12,10 @@ the plant's telemetry) is one buffer holding every topic at fixed spans, the buf
 sliced from, so the queue holds one object per sample, not one per topic.  Passes turn the queue into frames
 with C-level loops only and write them with ``os.writev`` (the kernel gathers the rows' buffers; the GIL is
 released), never waiting: what the pipe has no room for waits for the next pass, and the queue meanwhile.  The
-thread that queues packed rows makes the passes itself, every :data:`FLUSH_ROWS` rows or :data:`PASS_PERIOD`
-(no thread woken, so no hand-over of the GIL); a pump thread wakes every :data:`PUMP_PERIOD` for rows nobody
-passed on (single messages, a paused plant), and makes the last pass, which waits for the child, at
-:meth:`close`.  The child cuts runs of rows into columns
+thread that queues the rows makes the passes itself, calling :meth:`McapWriterProcess.poll` (a pass every
+:data:`FLUSH_ROWS` rows or :data:`PASS_PERIOD`; no thread woken, so no hand-over of the GIL); a pump thread
+wakes every :data:`PUMP_PERIOD` for rows nobody passed on (no ``poll``, a paused plant), and makes the last
+pass, which waits for the child, at :meth:`close`.  The child cuts runs of rows into columns
 with numpy and writes each run with one ``McapLogger`` call.
 
 Frames (little-endian): ``C`` u32 length + JSON {topic, type, qos} registers the next channel (ids from 1);
@@ -69,9 +69,9 @@ from .mcap_writer import (
 from .ros_types import ros_type_name
 
 PASS_PERIOD = 0.02
-"""s: a packed row queued this long after the last pass, or the :data:`FLUSH_ROWS`-th one, makes a pass."""
+"""s after a pass when :meth:`McapWriterProcess.poll` makes the next (or at the :data:`FLUSH_ROWS`-th row)."""
 FLUSH_ROWS = 256
-"""Rows queued after which the thread that queues them makes the pass (in fast mode, every few ms)."""
+"""Rows queued at which :meth:`McapWriterProcess.poll` makes a pass (in fast mode, every few ms)."""
 PUMP_PERIOD = 0.1
 """s between the pump thread's wake-ups: it makes a pass only if none was made for :data:`PASS_PERIOD` (rows
 queued and then no more, a paused plant).  Rare on purpose: each wake-up takes the GIL from the stepping
@@ -136,13 +136,10 @@ class _Packed(_Recorder):
 
     def __call__(self, log_time_ns: int, publish_time_ns: int, parts) -> bool:
         owner = self._logger
-        queued = len(owner._queue)
         if (owner._open and type(log_time_ns) is int and type(publish_time_ns) is int
                 and 0 <= log_time_ns < _TIME_LIMIT and 0 <= publish_time_ns < _TIME_LIMIT
-                and queued < owner.max_queue):
+                and len(owner._queue) < owner.max_queue):
             owner._queue.append((self, log_time_ns, publish_time_ns, parts))
-            if queued >= FLUSH_ROWS or _monotonic() >= owner._due:
-                owner._pass_now()
             return True
         return owner._put(self, _check_time("log_time_ns", log_time_ns),
                           _check_time("publish_time_ns", publish_time_ns), parts)
@@ -332,8 +329,8 @@ class McapWriterProcess(RowRecording):
             self._unsent = self._write(self._unsent)
 
     def _pass_now(self) -> None:
-        """A pass from the recording thread itself (FLUSH_ROWS queued, or PASS_PERIOD since the last pass): no
-        other thread woken for it, so no hand-over of the GIL; skipped if the pump is in a pass."""
+        """A pass from the recording thread itself (:meth:`poll`): no other thread woken for it, so no hand-over
+        of the GIL; skipped if the pump is in a pass."""
         if self._passing.acquire(blocking=False):
             try:
                 self._pass()
@@ -406,7 +403,11 @@ class McapWriterProcess(RowRecording):
         """Nothing to do here: the child finishes a chunk within the flush interval by itself."""
 
     def poll(self) -> None:
-        """As :meth:`flush`."""
+        """A pass from the caller's thread if one is due (:data:`FLUSH_ROWS` queued, or :data:`PASS_PERIOD` since
+        the last): the plant calls it after a sample's sends, so that a pass never delays them, and no other
+        thread is woken for it."""
+        if len(self._queue) >= FLUSH_ROWS or _monotonic() >= self._due:
+            self._pass_now()
 
     def close(self) -> None:
         """Pipe what is queued, close the child's input and wait until it has finished the file.  Idempotent."""

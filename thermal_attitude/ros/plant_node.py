@@ -305,8 +305,7 @@ class PlantNode(ros_params.GatedParameters, Node):
     # --- runtime callbacks (stepping thread) --------------------------------------------------------------------------
 
     def _loop_error(self, text: str) -> None:
-        """A step that failed, reported (throttled) unless a signal has shut the context down: then the publishes
-        fail until :meth:`close` stops the thread, and that is no error."""
+        """A failed step, reported (throttled) unless a signal shut the context down (publishes fail till close)."""
         if self.context.ok():
             self.get_logger().error(f"plant loop error: {text}", throttle_duration_sec=5.0)
 
@@ -330,8 +329,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
 
     def _record(self, wire, clock: bytes | None, blob: bytes | None, data: dict, stamp: int) -> None:
-        """Queue one sample's row for the MCAP writer: /clock (when published), then every topic, as published;
-        handed over as the wire's buffer (one object), unless some topic is serialised apart (no ``blob``)."""
+        """Queue a sample's row (/clock when published, every topic): the wire's buffer, unless it gave none."""
         try:
             rows = self._rows
             if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
@@ -343,7 +341,7 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _recorder(self, wire, clock: bytes | None, blob: bytes | None, data: dict):
         """The MCAP recorder of this wire's rows: packed at the wire's spans when it gives a buffer."""
-        names = [(self._names[M.CLOCK_TOPIC], Clock)] if clock is not None else []
+        names = [(self._names[M.CLOCK_TOPIC], Clock)] * (clock is not None)
         names += [(self._names[name], wire.types[name]) for name in data]
         if blob is None:
             return self._mcap.rows(names)
@@ -398,6 +396,8 @@ class PlantNode(ros_params.GatedParameters, Node):
         for name, payload in data.items():
             if name != "imu":
                 send[name](payload)
+        if self._mcap is not None:  # the writer process's pass, when due: after the sends, never before
+            self._sink("mcap", self._mcap.poll)
         if self._rerun is not None:
             self._mirror(t, out)
 
