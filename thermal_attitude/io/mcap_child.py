@@ -41,7 +41,7 @@ class _Child:
                                  chunk_span=options["chunk_span"], flush_interval=options["flush_interval"],
                                  metadata=options["metadata"], fd=fd)
         self.age = options["flush_interval"] and options["flush_interval"] - 2 * WRITER_PERIOD - PUMP_PERIOD
-        self.recorders: dict[int, tuple] = {}  # id -> (Rows, m)
+        self.recorders: dict[int, tuple] = {}  # id -> (Rows, m) of a D recorder, (Rows, row size, spans) of an L
         self.channels: list = []
         self.items: list = []
         self.reported = -1
@@ -88,8 +88,7 @@ class _Child:
                     break
                 cids = struct.unpack_from(f"<{m}I", buf, at + 9)
                 at += 9 + 4 * m
-                rows = Rows(self.logger, tuple(self.channels[c - 1] for c in cids), None)
-                self.recorders[rid] = (rows, m)
+                self.recorders[rid] = (self.rows_of(cids), m)
             elif kind == 0x4C:  # L: a packed recorder
                 rid, m, size = struct.unpack_from("<III", buf, at + 1)
                 if n - at < 13 + 12 * m:
@@ -97,8 +96,7 @@ class _Child:
                 cids = struct.unpack_from(f"<{m}I", buf, at + 13)
                 cut = struct.unpack_from(f"<{2 * m}I", buf, at + 13 + 4 * m)
                 at += 13 + 12 * m
-                rows = Rows(self.logger, tuple(self.channels[c - 1] for c in cids), None)
-                self.recorders[rid] = (rows, size, tuple(zip(cut[::2], cut[1::2], strict=True)))
+                self.recorders[rid] = (self.rows_of(cids), size, tuple(zip(cut[::2], cut[1::2], strict=True)))
             elif kind == 0x53:  # S
                 rid, gap = struct.unpack_from("<II", buf, at + 1)
                 at += 9
@@ -110,6 +108,10 @@ class _Child:
             else:
                 raise ValueError(f"bad frame kind {kind} at byte {at} of a pass")
         return at
+
+    def rows_of(self, cids) -> Rows:
+        """A recorder of rows of these channel ids (from 1)."""
+        return Rows(self.logger, tuple(self.channels[c - 1] for c in cids), None)
 
     def add_block(self, buf: bytes, at: int, n: int, k: int, p: int) -> None:
         """The rows of a ``B`` frame (its row table at ``at``, its payloads at ``p``), as runs of rows of one

@@ -76,7 +76,6 @@ PUMP_PERIOD = 0.1
 """s between the pump thread's wake-ups: it makes a pass only if none was made for :data:`PASS_PERIOD` (rows
 queued and then no more, a paused plant).  Rare on purpose: each wake-up takes the GIL from the stepping
 thread, and each hand-over of the GIL stalls it."""
-"""s between the parent's passes over its queue (each one ``os.write`` of everything queued to the child)."""
 START_TIMEOUT = 60.0
 """s the constructor waits for the child to say it is ready."""
 PIPE_SIZE = 1 << 20
@@ -201,7 +200,7 @@ class McapWriterProcess(RowRecording):
         os.set_blocking(self._fd, False)  # passes never wait for the child; the last one, at close, does
         self._passing = threading.Lock()  # one pass at a time: the pump's or a recording thread's (FLUSH_ROWS)
         self._unsent: list = []  # buffers of a pass the pipe had no room for: they go first, nothing else meanwhile
-        self._due = 0.0  # time.monotonic() after which the next packed row makes a pass
+        self._due = 0.0  # time.monotonic() from which poll() makes a pass
         self._stop = threading.Event()
         self._pump_thread = threading.Thread(target=self._pump, name="mcap-pump", daemon=True)
         self._pump_thread.start()
@@ -247,10 +246,8 @@ class McapWriterProcess(RowRecording):
     def packed(self, topics_types, spans, size: int) -> _Packed | Rows:
         """A packed recorder (:meth:`RowRecording.packed`) whose rows the child cuts: a row costs the caller one
         tuple appended to the queue."""
-        listed = [(normalize_topic(t), cls) for t, cls in topics_types]
-        spans = check_spans(spans, size, len(listed))
-        picked = [j for j, (t, _) in enumerate(listed) if self.wants(t)]
-        cids = tuple(self.channel(*listed[j]) for j in picked)
+        spans = check_spans(spans, size, len(topics_types))
+        picked, cids = self._channels_of(topics_types)
         cut = tuple(x for j in picked for x in spans[j])
         with self._names:
             rec = _Packed(self, len(self._recorders), cids, tuple(spans[j] for j in picked), int(size))
@@ -370,8 +367,9 @@ class McapWriterProcess(RowRecording):
     def _whole_rows(self, rec: _Packed, rows: list) -> list:
         """The rows of ``rows`` of the recorder's size; the others are dropped (their sequence numbers
         skipped), and the recording ends with one line saying so (a caller's error, never a cut file)."""
-        whole = [row for row in rows if sum(map(len, row[3])) == rec.size]
-        bad = next(sum(map(len, row[3])) for row in rows if sum(map(len, row[3])) != rec.size)
+        sizes = [sum(map(len, row[3])) for row in rows]
+        whole = [row for row, n in zip(rows, sizes, strict=True) if n == rec.size]
+        bad = next(n for n in sizes if n != rec.size)
         rec.dropped += len(rows) - len(whole)
         self.error = self.error or (f"a packed row of {bad} bytes was handed to a recorder of {rec.size}-byte rows; "
                                     f"recording stopped")

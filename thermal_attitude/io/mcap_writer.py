@@ -143,10 +143,14 @@ class RowRecording:
     def rows(self, topics_types) -> Rows:
         """A :class:`Rows` recorder of [(topic, message class)]: one call records a row of them (filtered topics
         are left out).  Channels are registered now, in this order."""
+        picked, channels = self._channels_of(topics_types)
+        return self._recorder(channels, None if len(picked) == len(topics_types) else picked)
+
+    def _channels_of(self, topics_types) -> tuple[tuple[int, ...], tuple]:
+        """(indices of the recorded topics of [(topic, message class)], their channels, registered now in order)."""
         listed = [(normalize_topic(t), cls) for t, cls in topics_types]
         picked = tuple(j for j, (t, _) in enumerate(listed) if self.wants(t))
-        channels = tuple(self.channel(t, cls) for t, cls in (listed[j] for j in picked))
-        return self._recorder(channels, None if len(picked) == len(listed) else picked)
+        return picked, tuple(self.channel(*listed[j]) for j in picked)
 
     def packed(self, topics_types, spans, size: int):
         """A recorder of rows of [(topic, message class)] handed over as one buffer: ``rec(log_time_ns,
