@@ -96,6 +96,7 @@ def test_a_field_computed_otherwise_falls_back_to_the_encoder():
     assert wire.fallback == ("doubled",) and wire.spans is None  # no buffer holds every topic: rows of payloads
     for sample, stamp in random_samples(["a", "b"], 20, seed=3):
         assert wire.encode(sample, stamp) == {k: serialize(m) for k, m in doubled(sample, stamp).items()}
+        assert wire.encode_packed(sample, stamp)[0] is None  # the plant then records rows of payloads
 
 
 def test_clock_bytes_are_rclpys():

@@ -169,9 +169,10 @@ class SampleWire:
         :attr:`topics` order; None when some topic is serialised from its message (:attr:`fallback`)."""
         return None if self.fallback else dict(self._spans)
 
-    def encode_packed(self, outputs: dict, stamp_ns: int) -> tuple[bytes, dict[str, bytes]]:
+    def encode_packed(self, outputs: dict, stamp_ns: int) -> tuple[bytes | None, dict[str, bytes]]:
         """The buffer of every topic's bytes at its :attr:`spans` (8-aligned, zero padding between), and
-        {topic: CDR bytes}, the slices of it (or, for a :attr:`fallback` topic, its message serialised)."""
+        {topic: CDR bytes}, the slices of it (or, for a :attr:`fallback` topic, its message serialised).  With a
+        fallback topic no buffer holds them all: None, as :attr:`spans` is."""
         values = self._flat(outputs)
         values += self._derived(outputs).values()
         self._f64[self._f_slot] = np.array(values, dtype=float)[self._f_src]
@@ -182,6 +183,7 @@ class SampleWire:
         if self.fallback:
             msgs = self._build(outputs, stamp_ns)
             out.update({topic: serialize(msgs[topic]) for topic in self.fallback})
+            return None, out
         return data, out
 
     def encode(self, outputs: dict, stamp_ns: int) -> dict[str, bytes]:
