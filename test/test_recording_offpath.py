@@ -380,13 +380,13 @@ def test_a_stalled_viewer_never_stalls_the_plant(probe, tmp_path):
 @pytest.mark.parametrize("data", [b"", b"O\x05\x00\x00\x00{bad}", b"X" * 64])
 def test_bad_input_to_the_writer_process_is_one_line(tmp_path, data):
     """Input that is not the parent's frames: exit status 1 (0 for an empty input) and at most one line, no
-    traceback."""
+    traceback (the status lines go to stdout here)."""
     import subprocess
     import sys
 
     path = tmp_path / "bad.mcap"
     with open(path, "wb") as f:
-        proc = subprocess.run([sys.executable, "-m", "thermal_attitude.io.mcap_child", str(f.fileno())],
+        proc = subprocess.run([sys.executable, "-m", "thermal_attitude.io.mcap_child", str(f.fileno()), "1"],
                               input=data, capture_output=True, pass_fds=(f.fileno(),), timeout=60)
     err = proc.stderr.decode()
     assert proc.returncode == (0 if not data else 1), err

@@ -1,11 +1,11 @@
 """The MCAP writer child of :class:`~thermal_attitude.io.mcap_process.McapWriterProcess`:
-``python -m thermal_attitude.io.mcap_child FD``.
+``python -m thermal_attitude.io.mcap_child FD STATUS_FD``.
 
 It reads the parent's frames (:mod:`~thermal_attitude.io.mcap_process` describes them) from stdin and writes
 them with a plain :class:`~thermal_attitude.io.mcap_writer.McapLogger` on the inherited file descriptor FD.
 Runs of rows become numpy views of the frames, never a loop over the rows.  It ignores SIGINT and SIGTERM and
 finishes the file when its input closes; it reports its written message count (``w N``) and any error
-(``error TEXT``) on stdout, one line each, and an error as one line on stderr, never a traceback.
+(``error TEXT``) on the status pipe STATUS_FD, one line each, and an error as one line on stderr, never a traceback.
 """
 
 from __future__ import annotations
@@ -19,24 +19,17 @@ import sys
 
 import numpy as np
 
-from .mcap_process import _BLOCK, _PACKED, _U32, PIPE_SIZE, PUMP_PERIOD
+from .child_feed import PIPE_SIZE, PUMP_PERIOD, report
+from .mcap_process import _BLOCK, _PACKED, _U32
 from .mcap_writer import WRITER_PERIOD, McapLogger, Rows
 from .ros_types import message_class
-
-
-def _report(line: str) -> None:
-    try:
-        os.write(1, (line + "\n").encode())
-    except BlockingIOError:  # the parent is not reading: it only misses a count
-        pass
-    except OSError:  # the parent is gone; the file is finished all the same
-        pass
 
 
 class _Child:
     """The writer: frames from stdin to a plain McapLogger on the inherited file descriptor."""
 
-    def __init__(self, fd: int, options: dict):
+    def __init__(self, fd: int, options: dict, status: int):
+        self.status = status  # the status pipe
         self.logger = McapLogger(options["path"], options["compression"], options["chunk_size"],
                                  chunk_span=options["chunk_span"], flush_interval=options["flush_interval"],
                                  metadata=options["metadata"], fd=fd)
@@ -173,10 +166,11 @@ class _Child:
         count = self.logger.message_count
         if count != self.reported:
             self.reported = count
-            _report(f"w {count}")
+            report(self.status, f"w {count}")
 
 
-def _child(fd_text: str) -> int:
+def _child(fd_text: str, status_text: str) -> int:
+    status = int(status_text)
     for sig in (signal.SIGINT, signal.SIGTERM):  # the parent decides when the file ends: its input closes
         signal.signal(sig, signal.SIG_IGN)
     stdin = 0
@@ -192,10 +186,10 @@ def _child(fd_text: str) -> int:
                 raise ValueError("the first frame is not the options")
             if len(buf) >= 5 and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]:
                 size = _U32.unpack_from(buf, 1)[0]
-                child = _Child(int(fd_text), json.loads(buf[5:5 + size]))
+                child = _Child(int(fd_text), json.loads(buf[5:5 + size]), status)
                 buf = buf[5 + size:]
-        os.set_blocking(1, False)
-        _report("ready")
+        os.set_blocking(status, False)
+        report(status, "ready")
         while True:
             if select.select([stdin], [], [], WRITER_PERIOD)[0]:
                 chunk = os.read(stdin, PIPE_SIZE)
@@ -209,7 +203,7 @@ def _child(fd_text: str) -> int:
             raise ValueError(f"the input ended inside a frame ({len(buf)} bytes left)")
     except Exception as exc:  # noqa: BLE001 - one line to the parent and to stderr, never a traceback
         text = " ".join(f"{type(exc).__name__}: {exc}".split())
-        _report(f"error {text}")
+        report(status, f"error {text}")
         print(f"mcap writer: error: {text}", file=sys.stderr)
         if child is not None:
             _finish(child)
@@ -226,8 +220,8 @@ def _finish(child: _Child) -> None:
             child.logger.close()
         except Exception as exc:  # noqa: BLE001
             print(f"mcap writer: error: closing the file: {' '.join(str(exc).split())}", file=sys.stderr)
-    _report(f"w {child.logger.message_count}")
+    report(child.status, f"w {child.logger.message_count}")
 
 
 if __name__ == "__main__":
-    sys.exit(_child(*sys.argv[1:2]))
+    sys.exit(_child(*sys.argv[1:3]))
