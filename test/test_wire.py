@@ -71,8 +71,24 @@ def test_the_packed_buffer_holds_every_topic_at_its_span_and_zero_padding_betwee
         expected = {topic: serialize(msg) for topic, msg in build(sample, stamp).items()}
         assert {topic: blob[a:b] for topic, (a, b) in spans.items()} == expected == data
         ends = sorted(spans.values())
-        gaps = [blob[b:a] for (_, b), (a, _) in zip(ends, [*ends[1:], (len(blob), 0)], strict=True)]
-        assert all(set(gap) <= {0} for gap in gaps) and max(map(len, gaps[:-1])) < 8 and len(gaps[-1]) < 16
+        gaps = [blob[b:a] for (_, b), (a, _) in zip(ends[:-1], ends[1:], strict=True)]
+        assert all(set(gap) <= {0} for gap in gaps) and max(map(len, gaps)) < 8
+
+
+def test_every_output_is_at_its_offset_in_the_packed_buffer():
+    """What the Rerun mirror process reads: each output (and the derived quaternion) as the float64 at its
+    offset, those no topic carries (theta_qs) after the topics."""
+    out = boom_outputs()
+    wire = SampleWire(build, out, _derived)
+    offsets = wire.offsets
+    assert set(offsets) == {*out, "quaternion.z", "quaternion.w"}
+    last = max(b for _, b in wire.spans.values())
+    assert offsets["theta_qs"] >= last and offsets["theta"] < last
+    for sample, stamp in [(out, 0), *random_samples(out, 50, seed=7)]:
+        blob, _ = wire.encode_packed(sample, stamp)
+        expected = {**sample, **_derived(sample)}
+        got = {name: np.frombuffer(blob, "<f8", 1, at)[0] for name, at in offsets.items()}
+        assert got == expected
 
 
 def test_rclpy_reads_the_skeleton_bytes_back_as_the_messages():
@@ -93,7 +109,7 @@ def test_a_field_computed_otherwise_falls_back_to_the_encoder():
         return {"plain": Vector3Stamped(header=M.header(stamp, "body")), "doubled": msg}
 
     wire = SampleWire(doubled, {"a": 0.0, "b": 0.0})
-    assert wire.fallback == ("doubled",) and wire.spans is None  # no buffer holds every topic: rows of payloads
+    assert wire.fallback == ("doubled",) and wire.spans is None and wire.offsets is None  # rows of payloads
     for sample, stamp in random_samples(["a", "b"], 20, seed=3):
         assert wire.encode(sample, stamp) == {k: serialize(m) for k, m in doubled(sample, stamp).items()}
         assert wire.encode_packed(sample, stamp)[0] is None  # the plant then records rows of payloads

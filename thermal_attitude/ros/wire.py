@@ -25,8 +25,10 @@ assignment into one buffer that holds all templates (each starts 8-aligned,
 so CDR's doubles, aligned relative to the 4-byte encapsulation header, share
 one float64 view), the stamps by another, and each topic's bytes are a slice.
 The buffer itself (:meth:`SampleWire.encode_packed`, with the topics at
-:attr:`SampleWire.spans`) is what the MCAP writer process is handed: one
-object per sample, not one per topic.
+:attr:`SampleWire.spans`) is what the MCAP writer process and the Rerun mirror
+process are handed: one object per sample, not one per topic.  After the
+topics it holds, each in a float64 slot, the outputs no topic carries, so that
+every output is at one of :attr:`SampleWire.offsets`.
 """
 
 from __future__ import annotations
@@ -155,12 +157,19 @@ class SampleWire:
             padded = len(template) + (-len(template) % 8)
             chunks.append(template + bytes(padded - len(template)))
             start += padded
-        self._buf = bytearray(b"".join(chunks) + bytes(8))
+        carried = set(f_src)
+        extra = [i for i in range(len(self._names)) if i not in carried]  # after the topics, in slots of their own
+        f_slot += range(start // 8, start // 8 + len(extra))
+        f_src += extra
+        self._buf = bytearray(b"".join(chunks) + bytes(8 * len(extra) + 8))
         slots = memoryview(self._buf)[4:4 + 8 * ((len(self._buf) - 4) // 8)]
         self._f64, self._u64 = np.frombuffer(slots, dtype="<f8"), np.frombuffer(slots, dtype="<u8")
         self._f_slot, self._f_src = np.array(f_slot, dtype=np.intp), np.array(f_src, dtype=np.intp)
         self._stamp_slot = np.array(stamp_slot, dtype=np.intp)
         self._spans = list(spans.items())
+        self._offsets = {}
+        for slot, src in zip(f_slot, f_src, strict=True):
+            self._offsets.setdefault(self._names[src], 4 + 8 * slot)
         self.fallback = ()
 
     @property
@@ -168,6 +177,13 @@ class SampleWire:
         """{topic: (start, end)} of each topic's bytes in the buffer :meth:`encode_packed` returns, in
         :attr:`topics` order; None when some topic is serialised from its message (:attr:`fallback`)."""
         return None if self.fallback else dict(self._spans)
+
+    @property
+    def offsets(self) -> dict[str, int] | None:
+        """{name: byte offset} of the float64 that carries each output (an array's elements as ``name[i]``) and
+        each derived value in the buffer :meth:`encode_packed` returns: in a topic's bytes, or after the topics
+        for those no topic carries; None when there is no buffer (:attr:`spans`)."""
+        return None if self.fallback else dict(self._offsets)
 
     def encode_packed(self, outputs: dict, stamp_ns: int) -> tuple[bytes | None, dict[str, bytes]]:
         """The buffer of every topic's bytes at its :attr:`spans` (8-aligned, zero padding between), and
@@ -202,7 +218,7 @@ class MessageWire:
         self.types = {topic: type(msg) for topic, msg in msgs.items()}
         self.fallback = self.topics
 
-    spans = None
+    spans = offsets = None
     """No buffer holds the topics (see :attr:`SampleWire.spans`)."""
 
     def encode_packed(self, outputs: dict, stamp_ns: int) -> tuple[None, dict[str, bytes]]:
