@@ -119,12 +119,11 @@ from ..topics import planar as M
 from . import engines
 from . import parameters as ros_params
 from .qos import qos
+from .sinks import Sinks
 from .spin import run
 from .wire import MessageWire, SampleWire, clock_bytes
 
 NODE_NAME = "plant"
-SHAPE_POINTS = 33
-"""Stations of the deflected shape sent to the Rerun mirror."""
 USAGE = """\
 usage: plant [--help] [--ros-args --params-file FILE [-p NAME:=VALUE ...] [-r __ns:=/NS]]
 
@@ -165,16 +164,13 @@ class PlantNode(ros_params.GatedParameters, Node):
         self._log_t0 = 0  # ns added to sim time for MCAP log time (grows at each reset)
         self._window = (time.monotonic(), 0, 0, 0.0)  # diagnostics window start: wall, steps, samples, sim time
         self._overruns_reported = 0
-        self._sink_errors = 0
         self._range_warned: set[str] = set()  # range notes already logged (per plant: a rebuild checks afresh)
-        self._mcap = self._rerun = None
-        self._shape_sampler = None
         self._wire: tuple[tuple, SampleWire] | None = None  # (frame ids, output names) and their skeletons
-        self._rows: tuple | None = None  # (wire, /clock on, the MCAP recorder of a sample's row)
         self._prepared: tuple | None = None  # (outputs, their bytes, wire) of the sample computed ahead
         self._names = {name: self.resolve_topic_name(name)
                        for name in (*engine.outputs, *engine.inputs, M.CLOCK_TOPIC, M.DIAGNOSTICS_TOPIC)}
-        self._open_sinks(values, plant)
+        self._sinks = Sinks(values, plant.plant.model, self._names, self._recorded_topics(values),
+                            self._topic_qos(values), self.get_logger())
         self._sample_wire(values, plant.outputs())  # the skeletons now, not at the first sample
         logger = self.get_logger()
         self._rt = Runtime(
@@ -182,7 +178,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             on_reject=self._reject, on_tick=self._maybe_diagnostics, on_reset=self._on_reset,
             on_rebuild=self._on_rebuild, warn=partial(logger.warning, throttle_duration_sec=5.0),
             on_error=self._loop_error,
-            on_prepare=self._prepare_sample if self._rerun is None else None,
+            on_prepare=self._prepare_sample if self._sinks.rerun is None else None,
             lockstep_peers=self._lockstep_peers,
         )
         self._make_interfaces(values)
@@ -245,33 +241,6 @@ class PlantNode(ros_params.GatedParameters, Node):
         out[self._names[M.DIAGNOSTICS_TOPIC]] = qos(M.COMMAND)
         return out
 
-    def _open_sinks(self, values: dict, plant) -> None:
-        """MCAP logger and Rerun mirror, when configured (their modules are imported only then)."""
-        topics = self._recorded_topics(values)
-        if values["log.mcap_path"]:
-            from ..io.mcap_process import McapWriterProcess
-
-            try:
-                # queued for a writer process; chunks bounded by 1 MiB and 0.5 s of wall time (a log-time bound
-                # would give chunks of a few ms in fast mode)
-                self._mcap = McapWriterProcess(values["log.mcap_path"], compression=values["log.compression"],
-                                               topics=topics, qos=self._topic_qos(values), chunk_span=None)
-            except (OSError, ValueError) as exc:
-                raise ValueError(f"log.mcap_path {values['log.mcap_path']!r}: {exc}") from None
-        if values["rerun.mode"] != "off":
-            from ..viz.mirror import RerunMirror
-
-            try:
-                self._rerun = RerunMirror(
-                    values["rerun.mode"], path=values["rerun.path"] or None, url=values["rerun.url"] or None,
-                    grpc_port=values["rerun.grpc_port"], web_port=values["rerun.web_port"],
-                    bind=values["rerun.bind"], model=plant.plant.model,
-                )
-            except (OSError, ValueError) as exc:
-                if self._mcap is not None:
-                    self._mcap.close()
-                raise ValueError(f"rerun.mode {values['rerun.mode']!r}: {exc}") from None
-
     # --- inputs and services (executor thread) ----------------------------------------------------------------------
 
     def _reject(self, topic: str, exc: ValueError) -> None:
@@ -324,30 +293,9 @@ class PlantNode(ros_params.GatedParameters, Node):
 
     def _log(self, topic: str, msg, stamp: int | None = None) -> None:
         """Record ``msg`` on the resolved name of ``topic`` (publish_time = the sim-time stamp)."""
-        if self._mcap is not None:
+        if self._sinks.mcap is not None:
             stamp = round(self._rt.t * 1e9) if stamp is None else stamp
-            self._sink("mcap", self._mcap.write, self._names[topic], msg, self._log_time(stamp), stamp)
-
-    def _record(self, wire, clock: bytes | None, blob: bytes | None, data: dict, stamp: int) -> None:
-        """Queue a sample's row (/clock when published, every topic): the wire's buffer, unless it gave none."""
-        try:
-            rows = self._rows
-            if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
-                rows = self._rows = (wire, clock is not None, self._recorder(wire, clock, blob, data))
-            head = () if clock is None else (clock,)
-            rows[2](self._log_t0 + stamp, stamp, (*head, *data.values()) if blob is None else (*head, blob))
-        except Exception as exc:  # a sink must never stop the plant
-            self._sink_failed("mcap", exc)
-
-    def _recorder(self, wire, clock: bytes | None, blob: bytes | None, data: dict):
-        """The MCAP recorder of this wire's rows: packed at the wire's spans when it gives a buffer."""
-        names = [(self._names[M.CLOCK_TOPIC], Clock)] * (clock is not None)
-        names += [(self._names[name], wire.types[name]) for name in data]
-        if blob is None:
-            return self._mcap.rows(names)
-        head = 0 if clock is None else len(clock)
-        spans = [(0, head)] * (clock is not None) + [(head + a, head + b) for a, b in wire.spans.values()]
-        return self._mcap.packed(names, spans, head + len(blob))
+            self._sinks.write(topic, msg, self._log_time(stamp), stamp)
 
     def _log_input(self, item) -> None:
         if item.tag is not None:
@@ -385,8 +333,9 @@ class PlantNode(ros_params.GatedParameters, Node):
             wire = self._sample_wire(values, out)
             blob, data = wire.encode_packed(out, stamp)
         clock = clock_bytes(stamp) if clock_enabled(values) else None
-        if self._mcap is not None:  # queued before any send: a sample received is a sample recorded, even when a
-            self._record(wire, clock, blob, data, stamp)  # signal shuts the context down between two sends
+        sinks = self._sinks
+        if sinks.mcap is not None:  # queued before any send: a sample received is a sample recorded, even when a
+            sinks.record(wire, clock, blob, data, self._log_t0 + stamp, stamp)  # signal ends the context mid-sample
         send = self._send
         first = data.get("imu")
         if first is not None:
@@ -396,31 +345,9 @@ class PlantNode(ros_params.GatedParameters, Node):
         for name, payload in data.items():
             if name != "imu":
                 send[name](payload)
-        if self._mcap is not None:  # the writer process's pass, when due: after the sends, never before
-            self._sink("mcap", self._mcap.poll)
-        if self._rerun is not None:
-            self._mirror(t, out)
-
-    def _mirror(self, t: float, out: dict) -> None:
-        p = self._rt.plant.plant
-        sampler = self._shape_sampler
-        planar = self._engine is engines.PLANAR
-        if sampler is None or sampler.model is not p.model:
-            if planar:
-                from ..viz.drawing import ShapeSampler
-
-                sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
-            else:
-                from ..viz.spacecraft3d import ShapeSampler3D
-
-                sampler = ShapeSampler3D(p.model)
-            self._shape_sampler = sampler
-        shape = sampler(p.z) if self._rerun.wants_shape(t) else None
-        if planar:
-            self._sink("rerun", self._rerun.log, t, out, sampler.x, shape)
-        else:  # the sun is drawn when it is given in N (sun.frame: inertial)
-            sun = None if p.body_frame else p.sun_vector
-            self._sink("rerun", self._rerun.log, t, out, None, shape, sun)
+        if sinks.rerun is not None:
+            sinks.mirror(t, out, wire, blob, self._rt.plant.plant, self._engine is engines.PLANAR)
+        sinks.poll()  # the writer processes' passes, when due: after the sends, never before
 
     def _lockstep_peers(self) -> bool:
         """A controller is matched both ways: it publishes control_torque to us and reads our imu."""
@@ -428,22 +355,6 @@ class PlantNode(ros_params.GatedParameters, Node):
         imu = self._pubs.get("imu")
         return ((torque is None or torque.get_publisher_count() > 0)
                 and (imu is None or imu.get_subscription_count() > 0))
-
-    def _sink(self, name: str, call, *args) -> None:
-        """Call a logging sink; a failing sink is reported and switched off, the plant carries on."""
-        try:
-            call(*args)
-        except Exception as exc:  # a sink must never stop the plant
-            self._sink_failed(name, exc)
-
-    def _sink_failed(self, name: str, exc: Exception) -> None:
-        """Report a failed logging sink and switch it off."""
-        self._sink_errors += 1
-        self.get_logger().error(f"{name} output failed and is switched off: {type(exc).__name__}: {exc}")
-        if name == "mcap":
-            self._mcap = None
-        else:
-            self._rerun = None
 
     # --- diagnostics (stepping thread) --------------------------------------------------------------------------------
 
@@ -467,22 +378,6 @@ class PlantNode(ros_params.GatedParameters, Node):
         array.header = M.header(round(sim * 1e9), "")
         self._diag_pub.publish(array)
         self._log(M.DIAGNOSTICS_TOPIC, array)
-
-    def _rerun_values(self) -> dict:
-        """What the Rerun mirror delivered (empty without one)."""
-        mirror = self._rerun
-        if mirror is None:
-            return {}
-        return {"rerun_sent_rows": mirror.sent_rows, "rerun_dropped_rows": mirror.dropped,
-                "rerun_error": mirror.error or ""}
-
-    def _mcap_values(self) -> dict:
-        """What the MCAP logger wrote, holds and dropped (empty without one)."""
-        mcap = self._mcap
-        if mcap is None:
-            return {}
-        return {"mcap_written_messages": mcap.message_count, "mcap_queued_rows": mcap.queued,
-                "mcap_dropped_messages": mcap.dropped, "mcap_error": mcap.error or ""}
 
     def _status(self, part: str) -> DiagnosticStatus:
         return DiagnosticStatus(name=f"{self.get_name()}: {part}", hardware_id=self.get_fully_qualified_name())
@@ -508,8 +403,7 @@ class PlantNode(ros_params.GatedParameters, Node):
             overruns_total=rt.pacer.overruns,
             overruns_in_window=new_overruns, max_lag_s=f"{v['node.max_lag']:g}", resyncs_total=rt.pacer.resyncs,
             resync_skipped_s=f"{rt.pacer.skipped:.6g}", samples_total=s.samples, loop_errors=s.loop_errors,
-            last_loop_error=s.last_loop_error, sink_errors=self._sink_errors,
-            **self._rerun_values(), **self._mcap_values(),
+            last_loop_error=s.last_loop_error, **self._sinks.values(),
         )
         return timing
 
@@ -559,13 +453,7 @@ class PlantNode(ros_params.GatedParameters, Node):
     def close(self) -> None:
         """Stop the stepping thread, then close the MCAP file and the Rerun mirror."""
         self._rt.stop()
-        for sink in (self._mcap, self._rerun):
-            if sink is not None:
-                try:
-                    sink.close()
-                except Exception as exc:  # report, but finish shutting down
-                    print(f"plant: closing {type(sink).__name__} failed: {exc}", file=sys.stderr)
-        self._mcap = self._rerun = None
+        self._sinks.close()
 
 
 def _engine_messages(engine, values: dict, out: dict, stamp: int) -> dict:

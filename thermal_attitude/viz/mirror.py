@@ -182,6 +182,18 @@ class RerunMirror:
         mirror is closed, or the sample is unusable; never raises.
         """
         try:
+            try:
+                values = self._values(outputs)
+            except KeyError:
+                values = tuple(outputs.get(k, math.nan) for k in self._keys)
+        except Exception:  # noqa: BLE001 - a bad sample must never reach the physics loop
+            self._dropped_bad += 1
+            return False
+        return self.log_values(t, values, shape_x, shape_v, sun)
+
+    def log_values(self, t: float, values, shape_x=None, shape_v=None, sun=None) -> bool:
+        """:meth:`log` of a sample whose outputs are already ``values``, in the order of :attr:`keys`."""
+        try:
             if self._closed or len(self._queue) >= self.max_queue:
                 self._dropped_full += 1
                 return False
@@ -192,16 +204,17 @@ class RerunMirror:
             if shape_v is not None and t >= self._next_shape_t - 1e-9:
                 shape = self.layout.shape(shape_x, shape_v)
                 self._next_shape_t = t + self.shape_period
-            try:
-                values = self._values(outputs)
-            except KeyError:
-                values = tuple(outputs.get(k, math.nan) for k in self._keys)
             self._queue.append((t, values, shape, None if sun is None else np.array(sun, dtype=float)))
             self._last_t = t
             return True
         except Exception:  # noqa: BLE001 - a bad sample must never reach the physics loop
             self._dropped_bad += 1
             return False
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The outputs a row carries, in the order :meth:`log_values` takes them."""
+        return self._keys
 
     def wants_shape(self, t: float) -> bool:
         """True if a sample at sim time t would carry a drawing frame (one every ``shape_period``)."""
