@@ -43,10 +43,18 @@ pytest_plugins = ["ros_util"]
 DEG = 180.0 / math.pi
 
 
-def _listening(pid: int, port: int) -> set[str]:
-    """Addresses on which process ``pid`` listens on TCP ``port``."""
-    return {c.laddr.ip for c in psutil.Process(pid).net_connections(kind="inet")
-            if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+def _listening(pid: int, port: int, children: bool = False) -> set[str]:
+    """Addresses on which process ``pid`` (or, with ``children``, one of its child processes) listens on TCP
+    ``port``."""
+    proc = psutil.Process(pid)
+    found = set()
+    for p in [proc, *proc.children(recursive=True)] if children else [proc]:
+        try:
+            found |= {c.laddr.ip for c in p.net_connections(kind="inet")
+                      if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
+        except psutil.NoSuchProcess:  # a child that ended meanwhile
+            pass
+    return found
 
 
 def _save_from(url: str, path) -> object:
@@ -217,8 +225,9 @@ def test_plant_node_serves_grpc_and_another_process_saves_it(probe, tmp_path):
     flux = probe.publisher("sun_flux", Float64, qos(M.COMMAND))
     probe.wait_matched(flux, plant)
     probe.wait_recording(plant)
-    wait_until(lambda: _listening(plant.pid, grpc_port), 30, "the plant's gRPC server", plant)
-    assert _listening(plant.pid, grpc_port) == {"127.0.0.1"}
+    # the server is the plant's mirror process's (viz/mirror_process.py)
+    wait_until(lambda: _listening(plant.pid, grpc_port, children=True), 30, "the plant's gRPC server", plant)
+    assert _listening(plant.pid, grpc_port, children=True) == {"127.0.0.1"}
     web = f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
     wait_until(lambda: f"Rerun web viewer: {web}" in procs.output(plant), 30, "the web viewer URL on stdout", plant)
     out = tmp_path / "live.rrd"
