@@ -13,9 +13,9 @@ import numpy as np
 import psutil
 import pytest
 from rerun.chunk import RrdReader
+from test_wire import build as planar_messages
 
 import procs
-from test_wire import build as planar_messages
 from thermal_attitude.model import params as P
 from thermal_attitude.model import spacecraft as SC
 from thermal_attitude.model.planar.plant import Plant

@@ -334,8 +334,9 @@ class PlantNode(ros_params.GatedParameters, Node):
             blob, data = wire.encode_packed(out, stamp)
         clock = clock_bytes(stamp) if clock_enabled(values) else None
         sinks = self._sinks
-        if sinks.mcap is not None:  # queued before any send: a sample received is a sample recorded, even when a
-            sinks.record(wire, clock, blob, data, self._log_t0 + stamp, stamp)  # signal ends the context mid-sample
+        if sinks.active:  # queued before any send (Sinks.sample)
+            sinks.sample(t, out, wire, clock, blob, data, self._log_t0 + stamp, stamp, self._rt.plant.plant,
+                         self._engine is engines.PLANAR)
         send = self._send
         first = data.get("imu")
         if first is not None:
@@ -345,9 +346,8 @@ class PlantNode(ros_params.GatedParameters, Node):
         for name, payload in data.items():
             if name != "imu":
                 send[name](payload)
-        if sinks.rerun is not None:
-            sinks.mirror(t, out, wire, blob, self._rt.plant.plant, self._engine is engines.PLANAR)
-        sinks.poll()  # the writer processes' passes, when due: after the sends, never before
+        if sinks.active:
+            sinks.poll()  # the writer processes' passes, when due: after the sends, never before
 
     def _lockstep_peers(self) -> bool:
         """A controller is matched both ways: it publishes control_torque to us and reads our imu."""

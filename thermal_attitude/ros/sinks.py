@@ -47,6 +47,7 @@ class Sinks:
     def __init__(self, values: dict, model, names: dict, topics, topic_qos: dict, logger):
         self._names, self._logger = names, logger
         self.mcap = self.rerun = None
+        self._feeds: list = []  # (name, sink) of the open sinks, whose passes poll() makes
         self.errors = 0
         self._rows: tuple | None = None  # (wire, /clock on, the MCAP recorder of a sample's row)
         self._mirrored = None  # the wire whose row layout the mirror was given
@@ -73,23 +74,36 @@ class Sinks:
             except (OSError, ValueError) as exc:
                 self.close()
                 raise ValueError(f"rerun.mode {values['rerun.mode']!r}: {exc}") from None
+        self._feeds = [(name, feed) for name, feed in (("mcap", self.mcap), ("rerun", self.rerun)) if feed is not None]
+        self.active = bool(self._feeds)
+        """Whether any sink is open (the plant skips the calls otherwise)."""
 
     # -- the stepping thread
     def write(self, topic: str, msg, log_time: int, stamp: int) -> None:
         """Record one message on the resolved name of ``topic``."""
         if self.mcap is not None:
-            self._call("mcap", self.mcap.write, self._names[topic], msg, log_time, stamp)
+            try:
+                self.mcap.write(self._names[topic], msg, log_time, stamp)
+            except Exception as exc:  # a sink must never stop the plant
+                self.failed("mcap", exc)
 
-    def record(self, wire, clock: bytes | None, blob: bytes | None, data: dict, log_time: int, stamp: int) -> None:
-        """Queue a sample's row (/clock when published, every topic): the wire's buffer, unless it gave none."""
-        try:
-            rows = self._rows
-            if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
-                rows = self._rows = (wire, clock is not None, self._recorder(wire, clock, blob, data))
-            head = () if clock is None else (clock,)
-            rows[2](log_time, stamp, (*head, *data.values()) if blob is None else (*head, blob))
-        except Exception as exc:  # a sink must never stop the plant
-            self.failed("mcap", exc)
+    def sample(self, t: float, out: dict, wire, clock: bytes | None, blob: bytes | None, data: dict,
+               log_time: int, stamp: int, plant, planar: bool) -> None:
+        """Queue the sample at sim time t: its MCAP row (/clock when published, every topic: the wire's buffer,
+        unless it gave none) and its mirror row (the same buffer, or the outputs packed here), after its drawing
+        frame when one is due.  The plant calls it before its sends: a sample received is a sample recorded, even
+        when a signal ends the context mid-sample."""
+        if self.mcap is not None:
+            try:
+                rows = self._rows
+                if rows is None or rows[0] is not wire or rows[1] != (clock is not None):
+                    rows = self._rows = (wire, clock is not None, self._recorder(wire, clock, blob, data))
+                head = () if clock is None else (clock,)
+                rows[2](log_time, stamp, (*head, *data.values()) if blob is None else (*head, blob))
+            except Exception as exc:  # a sink must never stop the plant
+                self.failed("mcap", exc)
+        if self.rerun is not None:
+            self._mirror(t, out, wire, blob, plant, planar)
 
     def _recorder(self, wire, clock: bytes | None, blob: bytes | None, data: dict):
         """The MCAP recorder of this wire's rows: packed at the wire's spans when it gives a buffer."""
@@ -103,14 +117,13 @@ class Sinks:
 
     def poll(self) -> None:
         """The writer processes' passes, when due: after a sample's sends, never before."""
-        if self.mcap is not None:
-            self._call("mcap", self.mcap.poll)
-        if self.rerun is not None:
-            self._call("rerun", self.rerun.poll)
+        for name, feed in self._feeds:
+            try:
+                feed.poll()
+            except Exception as exc:  # a sink must never stop the plant
+                self.failed(name, exc)
 
-    def mirror(self, t: float, out: dict, wire, blob: bytes | None, plant, planar: bool) -> None:
-        """Hand the sample at sim time t to the mirror: its row (the wire's buffer, or the outputs packed here
-        when the wire gave none), after its drawing frame when one is due."""
+    def _mirror(self, t: float, out: dict, wire, blob: bytes | None, plant, planar: bool) -> None:
         try:
             mirror = self.rerun
             if blob is None:
@@ -145,12 +158,6 @@ class Sinks:
         else:  # the sun is drawn when it is given in N (sun.frame: inertial)
             self.rerun.log_frame(t, None, sampler(p.z), None if p.body_frame else p.sun_vector)
 
-    def _call(self, name: str, call, *args) -> None:
-        try:
-            call(*args)
-        except Exception as exc:  # a sink must never stop the plant
-            self.failed(name, exc)
-
     def failed(self, name: str, exc: Exception) -> None:
         """Report a failed sink and switch it off."""
         self.errors += 1
@@ -159,6 +166,7 @@ class Sinks:
             self.mcap = None
         else:
             self.rerun = None
+        self._feeds = [(n, f) for n, f in self._feeds if n != name]
 
     # -- diagnostics
     def values(self) -> dict:
@@ -182,6 +190,7 @@ class Sinks:
                 except Exception as exc:  # report, but finish shutting down
                     self._logger.error(f"closing {type(sink).__name__} failed: {exc}")
         self.mcap = self.rerun = None
+        self._feeds = []
 
 
 def _packed_outputs(out: dict) -> tuple[bytes, dict[str, int]]:

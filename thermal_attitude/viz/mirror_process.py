@@ -6,7 +6,8 @@ and sending them, the mirror's work, runs on another core and never holds the pl
 a row is one tuple appended to a bounded deque: the row is the buffer the plant's telemetry was sliced from
 (:meth:`thermal_attitude.ros.wire.SampleWire.encode_packed`), whose float64 at :meth:`MirrorProcess.rows`'s
 offsets are the outputs.  A drawing frame, every ``shape_period`` of sim time, is queued before its row as the
-float64 bytes of its arrays; their form (names, shapes, the stations) goes once, and again when it changes.  The pipe, its passes and the pump thread are :class:`~thermal_attitude.io.child_feed.ChildFeed`'s.
+float64 bytes of its arrays; their form (names, shapes, the stations) goes once, and again when it changes.
+The pipe, its passes and the pump thread are :class:`~thermal_attitude.io.child_feed.ChildFeed`'s.
 
 Frames (little-endian): the first, ``O`` u32 length + pickle, holds the mirror's options; ``K`` u32 length +
 pickle ({name: byte offset}, row size) sets the layout of the rows that follow; ``R`` u32 rows n, u32 bytes
@@ -27,12 +28,12 @@ from __future__ import annotations
 
 import math
 import pickle
-
-import numpy as np
 import struct
 from array import array
 from itertools import groupby
 from operator import itemgetter
+
+import numpy as np
 
 from ..io.child_feed import ChildFeed
 from .mirror import SHAPE_PERIOD
@@ -43,6 +44,14 @@ mode."""
 ROW, FRAME = b"R", b"F"
 _HEAD = struct.Struct("<cII")
 _kind, _times, _data = itemgetter(0), itemgetter(1), itemgetter(2)
+
+
+def _f8(a) -> np.ndarray:
+    """``a`` as a little-endian float64 array (itself when it is one: the samplers' arrays)."""
+    return a if type(a) is np.ndarray and a.dtype == _F8 else np.asarray(a, dtype=_F8)
+
+
+_F8 = np.dtype("<f8")
 
 
 def pickled(kind: bytes, data) -> bytes:
@@ -106,13 +115,15 @@ class MirrorProcess(ChildFeed):
         self._next_shape_t = t + self.shape_period
         if not (self._open and len(self._queue) < self.max_queue):
             return
-        named = isinstance(shape_v, dict)
-        arrays = [*(shape_v.values() if named else (shape_v,)), *(() if sun is None else (sun,))]
-        form = (tuple(shape_v) if named else None, [np.shape(a) for a in arrays], sun is not None)
+        named = type(shape_v) is dict
+        arrays = [_f8(a) for a in (shape_v.values() if named else (shape_v,))]
+        if sun is not None:
+            arrays.append(_f8(sun))
+        form = (tuple(shape_v) if named else None, [a.shape for a in arrays], sun is not None)
         if form != self._form or shape_x is not self._x:
             self._form, self._x = form, shape_x
             self._queue.append(pickled(b"G", (form, shape_x)))
-        self._queue.append((FRAME, t, np.concatenate([np.ravel(a) for a in arrays], dtype="<f8").tobytes()))
+        self._queue.append((FRAME, t, b"".join([a.tobytes() for a in arrays])))
 
     @property
     def dropped(self) -> int:
