@@ -4,6 +4,8 @@ Owns: the MCAP files the plant and batch runs write, and reading them back.
 
 * ``mcap_writer``: :class:`~thermal_attitude.io.mcap_writer.McapLogger` on ``mcap.writer.Writer``, bounded
   chunks, signal close, ``log_simulation`` for batch runs;
+* ``child_feed``: :class:`~thermal_attitude.io.child_feed.ChildFeed`, a child process fed through a pipe that
+  never makes its feeder wait (the MCAP writer's and the Rerun mirror's transport);
 * ``mcap_process``: :class:`~thermal_attitude.io.mcap_process.McapWriterProcess`, the plant's logger, whose
   records are written by a child process, ``mcap_child`` (``python -m thermal_attitude.io.mcap_child``);
 * ``cdr``: the CDR encoder (zeroed padding, deterministic payloads) and vectorized rows;

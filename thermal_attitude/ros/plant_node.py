@@ -69,7 +69,9 @@ when its input closes, even after a SIGKILL of the plant.  A full queue drops ro
 (``mcap_dropped_messages``): the plant never waits for the disk.  Log time is sim
 time plus an offset that grows at each ``~/reset`` by the sim time reached
 plus one step, so it keeps increasing across resets; header stamps (and
-publish_time) restart at 0.
+publish_time) restart at 0.  The Rerun mirror (``rerun.mode``) is a child
+process too (:mod:`thermal_attitude.viz.mirror_process`), fed the same
+buffer; both are the :class:`~.sinks.Sinks` of the node.
 
 Parameters are the whole :data:`thermal_attitude.model.params.SCHEMA` (every rejected set is
 counted and logged; whole numbers are accepted for floats: :mod:`.parameters`).  A change of
