@@ -20,14 +20,14 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model import spacecraft as SC
 from thermal_attitude.model.planar.plant import Plant
 from thermal_attitude.ros.plant_node import _derived
-from thermal_attitude.ros.sinks import SHAPE_POINTS, _packed_outputs
+from thermal_attitude.ros.sinks import _packed_outputs
 from thermal_attitude.ros.wire import SampleWire
 from thermal_attitude.runtime.spacecraft import SpacecraftRuntimePlant
 from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import record as R
 from thermal_attitude.viz.drawing import ShapeSampler
 from thermal_attitude.viz.mirror import RerunMirror
-from thermal_attitude.viz.mirror_process import MirrorProcess
+from thermal_attitude.viz.mirror_process import SHAPE_POINTS, MirrorProcess
 from thermal_attitude.viz.spacecraft3d import ShapeSampler3D
 
 CONFIG = procs.REPO_ROOT / "config"
@@ -35,7 +35,8 @@ N = 1500
 
 
 def _planar():
-    """The boom in sunlight: (model, samples of (t, outputs, shape_x, shape at every step), its wire)."""
+    """The boom in sunlight: (model, samples of (t, outputs, shape_x, shape, state, sun) at every step, its
+    wire)."""
     _, values = P.load_yaml(CONFIG / "boom.yaml")
     plant = Plant(values)
     plant.set_flux(1367.0)
@@ -44,7 +45,7 @@ def _planar():
     for _ in range(N):
         plant.step(1)
         out = dict(plant.outputs(), t_S=0.0)
-        samples.append((out["t"], out, sampler.x, sampler(plant.z), None))
+        samples.append((out["t"], out, sampler.x, sampler(plant.z), plant.z.copy(), None))
     return plant.model, samples, SampleWire(planar_messages, samples[0][1], _derived)
 
 
@@ -59,7 +60,7 @@ def _three_axis():
     for _ in range(N):
         plant.step(1)
         out = plant.outputs()
-        samples.append((out["t"], out, None, sampler(plant.plant.z), plant.plant.sun_vector))
+        samples.append((out["t"], out, None, sampler(plant.plant.z), plant.plant.z.copy(), plant.plant.sun_vector))
     return plant.plant.model, samples, None
 
 
@@ -72,11 +73,13 @@ def _everything(path):
 @pytest.mark.parametrize("engine", [_planar, _three_axis], ids=["planar wire", "3-axis outputs packed"])
 def test_the_mirror_process_saves_what_the_mirror_saves(tmp_path, engine):
     """Rows cut from the wire's buffer (planar) or from the outputs packed (3-axis, as the plant does for a wire
-    without one) and frames sent as float64: every series and drawing frame as the in-process mirror logs them."""
+    without one), and drawing frames sampled in the child from the state: every series and drawing frame as the
+    in-process mirror logs them, the shapes sampled here."""
     model, samples, wire = engine()
     alone = RerunMirror("save", path=tmp_path / "alone.rrd", model=model)
     child = MirrorProcess("save", path=tmp_path / "child.rrd", model=model)
-    for t, out, x, shape, sun in samples:
+    child.model(model, sun=samples[0][5] is not None)
+    for t, out, x, shape, z, sun in samples:
         assert alone.log(t, out, x, shape if alone.wants_shape(t) else None, sun)
         if wire is None:
             row, offsets = _packed_outputs(out)
@@ -85,7 +88,7 @@ def test_the_mirror_process_saves_what_the_mirror_saves(tmp_path, engine):
         if t == samples[0][0]:
             child.rows(offsets, len(row))
         if child.wants_shape(t):
-            child.log_frame(t, x, shape, sun)
+            child.log_frame(t, z, sun)
         assert child.log(t, row)
         child.poll()
     alone.close()

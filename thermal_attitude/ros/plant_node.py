@@ -337,8 +337,7 @@ class PlantNode(ros_params.GatedParameters, Node):
         clock = clock_bytes(stamp) if clock_enabled(values) else None
         sinks = self._sinks
         if sinks.active:  # queued before any send (Sinks.sample)
-            sinks.sample(t, out, wire, clock, blob, data, self._log_t0 + stamp, stamp, self._rt.plant.plant,
-                         self._engine is engines.PLANAR)
+            sinks.sample(t, out, wire, clock, blob, data, self._log_t0 + stamp, stamp, self._rt.plant.plant)
         send = self._send
         first = data.get("imu")
         if first is not None:

@@ -16,9 +16,6 @@ from rosgraph_msgs.msg import Clock
 
 from ..topics import planar as M
 
-SHAPE_POINTS = 33
-"""Stations of the deflected shape sent to the Rerun mirror."""
-
 
 class Sinks:
     """MCAP and Rerun for one plant node (see the module docstring).
@@ -51,7 +48,7 @@ class Sinks:
         self.errors = 0
         self._rows: tuple | None = None  # (wire, /clock on, the MCAP recorder of a sample's row)
         self._mirrored = None  # the wire whose row layout the mirror was given
-        self._sampler = None
+        self._drawn = None  # the model the mirror's drawing frames were given
         if values["log.mcap_path"]:
             from ..io.mcap_process import McapWriterProcess
 
@@ -88,7 +85,7 @@ class Sinks:
                 self.failed("mcap", exc)
 
     def sample(self, t: float, out: dict, wire, clock: bytes | None, blob: bytes | None, data: dict,
-               log_time: int, stamp: int, plant, planar: bool) -> None:
+               log_time: int, stamp: int, plant) -> None:
         """Queue the sample at sim time t: its MCAP row (/clock when published, every topic: the wire's buffer,
         unless it gave none) and its mirror row (the same buffer, or the outputs packed here), after its drawing
         frame when one is due.  The plant calls it before its sends: a sample received is a sample recorded, even
@@ -103,7 +100,7 @@ class Sinks:
             except Exception as exc:  # a sink must never stop the plant
                 self.failed("mcap", exc)
         if self.rerun is not None:
-            self._mirror(t, out, wire, blob, plant, planar)
+            self._mirror(t, out, wire, blob, plant)
 
     def _recorder(self, wire, clock: bytes | None, blob: bytes | None, data: dict):
         """The MCAP recorder of this wire's rows: packed at the wire's spans when it gives a buffer."""
@@ -123,7 +120,7 @@ class Sinks:
             except Exception as exc:  # a sink must never stop the plant
                 self.failed(name, exc)
 
-    def _mirror(self, t: float, out: dict, wire, blob: bytes | None, plant, planar: bool) -> None:
+    def _mirror(self, t: float, out: dict, wire, blob: bytes | None, plant) -> None:
         try:
             mirror = self.rerun
             if blob is None:
@@ -135,28 +132,19 @@ class Sinks:
                 self._mirrored = wire
                 mirror.rows(wire.offsets, len(blob))
             if mirror.wants_shape(t):
-                self._frame(t, plant, planar)
+                self._frame(t, plant)
             mirror.log(t, blob)
         except Exception as exc:  # a sink must never stop the plant
             self.failed("rerun", exc)
 
-    def _frame(self, t: float, p, planar: bool) -> None:
-        """The drawing frame of the plant's state: v(x) planar; 3-axis, {name: w} and the sun when it is in N."""
-        sampler = self._sampler
-        if sampler is None or sampler.model is not p.model:
-            if planar:
-                from ..viz.drawing import ShapeSampler
-
-                sampler = ShapeSampler(p.model, np.linspace(0.0, p.model.app.L, SHAPE_POINTS))
-            else:
-                from ..viz.spacecraft3d import ShapeSampler3D
-
-                sampler = ShapeSampler3D(p.model)
-            self._sampler = sampler
-        if planar:
-            self.rerun.log_frame(t, sampler.x, sampler(p.z))
-        else:  # the sun is drawn when it is given in N (sun.frame: inertial)
-            self.rerun.log_frame(t, None, sampler(p.z), None if p.body_frame else p.sun_vector)
+    def _frame(self, t: float, p) -> None:
+        """The drawing frame: the plant's state (the child samples the shape), and the sun when it is in N (a
+        3-axis plant with sun.frame inertial); the model first when it is new (a rebuild)."""
+        sun = getattr(p, "body_frame", True) is False
+        if self._drawn is not p.model:
+            self._drawn = p.model
+            self.rerun.model(p.model, sun)
+        self.rerun.log_frame(t, p.z, p.sun_vector if sun else None)
 
     def failed(self, name: str, exc: Exception) -> None:
         """Report a failed sink and switch it off."""

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from ..io.child_feed import PIPE_SIZE, report
-from .mirror_process import _HEAD
+from .mirror_process import _HEAD, SHAPE_POINTS
 
 STATUS_PERIOD = 0.2
 """s between the child's reports of its sent and dropped rows."""
@@ -41,8 +41,8 @@ class _Child:
         self.columns: list[tuple[int, int]] = []  # (column in the mirror's keys, byte offset) of each carried output
         self.size = 0
         self.frames: dict[float, tuple] = {}  # sim time -> (shape_x, shape_v, sun) of the row still to come
-        self.form: tuple | None = None  # the drawing frames' (names, shapes, sun last), and their stations
-        self.x = None
+        self.sampler = None  # the shape sampler of the drawing frames' model
+        self.sun = False  # whether the frames carry the sun in N
         self.reported: tuple = ()
         self.error_sent = False
 
@@ -58,15 +58,12 @@ class _Child:
                     break
                 (self.rows if kind == b"R" else self.add_frames)(buf, at + 9, count, at + head)
                 at += head + size
-            elif kind in (b"K", b"G"):
+            elif kind in (b"K", b"M"):
                 size = _U32.unpack_from(buf, at + 1)[0]
                 if n - at < 5 + size:
                     break
                 data = pickle.loads(buf[at + 5:at + 5 + size])
-                if kind == b"K":
-                    self.set_layout(*data)
-                else:
-                    self.form, self.x = data
+                (self.set_layout if kind == b"K" else self.set_model)(*data)
                 at += 5 + size
             else:
                 raise ValueError(f"bad frame kind {kind!r} at byte {at} of a pass")
@@ -85,29 +82,41 @@ class _Child:
         for j, offset in self.columns:
             values[:, j] = rows[:, offset:offset + 8].copy().view("<f8")[:, 0]
         log, frames = self.mirror.log_values, self.frames
-        for t_i, row in zip(t.tolist(), values, strict=True):
+        times = t.tolist()
+        for t_i, row in zip(times, values, strict=True):
             frame = frames.pop(t_i, None) if frames else None
             if frame is None:
                 log(t_i, row)
             else:
                 log(t_i, row, *frame)
+        for old in [k for k in frames if k <= times[-1]] if frames and times else ():  # their rows were dropped
+            del frames[old]
+
+    def set_model(self, model, sun: bool) -> None:
+        """The model of the frames that follow: the plant's shape sampler for it (layouts.layout_for's test)."""
+        if hasattr(model, "appendages"):
+            from .spacecraft3d import ShapeSampler3D
+
+            self.sampler = ShapeSampler3D(model)
+        else:
+            from .drawing import ShapeSampler
+
+            self.sampler = ShapeSampler(model, np.linspace(0.0, model.app.L, SHAPE_POINTS))
+        self.sun = sun
 
     def add_frames(self, buf: bytes, at: int, count: int, p: int) -> None:
-        """A run of drawing frames: each one's arrays, in the form set, kept for the row of its sim time."""
+        """A run of drawing frames: each one's shape, sampled from its state, kept for the row of its sim time."""
         t = np.frombuffer(buf, "<f8", count, at).tolist()
         lengths = np.frombuffer(buf, np.uint32, count, at + 8 * count).tolist()
-        names, shapes, with_sun = self.form
-        sizes = [int(np.prod(shape)) for shape in shapes]
+        sampler = self.sampler
+        planar = sampler is not None and not hasattr(sampler.model, "appendages")
         for t_i, length in zip(t, lengths, strict=True):
-            flat = np.frombuffer(buf, "<f8", length // 8, p)
+            values = np.frombuffer(buf, "<f8", length // 8, p)
             p += length
-            if flat.size != sum(sizes):
-                raise ValueError(f"a drawing frame of {flat.size} values for a form of {sum(sizes)}")
-            cuts = np.cumsum(sizes)[:-1]
-            arrays = [a.reshape(shape) for a, shape in zip(np.split(flat, cuts), shapes, strict=True)]
-            sun = arrays.pop() if with_sun else None
-            shape_v = arrays[0] if names is None else dict(zip(names, arrays, strict=True))
-            self.frames[t_i] = (self.x, shape_v, sun)
+            if sampler is None:
+                raise ValueError("a drawing frame before its model")
+            z, sun = (values[:-3], values[-3:]) if self.sun else (values, None)
+            self.frames[t_i] = (sampler.x, sampler(z), None) if planar else (None, sampler(z), sun)
 
     def tick(self) -> None:
         """Report the sent and dropped rows when they changed, and the mirror's error once."""

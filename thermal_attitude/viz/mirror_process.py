@@ -6,19 +6,20 @@ and sending them, the mirror's work, runs on another core and never holds the pl
 a row is one tuple appended to a bounded deque: the row is the buffer the plant's telemetry was sliced from
 (:meth:`thermal_attitude.ros.wire.SampleWire.encode_packed`), whose float64 at :meth:`MirrorProcess.rows`'s
 offsets are the outputs.  A drawing frame, every ``shape_period`` of sim time, is queued before its row as the
-float64 bytes of its arrays; their form (names, shapes, the stations) goes once, and again when it changes.
+float64 bytes of the plant's state z (and of the sun in N, for a 3-axis plant that draws it): the child samples
+the deflected shape from it with the model's own shape map, the model going once, and again when the plant
+rebuilds it.
 The pipe, its passes and the pump thread are :class:`~thermal_attitude.io.child_feed.ChildFeed`'s.
 
 Frames (little-endian): the first, ``O`` u32 length + pickle, holds the mirror's options; ``K`` u32 length +
 pickle ({name: byte offset}, row size) sets the layout of the rows that follow; ``R`` u32 rows n, u32 bytes
-(n × the row size), then n f64 sim times and the rows; ``G`` u32 length + pickle (form, shape_x) sets the form of
-the drawing frames that follow: (the names of ``shape_v``'s arrays or None for one array, every array's shape,
-whether the sun is last); ``F`` u32 frames n, u32 bytes, then n f64 sim times, n u32 lengths and the frames,
-each the float64 of its arrays, of the row of its sim time, which follows it.
+(n × the row size), then n f64 sim times and the rows; ``M`` u32 length + pickle (model, sun drawn) sets the model
+of the drawing frames that follow; ``F`` u32 frames n, u32 bytes, then n f64 sim times, n u32 lengths and the
+frames, each the float64 of z (then of the sun), of the row of its sim time, which follows it.
 
-Bounds and endings: the deque holds at most ``max_queue`` items, more are dropped and counted
-(:attr:`MirrorProcess.dropped`, with the child's own drops); a stalled viewer fills the child's queue, never the
-plant's.  The child reports its sent and dropped rows (``s SENT DROPPED``, every 0.2 s) and the mirror's error
+Bounds and endings: the deque of rows (and that of frames) holds at most ``max_queue`` items, more are dropped
+and counted (:attr:`MirrorProcess.dropped`, with the child's own drops); a stalled viewer fills the child's queue,
+never the plant's.  The child reports its sent and dropped rows (``s SENT DROPPED``, every 0.2 s) and the mirror's error
 (``e TEXT``) on its status pipe; its stdout and stderr are the plant's (the ``serve`` mode's web viewer URL is
 printed there).  It finishes the mirror when its input closes: at :meth:`MirrorProcess.close`, or when the plant
 dies, even by SIGKILL.
@@ -26,6 +27,7 @@ dies, even by SIGKILL.
 
 from __future__ import annotations
 
+import collections
 import math
 import pickle
 import struct
@@ -38,6 +40,8 @@ import numpy as np
 from ..io.child_feed import ChildFeed
 from .mirror import SHAPE_PERIOD
 
+SHAPE_POINTS = 33
+"""Stations of the planar plant's deflected shape in a drawing frame."""
 MAX_QUEUE = 200_000
 """Items the parent holds while the child is behind (a row or a drawing frame each): 10 s of the boom in fast
 mode."""
@@ -85,8 +89,7 @@ class MirrorProcess(ChildFeed):
         self._lost = self._child_dropped = 0
         self._next_shape_t = -math.inf
         self._size: int | None = None
-        self._form: tuple | None = None  # the drawing frames' form, and their stations
-        self._x = None
+        self._drawn: collections.deque = collections.deque()  # the drawing frames and their forms, apart from the rows
         super().__init__(f"{__package__}.mirror_child", (), pickled(b"O", dict(options, mode=mode)),
                          what="the Rerun mirror process", max_queue=max_queue)
 
@@ -109,21 +112,19 @@ class MirrorProcess(ChildFeed):
         """True if a sample at sim time t carries a drawing frame (one every ``shape_period``)."""
         return t >= self._next_shape_t - 1e-9  # 1 ns slack: k dt sums are not exact in binary
 
-    def log_frame(self, t: float, shape_x, shape_v, sun=None) -> None:
-        """Queue the drawing frame of the sample at sim time t, before its row (:meth:`RerunMirror.log
-        <thermal_attitude.viz.mirror.RerunMirror.log>` describes ``shape_x``, ``shape_v`` and ``sun``)."""
+    def model(self, model, sun: bool = False) -> None:
+        """The model whose state the drawing frames that follow carry (pickled to the child, which samples the
+        shape with :class:`~thermal_attitude.viz.drawing.ShapeSampler` at :data:`SHAPE_POINTS` stations, or
+        :class:`~thermal_attitude.viz.spacecraft3d.ShapeSampler3D`); ``sun``: the frames carry the sun in N."""
+        self._drawn.append(pickled(b"M", (model, bool(sun))))
+
+    def log_frame(self, t: float, z, sun=None) -> None:
+        """Queue the drawing frame of the sample at sim time t, before its row: the state ``z`` of the model set
+        (and the unit sun vector in N, when the model was set with ``sun``)."""
         self._next_shape_t = t + self.shape_period
-        if not (self._open and len(self._queue) < self.max_queue):
-            return
-        named = type(shape_v) is dict
-        arrays = [_f8(a) for a in (shape_v.values() if named else (shape_v,))]
-        if sun is not None:
-            arrays.append(_f8(sun))
-        form = (tuple(shape_v) if named else None, [a.shape for a in arrays], sun is not None)
-        if form != self._form or shape_x is not self._x:
-            self._form, self._x = form, shape_x
-            self._queue.append(pickled(b"G", (form, shape_x)))
-        self._queue.append((FRAME, t, b"".join([a.tobytes() for a in arrays])))
+        if self._open and len(self._drawn) < self.max_queue:
+            data = _f8(z).tobytes()
+            self._drawn.append((FRAME, t, data if sun is None else data + _f8(sun).tobytes()))
 
     @property
     def dropped(self) -> int:
@@ -133,7 +134,7 @@ class MirrorProcess(ChildFeed):
     @property
     def queued(self) -> int:
         """Rows and frames held here, not yet passed to the child."""
-        return len(self._queue)
+        return len(self._queue) + len(self._drawn)
 
     # -- what the child reports
     def _status_line(self, kind: str, value: str) -> None:
@@ -145,23 +146,29 @@ class MirrorProcess(ChildFeed):
 
     # -- the passes
     def _take(self) -> list:
-        """Everything queued as frames: runs of rows and runs of drawing frames, in order."""
+        """Everything queued as frames: the drawing frames first (their models between them), in one ``F`` frame
+        per run, then the runs of rows (cut only where a ``K`` frame sets another layout).  A frame precedes its
+        row: it was queued first, and a pass takes the frames before the rows."""
+        drawn = self._drawn
+        frames = [drawn.popleft() for _ in range(len(drawn))]
         queue = self._queue
         items = [queue.popleft() for _ in range(len(queue))]
         parts = []
-        for kind, group in groupby(items, _kind):
-            if type(kind) is int:  # K and G frames (bytes: the key is their first byte)
-                for frame in group:
-                    if frame[:1] == b"K":
-                        self._size = pickle.loads(frame[5:])[1]
-                    parts.append(frame)
-            elif kind == ROW:
-                parts += self._row_block(list(group))
+        for kind, group in groupby(frames, _kind):
+            if type(kind) is int:  # M frames (bytes: the key is their first byte)
+                parts += group
             else:
-                frames = list(group)
-                data = list(map(_data, frames))
-                parts += [_HEAD.pack(FRAME, len(frames), sum(map(len, data)))
-                          + array("d", map(_times, frames)).tobytes() + array("I", map(len, data)).tobytes(), *data]
+                group = list(group)
+                data = list(map(_data, group))
+                parts += [_HEAD.pack(FRAME, len(group), sum(map(len, data)))
+                          + array("d", map(_times, group)).tobytes() + array("I", map(len, data)).tobytes(), *data]
+        for kind, group in groupby(items, _kind):
+            if type(kind) is int:  # K frames
+                for frame in group:
+                    self._size = pickle.loads(frame[5:])[1]
+                    parts.append(frame)
+            else:
+                parts += self._row_block(list(group))
         return parts
 
     def _row_block(self, rows: list) -> list:
