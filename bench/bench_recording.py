@@ -5,7 +5,8 @@
    alternately, the order rotated every round: recording and mirror off; ``log.mcap_path`` (zstd); ``rerun.mode:
    save``; both.  Ratios to the off arm of the same run: goals >= 0.9 (MCAP), >= 0.9 (Rerun), >= 0.8 (both).
    The MCAP arms also report the messages the logger dropped (``mcap_dropped_messages``: 0 means every sample is
-   in the file) and the CPU of the plant's MCAP writer process, apart from the plant's.
+   in the file), the mirror arms the rows the mirror sent and dropped, and all of them the CPU of the plant's
+   child processes (the MCAP writer, the Rerun mirror), apart from the plant's.
 2. ``thermal-attitude simulate config/boom.yaml --duration 600`` with ``--mcap`` against the same run with
    ``--out run.csv``, wall time of the whole process, alternately, best of N: goal <= 1.3x.
 3. The writer alone, the same 600 s of rows: :class:`~thermal_attitude.io.mcap_file.McapFile` (what the logger
@@ -143,7 +144,8 @@ def run(quick: bool = False) -> dict:
     cpu = {arm: min(r["cpu_per_sim_s"] for r in runs) * 1e3 for arm, runs in nodes.items()}
     cpus = ", ".join(f"{arm} {ms:.2f}" for arm, ms in cpu.items())
     child = {arm: min(r["child_cpu_per_sim_s"] for r in runs) * 1e3 for arm, runs in nodes.items()}
-    cpus += "; its MCAP writer process (ms, best run): " + ", ".join(f"{a} {child[a]:.2f}" for a in ("mcap", "both"))
+    cpus += "; its child processes, the MCAP writer and the Rerun mirror (ms, best run): " + ", ".join(
+        f"{a} {child[a]:.2f}" for a in ("mcap", "rerun", "both"))
     dropped = {arm: [int(r["last"].get("mcap_dropped_messages", 0)) for r in nodes[arm]] for arm in ("mcap", "both")}
     mirrored = {arm: [(int(r["last"].get("rerun_sent_rows", 0)), int(r["last"].get("rerun_dropped_rows", 0)))
                       for r in nodes[arm]] for arm in ("rerun", "both")}

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+import rerun_util as RU
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from ros_util import CONFIG, params, start_node, wait_until
@@ -24,7 +25,9 @@ from thermal_attitude.model import params as P
 from thermal_attitude.model.planar.simulate import simulate
 from thermal_attitude.ros.qos import qos
 from thermal_attitude.topics import planar as M
+from thermal_attitude.viz import blueprint as B
 from thermal_attitude.viz import record as rv
+from thermal_attitude.viz.mirror_process import SHAPE_POINTS
 
 pytestmark = pytest.mark.ros
 
@@ -74,5 +77,8 @@ def test_plant_records_mcap_and_rrd(probe, tmp_path):
 
     t_ns, theta_deg = rv.read_series(rrd_path, "attitude/theta")
     assert t_ns.tolist() == expected_ns
+    frames_ns, strips = RU.column(rrd_path, B.APPENDAGE, "LineStrips2D:strips")  # sampled in the mirror's process
+    assert frames_ns.tolist() == expected_ns, "a drawing frame every 0.1 s of sim time: at every 10 Hz sample"
+    assert all(len(strip[0]) == SHAPE_POINTS for strip in strips)
     assert np.max(np.abs(np.radians(theta_deg) - theta_expected)) < 1e-6 * np.max(np.abs(theta_expected))
     assert math.isclose(np.max(np.abs(theta_expected)), np.max(np.abs(theta)), rel_tol=1e-9)
