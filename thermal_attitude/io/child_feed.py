@@ -20,10 +20,13 @@ import collections
 import fcntl
 import os
 import select
+import signal
+import struct
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 PASS_PERIOD = 0.02
 """s after a pass when :meth:`ChildFeed.poll` makes the next (or at the :data:`FLUSH_ROWS`-th item)."""
@@ -47,6 +50,68 @@ def report(fd: int, line: str) -> None:
         os.write(fd, (line + "\n").encode())
     except OSError:  # not read (BlockingIOError) or the parent is gone: the child carries on
         pass
+
+
+class Refused(Exception):
+    """The child refuses its options: the message is the parent's error (a status line, nothing on stderr)."""
+
+
+def serve(name: str, status: int, start: Callable[[bytes], object], period: float) -> int:
+    """The child's side, whole: its exit status.
+
+    Reads the options frame (``O``, u32 length, body) from stdin and builds the child with ``start(body)``, then
+    hands everything stdin brings to ``child.feed(buf)`` (which returns the bytes it used) and calls
+    ``child.tick()`` at least every ``period`` s; ``child.finish()`` when stdin closes.  SIGINT and SIGTERM are
+    ignored: the parent decides the end by closing the input.  An error is one line to the parent (``error
+    TEXT``) and to stderr (``NAME: error: TEXT``), never a traceback; then the child finishes what it holds.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    child = None
+    try:
+        body, buf = _first_frame()
+        if body is None:
+            return 0
+        try:
+            child = start(body)
+        except Refused as exc:
+            report(status, f"error {' '.join(str(exc).split())}")
+            return 1
+        os.set_blocking(status, False)
+        report(status, "ready")
+        while True:
+            if select.select([0], [], [], period)[0]:
+                chunk = os.read(0, PIPE_SIZE)
+                if not chunk:
+                    break
+                buf = buf + chunk if buf else chunk
+                buf = buf[child.feed(buf):]
+            child.tick()
+        if buf:
+            raise ValueError(f"the input ended inside a frame ({len(buf)} bytes left)")
+    except Exception as exc:  # noqa: BLE001 - one line to the parent and to stderr, never a traceback
+        text = " ".join(f"{type(exc).__name__}: {exc}".split())
+        report(status, f"error {text}")
+        print(f"{name}: error: {text}", file=sys.stderr)
+        if child is not None:
+            child.finish()
+        return 1
+    child.finish()
+    return 0
+
+
+def _first_frame() -> tuple[bytes | None, bytes]:
+    """The options frame's body, and what followed it in the input (None: the input ended first)."""
+    buf = b""
+    while len(buf) < 5 or len(buf) < 5 + struct.unpack_from("<I", buf, 1)[0]:
+        chunk = os.read(0, 1 << 16)
+        if not chunk:
+            return None, b""
+        buf += chunk
+        if buf[:1] != b"O":
+            raise ValueError("the first frame is not the options")
+    size = struct.unpack_from("<I", buf, 1)[0]
+    return buf[5:5 + size], buf[5 + size:]
 
 
 class ChildFeed:

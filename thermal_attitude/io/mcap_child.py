@@ -11,15 +11,12 @@ finishes the file when its input closes; it reports its written message count (`
 from __future__ import annotations
 
 import json
-import os
-import select
-import signal
 import struct
 import sys
 
 import numpy as np
 
-from .child_feed import PIPE_SIZE, PUMP_PERIOD, report
+from .child_feed import PUMP_PERIOD, report, serve
 from .mcap_process import _BLOCK, _PACKED, _U32
 from .mcap_writer import WRITER_PERIOD, McapLogger, Rows
 from .ros_types import message_class
@@ -157,6 +154,17 @@ class _Child:
                 for run in runs:
                     self.logger._add(*run)
 
+    def finish(self) -> None:
+        """The input ended: the rows held to the file, the file closed, the last count to the parent."""
+        try:
+            self.write_items()
+        finally:
+            try:
+                self.logger.close()
+            except Exception as exc:  # noqa: BLE001
+                print(f"mcap writer: error: closing the file: {' '.join(str(exc).split())}", file=sys.stderr)
+        report(self.status, f"w {self.logger.message_count}")
+
     def tick(self) -> None:
         """After a pass: the rows to the file, the chunk if it is old enough, the count to the parent."""
         self.write_items()
@@ -171,56 +179,7 @@ class _Child:
 
 def _child(fd_text: str, status_text: str) -> int:
     status = int(status_text)
-    for sig in (signal.SIGINT, signal.SIGTERM):  # the parent decides when the file ends: its input closes
-        signal.signal(sig, signal.SIG_IGN)
-    stdin = 0
-    buf = b""
-    child = None
-    try:
-        while child is None:  # the options frame
-            chunk = os.read(stdin, 1 << 16)
-            if not chunk:
-                return 0
-            buf += chunk
-            if buf[:1] != b"O":
-                raise ValueError("the first frame is not the options")
-            if len(buf) >= 5 and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]:
-                size = _U32.unpack_from(buf, 1)[0]
-                child = _Child(int(fd_text), json.loads(buf[5:5 + size]), status)
-                buf = buf[5 + size:]
-        os.set_blocking(status, False)
-        report(status, "ready")
-        while True:
-            if select.select([stdin], [], [], WRITER_PERIOD)[0]:
-                chunk = os.read(stdin, PIPE_SIZE)
-                if not chunk:
-                    break
-                buf = buf + chunk if buf else chunk
-                used = child.feed(buf)
-                buf = buf[used:]
-            child.tick()
-        if buf:
-            raise ValueError(f"the input ended inside a frame ({len(buf)} bytes left)")
-    except Exception as exc:  # noqa: BLE001 - one line to the parent and to stderr, never a traceback
-        text = " ".join(f"{type(exc).__name__}: {exc}".split())
-        report(status, f"error {text}")
-        print(f"mcap writer: error: {text}", file=sys.stderr)
-        if child is not None:
-            _finish(child)
-        return 1
-    _finish(child)
-    return 0
-
-
-def _finish(child: _Child) -> None:
-    try:
-        child.write_items()
-    finally:
-        try:
-            child.logger.close()
-        except Exception as exc:  # noqa: BLE001
-            print(f"mcap writer: error: closing the file: {' '.join(str(exc).split())}", file=sys.stderr)
-    report(child.status, f"w {child.logger.message_count}")
+    return serve("mcap writer", status, lambda body: _Child(int(fd_text), json.loads(body), status), WRITER_PERIOD)
 
 
 if __name__ == "__main__":

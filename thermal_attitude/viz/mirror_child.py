@@ -12,17 +12,14 @@ traceback.
 
 from __future__ import annotations
 
-import os
 import pickle
-import select
-import signal
 import struct
 import sys
 import time
 
 import numpy as np
 
-from ..io.child_feed import PIPE_SIZE, report
+from ..io.child_feed import Refused, report, serve
 from .mirror_process import _HEAD, SHAPE_POINTS
 
 STATUS_PERIOD = 0.2
@@ -44,6 +41,7 @@ class _Child:
         self.sampler = None  # the shape sampler of the drawing frames' model
         self.sun = False  # whether the frames carry the sun in N
         self.reported: tuple = ()
+        self.due = 0.0  # time.monotonic() of the next report
         self.error_sent = False
 
     def feed(self, buf: bytes) -> int:
@@ -118,8 +116,18 @@ class _Child:
             z, sun = (values[:-3], values[-3:]) if self.sun else (values, None)
             self.frames[t_i] = (sampler.x, sampler(z), None) if planar else (None, sampler(z), sun)
 
+    def finish(self) -> None:
+        """The input ended: close the mirror (it sends what it holds), then the last counts."""
+        self.mirror.close()
+        self.due = 0.0
+        self.tick()
+
     def tick(self) -> None:
-        """Report the sent and dropped rows when they changed, and the mirror's error once."""
+        """Report the sent and dropped rows when they changed (at most every STATUS_PERIOD), and the mirror's
+        error once."""
+        if time.monotonic() < self.due:
+            return
+        self.due = time.monotonic() + STATUS_PERIOD
         mirror = self.mirror
         counts = (mirror.sent_rows, mirror.dropped)
         if counts != self.reported:
@@ -130,65 +138,14 @@ class _Child:
             report(self.status, f"e {mirror.error}")
 
 
-def _options(stdin: int) -> tuple[dict | None, bytes]:
-    """The options frame, and what followed it in the input (None: the input ended first)."""
-    buf = b""
-    while len(buf) < 5 or len(buf) < 5 + _U32.unpack_from(buf, 1)[0]:
-        chunk = os.read(stdin, 1 << 16)
-        if not chunk:
-            return None, b""
-        buf += chunk
-        if buf[:1] != b"O":
-            raise ValueError("the first frame is not the options")
-    size = _U32.unpack_from(buf, 1)[0]
-    return pickle.loads(buf[5:5 + size]), buf[5 + size:]
-
-
-def _child(status_text: str) -> int:
-    for sig in (signal.SIGINT, signal.SIGTERM):  # the parent decides when the mirror ends: its input closes
-        signal.signal(sig, signal.SIG_IGN)
-    status, stdin = int(status_text), 0
-    child = None
+def _start(body: bytes, status: int) -> _Child:
+    """The child of the options frame; the mirror's refusal of its options is the parent's error."""
     try:
-        options, buf = _options(stdin)
-        if options is None:
-            return 0
-        try:
-            child = _Child(options, status)
-        except (TypeError, ValueError, OSError) as exc:  # the mirror's refusal of its options: the parent's error
-            report(status, f"error {' '.join(str(exc).split())}")
-            return 1
-        os.set_blocking(status, False)
-        report(status, "ready")
-        due = time.monotonic() + STATUS_PERIOD
-        while True:
-            if select.select([stdin], [], [], STATUS_PERIOD)[0]:
-                chunk = os.read(stdin, PIPE_SIZE)
-                if not chunk:
-                    break
-                buf = buf + chunk if buf else chunk
-                buf = buf[child.feed(buf):]
-            if time.monotonic() >= due:
-                due = time.monotonic() + STATUS_PERIOD
-                child.tick()
-        if buf:
-            raise ValueError(f"the input ended inside a frame ({len(buf)} bytes left)")
-    except Exception as exc:  # noqa: BLE001 - one line to the parent and to stderr, never a traceback
-        text = " ".join(f"{type(exc).__name__}: {exc}".split())
-        report(status, f"error {text}")
-        print(f"rerun mirror: error: {text}", file=sys.stderr)
-        if child is not None:
-            _finish(child)
-        return 1
-    _finish(child)
-    return 0
-
-
-def _finish(child: _Child) -> None:
-    """Close the mirror (it sends what it holds), then the last counts."""
-    child.mirror.close()
-    child.tick()
+        return _Child(pickle.loads(body), status)
+    except (TypeError, ValueError, OSError) as exc:
+        raise Refused(str(exc)) from None
 
 
 if __name__ == "__main__":
-    sys.exit(_child(*sys.argv[1:2]))
+    status = int(sys.argv[1])
+    sys.exit(serve("rerun mirror", status, lambda body: _start(body, status), STATUS_PERIOD))
