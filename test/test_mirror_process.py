@@ -110,6 +110,8 @@ def test_options_the_mirror_refuses_are_the_constructors_error(tmp_path):
         MirrorProcess("save")
     with pytest.raises(OSError, match="bind must be an IP address"):
         MirrorProcess("serve", bind="localhost")
+    with pytest.raises(ValueError, match="cannot be sent to its process"):
+        MirrorProcess("save", path=tmp_path / "m.rrd", model=lambda: None)
 
 
 def test_rows_of_another_size_are_dropped_and_counted(tmp_path):

@@ -80,6 +80,8 @@ class MirrorProcess(ChildFeed):
     ------
     OSError
         The child did not start, or the mirror refused its options (the mirror's own message).
+    ValueError
+        An option does not pickle.
     """
 
     def __init__(self, mode: str, *, max_queue: int = MAX_QUEUE, **options):
@@ -89,8 +91,12 @@ class MirrorProcess(ChildFeed):
         self._lost = self._child_dropped = 0
         self._next_shape_t = -math.inf
         self._size: int | None = None
-        self._drawn: collections.deque = collections.deque()  # the drawing frames and their forms, apart from the rows
-        super().__init__(f"{__package__}.mirror_child", (), pickled(b"O", dict(options, mode=mode)),
+        self._drawn: collections.deque = collections.deque()  # the drawing frames and their models, apart from the rows
+        try:
+            first = pickled(b"O", dict(options, mode=mode))
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            raise ValueError(f"the mirror's options cannot be sent to its process: {exc}") from None
+        super().__init__(f"{__package__}.mirror_child", (), first,
                          what="the Rerun mirror process", max_queue=max_queue)
 
     # -- the plant's side: cheap, never raises
