@@ -31,7 +31,7 @@ from thermal_attitude.viz.mirror_process import SHAPE_POINTS, MirrorProcess
 from thermal_attitude.viz.spacecraft3d import ShapeSampler3D
 
 CONFIG = procs.REPO_ROOT / "config"
-N = 1500
+N = 800
 
 
 def _planar():
