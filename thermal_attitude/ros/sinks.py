@@ -140,7 +140,7 @@ class Sinks:
     def _frame(self, t: float, p) -> None:
         """The drawing frame: the plant's state (the child samples the shape), and the sun when it is in N (a
         3-axis plant with sun.frame inertial); the model first when it is new (a rebuild)."""
-        sun = getattr(p, "body_frame", True) is False
+        sun = hasattr(p, "body_frame") and not p.body_frame
         if self._drawn is not p.model:
             self._drawn = p.model
             self.rerun.model(p.model, sun)

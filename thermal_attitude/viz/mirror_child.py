@@ -39,6 +39,7 @@ class _Child:
         self.size = 0
         self.frames: dict[float, tuple] = {}  # sim time -> (shape_x, shape_v, sun) of the row still to come
         self.sampler = None  # the shape sampler of the drawing frames' model
+        self.planar = True  # whether that model is the planar plant's
         self.sun = False  # whether the frames carry the sun in N
         self.reported: tuple = ()
         self.due = 0.0  # time.monotonic() of the next report
@@ -92,7 +93,8 @@ class _Child:
 
     def set_model(self, model, sun: bool) -> None:
         """The model of the frames that follow: the plant's shape sampler for it (layouts.layout_for's test)."""
-        if hasattr(model, "appendages"):
+        self.planar = not hasattr(model, "appendages")
+        if not self.planar:
             from .spacecraft3d import ShapeSampler3D
 
             self.sampler = ShapeSampler3D(model)
@@ -106,13 +108,12 @@ class _Child:
         """A run of drawing frames: each one's shape, sampled from its state, kept for the row of its sim time."""
         t = np.frombuffer(buf, "<f8", count, at).tolist()
         lengths = np.frombuffer(buf, np.uint32, count, at + 8 * count).tolist()
-        sampler = self.sampler
-        planar = sampler is not None and not hasattr(sampler.model, "appendages")
+        sampler, planar = self.sampler, self.planar
+        if sampler is None:
+            raise ValueError("a drawing frame before its model")
         for t_i, length in zip(t, lengths, strict=True):
             values = np.frombuffer(buf, "<f8", length // 8, p)
             p += length
-            if sampler is None:
-                raise ValueError("a drawing frame before its model")
             z, sun = (values[:-3], values[-3:]) if self.sun else (values, None)
             self.frames[t_i] = (sampler.x, sampler(z), None) if planar else (None, sampler(z), sun)
 

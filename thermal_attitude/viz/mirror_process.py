@@ -50,12 +50,12 @@ _HEAD = struct.Struct("<cII")
 _kind, _times, _data = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
-def _f8(a) -> np.ndarray:
-    """``a`` as a little-endian float64 array (itself when it is one: the samplers' arrays)."""
-    return a if type(a) is np.ndarray and a.dtype == _F8 else np.asarray(a, dtype=_F8)
-
-
 _F8 = np.dtype("<f8")
+
+
+def _f8(a) -> np.ndarray:
+    """``a`` as a little-endian float64 array (itself when it is one: the plant's state)."""
+    return a if type(a) is np.ndarray and a.dtype == _F8 else np.asarray(a, dtype=_F8)
 
 
 def pickled(kind: bytes, data) -> bytes:
@@ -102,8 +102,7 @@ class MirrorProcess(ChildFeed):
     # -- the plant's side: cheap, never raises
     def rows(self, offsets: dict[str, int], size: int) -> None:
         """The rows that follow are ``size`` bytes, each output the float64 at its byte offset in ``offsets``."""
-        with self._state:
-            self._queue.append(pickled(b"K", (dict(offsets), int(size))))
+        self._queue.append(pickled(b"K", (dict(offsets), int(size))))
 
     def log(self, t: float, row: bytes) -> bool:
         """Queue one sample's row (sim time t, s); False if it is dropped (the queue full, the mirror closed or
