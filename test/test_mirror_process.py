@@ -70,6 +70,7 @@ def _everything(path):
     return store.reader(index=B.TIMELINE, contents="/**").to_arrow_table()
 
 
+@pytest.mark.slow  # the fast tier's minute (docs/testing.md)
 @pytest.mark.parametrize("engine", [_planar, _three_axis], ids=["planar wire", "3-axis outputs packed"])
 def test_the_mirror_process_saves_what_the_mirror_saves(tmp_path, engine):
     """Rows cut from the wire's buffer (planar) or from the outputs packed (3-axis, as the plant does for a wire
@@ -155,6 +156,7 @@ PARENT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_the_mirror_process_finishes_the_rrd_when_its_parent_is_killed(tmp_path):
     """SIGKILL of the parent: the child's input closes, the mirror sends what it holds and the file is whole."""
     path, n = tmp_path / "killed.rrd", 3000
